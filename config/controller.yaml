@@ -21,6 +21,7 @@ controller:
       a_scp: 0.0001
       k0_rad: 0.7853981633974483   # pi/4, activation margin of k_t (28)
       k_eta: 2.0                   # k'_eta of (16)
+      null_space_rate_limit_rad_s: 1.0   # |u_ker| bound near singular shapes (not in the paper)
       k_gains: [1.0, 1.0, 0.5, 2.0]   # K'_sigma = diag(x0, y0, theta0, SCP)
       u_limit_rad_s: 0.7853981633974483   # pi/4
       eps_p_rad: 0.005             # convergence test (18); not in the paper
@@ -54,6 +55,7 @@ controller:
       a_scp: 0.0001
       k0_rad: 0.7853981633974483
       k_eta: 1.0
+      null_space_rate_limit_rad_s: 1.0
       k_gains: [1.0, 1.0, 0.5, 0.5]
       u_limit_rad_s: 0.7853981633974483
       eps_p_rad: 0.005

@@ -27,6 +27,7 @@ from snake_shape_ros import params
 from snake_shape_ros.core import geometry
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.model import SnakeModel
+from snake_shape_ros.core.precompile import precompile
 from snake_shape_ros.core.simulator import simulate
 
 
@@ -149,6 +150,8 @@ def main(args=None) -> int:
     robot = params.load_robot()
     gains = params.load_profile(options.profile, options.params)
     n_modes = len(ShapeController(robot, gains).candidates[1])
+    # Compiled once here, the kernels are inherited by the forked workers.
+    precompile()
     out = Path(options.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     partial = out.with_suffix('.trials.jsonl')  # one line per finished trial, kept on a crash

@@ -247,6 +247,10 @@ def main(args=None) -> int:
     from snake_shape_ros import plots
 
     Path(options.plots).mkdir(parents=True, exist_ok=True)
+    # Compile the numba kernels here, once, rather than in every node while the clock runs.
+    from snake_shape_ros.core.precompile import precompile
+
+    precompile()
     summaries, logs = {}, {}
     try:
         for offset, method in enumerate(methods):

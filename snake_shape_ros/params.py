@@ -199,6 +199,9 @@ class ShapeControlParams:
     a_scp: float = _field(1e-4, 'a_scp, weight of the deadlock term V_scp (24)', 0.0, 1e6)
     k0_rad: float = _field(math.pi / 4, 'k_0, margin below which tracking fades (28) [rad]', 1e-3, math.pi)
     k_eta: float = _field(2.0, "k'_eta, null-space gain of (16)", 0.0, 1e3)
+    null_space_rate_limit_rad_s: float = _field(
+        1.0, 'bound of |u_ker| at the peak of k_eta (16), 0 = none (not in the paper) [rad/s]', 0.0, 10.0
+    )
     k_gains: list = _field([1.0, 1.0, 0.5, 2.0], "K'_sigma diagonal (x0, y0, theta0, SCP) [1/s]", 0.0, 100.0)
     u_limit_rad_s: float = _field(math.pi / 4, 'u_limit, joint rate limit (30) [rad/s]', 0.01, 10.0)
     eps_p_rad: float = _field(0.005, 'epsilon_p, SCP convergence threshold (18) [rad]', 1e-5, 0.5)

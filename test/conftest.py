@@ -19,6 +19,13 @@ _BASE_DOMAIN = int(os.environ.get('ROS_DOMAIN_ID', '17')) + os.getpid() % 50
 _domains = itertools.count()
 
 
+def pytest_sessionstart(session):
+    """Compile the numba kernels before any test starts a node that needs them."""
+    from snake_shape_ros.core.precompile import precompile
+
+    precompile()
+
+
 @pytest.fixture
 def ros_domain(monkeypatch):
     """Give the test a ROS_DOMAIN_ID of its own (1..100) and keep discovery on loopback."""

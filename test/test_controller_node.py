@@ -176,7 +176,10 @@ def test_unusable_sensor_messages_refuse_goals(harness, kwargs, words):
 
 
 def test_time_limit_and_deadlock(harness):
-    h = harness.start({'experiment.deadlock_timeout_s': 1.0, 'default_time_limit_s': 1.2})
+    # The deadlock timeout is longer than both time limits, so that the first two goals end by
+    # their time limit whatever the SCP does in their first seconds (in the Fig. 5 shape it
+    # waits for phi_3 to leave its limit, (28)).
+    h = harness.start({'experiment.deadlock_timeout_s': 2.0, 'default_time_limit_s': 1.2})
     started = time.monotonic()
     status, result = h.result(h.send(FIG5_TARGET, time_limit_s=0.6), timeout=3.0)
     assert result.error_code == R.TIMEOUT and 'time limit 0.6 s' in result.message, result.message
@@ -184,7 +187,9 @@ def test_time_limit_and_deadlock(harness):
     status, result = h.result(h.send(FIG5_TARGET), timeout=3.0)  # no limit in the goal: the default
     assert result.error_code == R.TIMEOUT and 'time limit 1.2 s' in result.message, result.message
     h.standin.frozen = True  # the joints do not follow: no progress
-    status, result = h.result(h.send(FIG5_TARGET, time_limit_s=30.0), timeout=4.0)
+    started = time.monotonic()
+    status, result = h.result(h.send(FIG5_TARGET, time_limit_s=30.0), timeout=5.0)
+    assert 1.8 < time.monotonic() - started < 4.0
     assert status == GoalStatus.STATUS_ABORTED
     assert result.error_code == R.DEADLOCK and 'deadlock' in result.message
 

@@ -56,7 +56,7 @@ def reference_value(phase, phi, grounded, weights=TABLE_I):
 
 
 def test_activation_known_values():
-    value, slope = activation(np.array([0.1, 0.27, 0.5]), 0.27)
+    value, slope = np.array([activation(x, 0.27) for x in (0.1, 0.27, 0.5)]).T
     np.testing.assert_allclose(value, [0.17**3, 0.0, 0.0], atol=1e-15)
     np.testing.assert_allclose(slope, [-3 * 0.17**2, 0.0, 0.0], atol=1e-15)
 

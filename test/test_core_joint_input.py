@@ -15,6 +15,8 @@ from snake_shape_ros.core.model import SnakeModel
 
 ROBOT = params.load_robot()
 GAINS = params.load_profile('simulation')
+# The paper's (11) without the bound on |u_ker| that this package adds.
+UNBOUNDED = dataclasses.replace(GAINS, null_space_rate_limit_rad_s=0.0)
 N = ROBOT.n_joints
 L = ROBOT.half_link_length_m
 MODEL = SnakeModel.from_params(ROBOT)
@@ -81,23 +83,66 @@ def test_null_space_input_moves_neither_head_nor_scp(phi, phase, lifted):
     np.testing.assert_allclose(MODEL.head_velocity(W, phi, u_ker, grounded), 0.0, atol=1e-9)
 
 
-@pytest.mark.parametrize(('phi', 'phase', 'lifted'), CASES, ids=IDS)
-def test_null_space_input_is_projected_gradient(phi, phase, lifted):
-    # (11) reproduced with numpy's pseudo inverse of B~_sigma = [B rows of grounded wheels; C].
-    k_eta = small_k_eta(phase, phi, lifted)
-    u_ker = call(phase, phi, lifted, k_eta).u[0] - call(phase, phi, lifted, 0.0).u[0]
+def projected_gradient(phase, phi, lifted):
+    """``(I - B~+ B~) eta`` of (11) with numpy's pseudo inverse of ``B~ = [B of grounded; C]``."""
     grounded = ~lifted
     _, b = MODEL.constraint_matrices(W, phi)
     c = np.zeros((1, N))
     c[0, phase - 1] = 1.0
     b_tilde = np.vstack([b[grounded], c])
     projector = np.eye(N) - np.linalg.pinv(b_tilde) @ b_tilde
-    eta = eta_of(phase, phi, grounded)
-    np.testing.assert_allclose(u_ker, -k_eta * projector @ eta, atol=1e-10)
+    return projector @ eta_of(phase, phi, grounded), projector
+
+
+@pytest.mark.parametrize(('phi', 'phase', 'lifted'), CASES, ids=IDS)
+def test_null_space_input_is_projected_gradient(phi, phase, lifted):
+    k_eta = small_k_eta(phase, phi, lifted)
+    u_ker = (
+        call(phase, phi, lifted, k_eta, gains=UNBOUNDED).u[0]
+        - call(phase, phi, lifted, 0.0, gains=UNBOUNDED).u[0]
+    )
+    p_eta, projector = projected_gradient(phase, phi, lifted)
+    np.testing.assert_allclose(u_ker, -k_eta * p_eta, atol=1e-10)
     # V decreases to first order along u_ker (15): eta . u_ker = -k_eta |P eta|^2 <= 0.
+    eta = eta_of(phase, phi, ~lifted)
     noise = 1e-12 * k_eta * float(eta @ eta)
     assert eta @ u_ker <= noise
     assert eta @ u_ker == pytest.approx(-k_eta * float(eta @ projector @ eta), rel=1e-8, abs=noise)
+
+
+@pytest.mark.parametrize(('phi', 'phase', 'lifted'), CASES, ids=IDS)
+def test_null_space_bound_keeps_the_direction(phi, phase, lifted):
+    # u_ker = -k_eta s P eta with s = min(1, r_max / (2 k'_eta |P eta|)).
+    k_eta = small_k_eta(phase, phi, lifted)
+    u_ker = call(phase, phi, lifted, k_eta).u[0] - call(phase, phi, lifted, 0.0).u[0]
+    p_eta, _ = projected_gradient(phase, phi, lifted)
+    r_max = GAINS.null_space_rate_limit_rad_s
+    scale = min(1.0, r_max / (2.0 * GAINS.k_eta * max(np.linalg.norm(p_eta), 1e-300)))
+    np.testing.assert_allclose(u_ker, -k_eta * scale * p_eta, atol=1e-10)
+    assert np.linalg.norm(u_ker) <= r_max * k_eta / (2.0 * GAINS.k_eta) + 1e-12
+
+
+def test_null_space_bound_is_active_in_some_case():
+    # Otherwise the test above would not tell the bound from its absence.
+    norms = [np.linalg.norm(projected_gradient(p, phi, lifted)[0]) for phi, p, lifted in CASES]
+    assert max(norms) > GAINS.null_space_rate_limit_rad_s / (2.0 * GAINS.k_eta)
+
+
+def test_null_space_bound_prevents_the_jump_after_a_switch():
+    # A nearly straight body with every wheel but the SCP's down is nearly singular:
+    # det(A_sigma^T A_sigma) is tiny and eta of V_s = 1 / det is huge.  At the first sample after
+    # a switch, k_eta of (16) is small, yet without the bound it saturates u (30): a jump of
+    # about u_limit.  With it, u_ker stays below r_max k_eta / (2 k'_eta).
+    phi = np.array([0.02, -0.015, 0.01, 0.012, -0.02, 0.015, -0.01, 0.02])
+    lifted = modes.candidate_modes(N, 1)[-1]
+    k_eta = null_space_gain(GAINS.sampling_time_s, GAINS.switching_period_s, GAINS.k_eta)
+    at_switch = call(1, phi, lifted, 0.0, w=W_D, scp_offset=0.0).u[0]
+    unbounded = call(1, phi, lifted, k_eta, w=W_D, scp_offset=0.0, gains=UNBOUNDED).u[0]
+    bounded = call(1, phi, lifted, k_eta, w=W_D, scp_offset=0.0).u[0]
+    assert np.abs(unbounded - at_switch).max() > 0.5
+    limit = GAINS.null_space_rate_limit_rad_s * k_eta / (2.0 * GAINS.k_eta)
+    assert np.linalg.norm(bounded - at_switch) <= limit + 1e-12
+    assert limit < 1e-3
 
 
 def test_null_space_input_is_not_trivial():

@@ -7,15 +7,20 @@
   (``j`` starts at the head centre, see :func:`geometry.collision_pairs`);
 - ``V_s = 1 / det(A_sigma^T A_sigma)``: singular configurations of the grounded wheels;
 - ``f(x, y) = (y - x)^3`` if ``x < y``, else 0 (20).
+
+:func:`cost_and_gradient` is the per-state kernel (numba); the input law calls it inside its
+own kernel, and :meth:`CostFunction.evaluate` runs it over a batch.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from snake_shape_ros.core import geometry
+from snake_shape_ros.core import geometry, model
 
 
 @dataclass(frozen=True)
@@ -34,10 +39,137 @@ class CostWeights:
         return cls(gains.a_l, gains.a_c, gains.a_s, gains.c_phi_rad, gains.d0_m)
 
 
+@njit(cache=True)
 def activation(x, y):
-    """``f(x, y)`` of (20) and its derivative with respect to ``x``."""
-    gap = np.maximum(np.asarray(y) - np.asarray(x), 0.0)
+    """``f(x, y)`` of (20) and its derivative with respect to ``x``, for scalars."""
+    gap = max(y - x, 0.0)
     return gap**3, -3.0 * gap**2
+
+
+@njit(cache=True)
+def cost_and_gradient(
+    phi, theta, centres, a, grounded, first_rear, pair_i, pair_j, weights, half_link_length, eta, jac_a, jac_c
+):
+    """V (19) of one state, and ``eta = dV/dphi`` (14) written into ``eta`` (n,).
+
+    Parameters
+    ----------
+    phi : numpy.ndarray, shape (n,)
+        Joint angles [rad].
+    theta, centres : numpy.ndarray, shapes (n + 1,) and (n + 1, 2)
+        Link yaws [rad] and centres [m] of the state.
+    a : numpy.ndarray, shape (n, 3)
+        ``A`` of (1).
+    grounded : numpy.ndarray of bool, shape (n,)
+        Rows of ``A_sigma``.
+    first_rear : int
+        0-based index of the first rear joint (n' for SCP n').
+    pair_i, pair_j : numpy.ndarray of int, shape (P,)
+        Centre pairs of ``V_c``.
+    weights : numpy.ndarray, shape (5,)
+        ``a_L, a_c, a_s, c_phi [rad], d_0 [m]``.
+    half_link_length : float
+        ``l`` [m].
+    eta, jac_a, jac_c : numpy.ndarray
+        Output (n,) and scratch space (n, 3, n) and (n + 1, 2, n).
+    """
+    n = phi.shape[0]
+    a_l, a_c, a_s, c_phi, d0 = weights[0], weights[1], weights[2], weights[3], weights[4]
+    eta[:] = 0.0
+    # V_L: f(c_phi, |phi_i|) of the rear joints; dV_L/dphi = 3 gap^2 sign(phi).
+    v_l = 0.0
+    for i in range(first_rear, n):
+        f_l, df_l = activation(c_phi, abs(phi[i]))
+        if f_l > 0.0:
+            v_l += f_l
+            # f(c_phi, y) with y = |phi|: df/dy = -df/dx.
+            eta[i] += a_l * -df_l * (1.0 if phi[i] > 0.0 else -1.0)
+
+    # V_c: f(d_ij, d_0) of the rear pairs; dV_c/dphi_k = sum_p f'_p u_p . (J_{i_p,k} - J_{j_p,k}).
+    v_c = 0.0
+    if a_c > 0.0:
+        jacobian_ready = False
+        for p in range(pair_i.shape[0]):
+            i = pair_i[p]
+            j = pair_j[p]
+            dx = centres[i, 0] - centres[j, 0]
+            dy = centres[i, 1] - centres[j, 1]
+            dist = math.sqrt(dx * dx + dy * dy)
+            f_c, df_c = activation(dist, d0)
+            if f_c <= 0.0:
+                continue
+            v_c += f_c
+            if not jacobian_ready:
+                model.fill_centre_jacobian(theta, half_link_length, jac_c)
+                jacobian_ready = True
+            scale = a_c * df_c / max(dist, 1e-12)
+            for k in range(n):
+                eta[k] += scale * (
+                    dx * (jac_c[i, 0, k] - jac_c[j, 0, k]) + dy * (jac_c[i, 1, k] - jac_c[j, 1, k])
+                )
+
+    # V_s = 1 / det(M), M = A^T D A; dV_s/dphi_k = -2 V_s tr(M^-1 A^T D dA_k).
+    gram = np.zeros((3, 3))
+    for r in range(n):
+        if grounded[r]:
+            for p in range(3):
+                for q in range(3):
+                    gram[p, q] += a[r, p] * a[r, q]
+    adj = np.empty((3, 3))
+    for p in range(3):
+        for q in range(3):
+            adj[q, p] = (
+                gram[(p + 1) % 3, (q + 1) % 3] * gram[(p + 2) % 3, (q + 2) % 3]
+                - gram[(p + 1) % 3, (q + 2) % 3] * gram[(p + 2) % 3, (q + 1) % 3]
+            )
+    det = gram[0, 0] * adj[0, 0] + gram[0, 1] * adj[1, 0] + gram[0, 2] * adj[2, 0]
+    v_s = 1.0 / max(det, 1e-12)
+    if a_s > 0.0:
+        if det <= 1e-12:
+            # Singular: the gradient of the regularised M + I keeps eta finite.
+            for p in range(3):
+                gram[p, p] += 1.0
+            inverse = np.linalg.inv(gram)
+        else:
+            inverse = adj / det
+        model.fill_constraint_jacobian_a(theta, half_link_length, jac_a)
+        for r in range(n):
+            if not grounded[r]:
+                continue
+            # row = a_r M^-1
+            row0 = a[r, 0] * inverse[0, 0] + a[r, 1] * inverse[1, 0] + a[r, 2] * inverse[2, 0]
+            row1 = a[r, 0] * inverse[0, 1] + a[r, 1] * inverse[1, 1] + a[r, 2] * inverse[2, 1]
+            row2 = a[r, 0] * inverse[0, 2] + a[r, 1] * inverse[1, 2] + a[r, 2] * inverse[2, 2]
+            for k in range(r + 1):
+                trace = row0 * jac_a[r, 0, k] + row1 * jac_a[r, 1, k] + row2 * jac_a[r, 2, k]
+                eta[k] += a_s * -2.0 * v_s * trace
+    return a_l * v_l + a_c * v_c + a_s * v_s
+
+
+@njit(cache=True)
+def _cost_batch(phi, theta, centres, a, grounded, first_rear, pair_i, pair_j, weights, half_link_length):
+    count, n = phi.shape
+    value = np.empty(count)
+    eta = np.empty((count, n))
+    jac_a = np.empty((n, 3, n))
+    jac_c = np.empty((n + 1, 2, n))
+    for k in range(count):
+        value[k] = cost_and_gradient(
+            phi[k],
+            theta[k],
+            centres[k],
+            a[k],
+            grounded[k],
+            first_rear,
+            pair_i,
+            pair_j,
+            weights,
+            half_link_length,
+            eta[k],
+            jac_a,
+            jac_c,
+        )
+    return value, eta
 
 
 class CostFunction:
@@ -59,10 +191,7 @@ class CostFunction:
         self.phase = phase
         self.rear = np.arange(model.n) >= phase  # joints n'+1..n (0-based index >= n')
         self.pair_i, self.pair_j = geometry.collision_pairs(model.n, first_rear=phase + 1)
-        # incidence[p, c] = +1 at c = i_p, -1 at c = j_p: sums pair forces onto link centres.
-        self.incidence = np.zeros((self.pair_i.size, model.n + 1))
-        self.incidence[np.arange(self.pair_i.size), self.pair_i] = 1.0
-        self.incidence[np.arange(self.pair_i.size), self.pair_j] = -1.0
+        self.weight_vector = np.array([weights.a_l, weights.a_c, weights.a_s, weights.c_phi, weights.d0])
 
     def evaluate(self, phi, theta, centres, a_matrix, grounded):
         """Cost and gradient.
@@ -87,44 +216,22 @@ class CostFunction:
         eta : numpy.ndarray, shape (M, n)
             ``dV/dphi`` (14).
         """
-        wts = self.weights
-        # V_L: joint limits of the rear joints.
-        f_l, df_l = activation(wts.c_phi, np.abs(phi))
-        v_l = np.where(self.rear, f_l, 0.0).sum(axis=-1)
-        # f(c_phi, y) with y = |phi|: df/dy = -df/dx, so dV_L/dphi = -df_l sign(phi).
-        g_l = np.where(self.rear, -df_l * np.sign(phi), 0.0)
+        grounded = np.asarray(grounded, dtype=np.bool_)
+        count = max(np.shape(phi)[0], grounded.shape[0])
 
-        # V_c: self-collision of the rear links.
-        v_c = np.zeros(phi.shape[0])
-        g_c = np.zeros_like(phi)
-        if self.pair_i.size and wts.a_c > 0.0:
-            delta = centres[:, self.pair_i, :] - centres[:, self.pair_j, :]  # (M, P, 2)
-            dist = np.linalg.norm(delta, axis=-1)
-            f_c, df_c = activation(dist, wts.d0)
-            v_c = f_c.sum(axis=-1)
-            if np.any(f_c > 0.0):
-                # dV_c/dphi_k = sum_p f'_p u_p . (J_{i_p,k} - J_{j_p,k}) = sum_c F_c . J_{c,k}
-                # with the per-centre force F = incidence^T (f' u).
-                unit = delta / np.maximum(dist, 1e-12)[..., None]
-                force = self.incidence.T @ (df_c[..., None] * unit)  # (M, n+1, 2)
-                jac = self.model.centre_jacobian(theta)  # (M, n+1, 2, n)
-                m = phi.shape[0]
-                g_c = (force.reshape(m, 1, -1) @ jac.reshape(m, -1, self.model.n))[:, 0, :]
+        def batch(x, tail):
+            return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (count,) + tail))
 
-        # V_s = 1 / det(A_sigma^T A_sigma); dV_s/dphi_k = -2 V_s tr(M^-1 A^T D dA_k).
-        weighted = a_matrix * grounded[..., None]
-        gram = weighted.transpose(0, 2, 1) @ a_matrix
-        det = np.linalg.det(gram)
-        safe_det = np.maximum(det, 1e-12)
-        v_s = 1.0 / safe_det
-        g_s = np.zeros_like(phi)
-        if wts.a_s > 0.0:
-            inv = np.linalg.inv(gram + np.eye(3) * (det <= 1e-12)[:, None, None])
-            w_rows = weighted @ inv  # D A M^-1
-            d_a = self.model.constraint_jacobian_a(theta)  # (M, n, 3, n)
-            trace = (w_rows[..., None, :] @ d_a)[..., 0, :].sum(axis=1)  # (M, n)
-            g_s = -2.0 * v_s[:, None] * trace
-
-        value = wts.a_l * v_l + wts.a_c * v_c + wts.a_s * v_s
-        eta = wts.a_l * g_l + wts.a_c * g_c + wts.a_s * g_s
-        return value, eta
+        n = self.model.n
+        return _cost_batch(
+            batch(phi, (n,)),
+            batch(theta, (n + 1,)),
+            batch(centres, (n + 1, 2)),
+            batch(a_matrix, (n, 3)),
+            np.ascontiguousarray(np.broadcast_to(grounded, (count, n))),
+            self.phase,
+            self.pair_i,
+            self.pair_j,
+            self.weight_vector,
+            self.model.l,
+        )

@@ -1,12 +1,52 @@
 """Planar geometry of the snake: link yaws, link centres, lateral wheel axes and self-distances.
 
-All functions accept leading batch axes ``...`` on their inputs.  See :mod:`snake_shape_ros.core`
-for the model convention.
+The public functions accept leading batch axes ``...`` on their inputs.  See
+:mod:`snake_shape_ros.core` for the model convention.  ``fill_link_yaws`` and
+``fill_link_centres`` are the one implementation of the chain, compiled with numba: the
+batched functions here, the input law, the mode selection's prediction and the plant's
+integration all call them.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def fill_link_yaws(theta0, phi, theta):
+    """Write ``theta_0 .. theta_n`` of one state into ``theta`` (n + 1,) [rad]; see :func:`link_yaws`."""
+    theta[0] = theta0
+    for i in range(phi.shape[0]):
+        theta[i + 1] = theta[i] + phi[i]
+
+
+@njit(cache=True)
+def fill_link_centres(x0, y0, theta, half_link_length, centres):
+    """Write ``p_0 .. p_n`` of one state into ``centres`` (n + 1, 2) [m]; see :func:`link_centres`."""
+    centres[0, 0] = x0
+    centres[0, 1] = y0
+    for i in range(1, theta.shape[0]):
+        centres[i, 0] = centres[i - 1, 0] - half_link_length * (math.cos(theta[i - 1]) + math.cos(theta[i]))
+        centres[i, 1] = centres[i - 1, 1] - half_link_length * (math.sin(theta[i - 1]) + math.sin(theta[i]))
+
+
+@njit(cache=True)
+def _link_yaws_batch(theta0, phi):
+    theta = np.empty((phi.shape[0], phi.shape[1] + 1))
+    for k in range(phi.shape[0]):
+        fill_link_yaws(theta0[k], phi[k], theta[k])
+    return theta
+
+
+@njit(cache=True)
+def _link_centres_batch(head_xy, theta, half_link_length):
+    centres = np.empty((theta.shape[0], theta.shape[1], 2))
+    for k in range(theta.shape[0]):
+        fill_link_centres(head_xy[k, 0], head_xy[k, 1], theta[k], half_link_length, centres[k])
+    return centres
 
 
 def link_yaws(theta0, phi) -> np.ndarray:
@@ -25,8 +65,16 @@ def link_yaws(theta0, phi) -> np.ndarray:
         ``theta_0 .. theta_n`` [rad]; ``theta_i`` is the yaw of link i + 1.
     """
     phi = np.asarray(phi, dtype=float)
-    theta0 = np.asarray(theta0, dtype=float)[..., None]
-    return np.concatenate([theta0, theta0 + np.cumsum(phi, axis=-1)], axis=-1)
+    theta0 = np.asarray(theta0, dtype=float)
+    n = phi.shape[-1]
+    batch = phi.shape[:-1]
+    if theta0.shape != batch:
+        batch = np.broadcast_shapes(theta0.shape, batch)
+        phi = np.broadcast_to(phi, batch + (n,))
+        theta0 = np.broadcast_to(theta0, batch)
+    flat_phi = np.ascontiguousarray(phi).reshape(-1, n)
+    flat_theta0 = np.ascontiguousarray(theta0).reshape(-1)
+    return _link_yaws_batch(flat_theta0, flat_phi).reshape(batch + (n + 1,))
 
 
 def link_centres(head_xy, theta, half_link_length: float) -> np.ndarray:
@@ -46,10 +94,18 @@ def link_centres(head_xy, theta, half_link_length: float) -> np.ndarray:
     numpy.ndarray, shape (..., n + 1, 2)
         ``p_0 .. p_n`` [m]; ``p_i`` (i >= 1) is also the centre of wheel pair i.
     """
-    e = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
-    steps = -half_link_length * (e[..., :-1, :] + e[..., 1:, :])
-    head_xy = np.asarray(head_xy, dtype=float)[..., None, :]
-    return np.concatenate([head_xy, head_xy + np.cumsum(steps, axis=-2)], axis=-2)
+    theta = np.asarray(theta, dtype=float)
+    head_xy = np.asarray(head_xy, dtype=float)
+    links = theta.shape[-1]
+    batch = theta.shape[:-1]
+    if head_xy.shape[:-1] != batch:
+        batch = np.broadcast_shapes(head_xy.shape[:-1], batch)
+        theta = np.broadcast_to(theta, batch + (links,))
+        head_xy = np.broadcast_to(head_xy, batch + (2,))
+    flat_theta = np.ascontiguousarray(theta).reshape(-1, links)
+    flat_head = np.ascontiguousarray(head_xy).reshape(-1, 2)
+    centres = _link_centres_batch(flat_head, flat_theta, float(half_link_length))
+    return centres.reshape(batch + (links, 2))
 
 
 def lateral_axes(theta) -> np.ndarray:
@@ -82,13 +138,27 @@ def collision_pairs(n: int, first_rear: int = 1) -> tuple[np.ndarray, np.ndarray
     return pairs[:, 0], pairs[:, 1]
 
 
+@njit(cache=True)
+def _min_self_distance_batch(centres):
+    count, links = centres.shape[0], centres.shape[1]
+    smallest = np.full(count, np.inf)
+    for k in range(count):
+        for i in range(3, links):
+            for j in range(i - 2):
+                dx = centres[k, i, 0] - centres[k, j, 0]
+                dy = centres[k, i, 1] - centres[k, j, 1]
+                smallest[k] = min(smallest[k], math.sqrt(dx * dx + dy * dy))
+    return smallest
+
+
 def min_self_distance(centres) -> np.ndarray:
-    """Smallest ``d_{i,j}`` over pairs with ``|i - j| >= 3`` [m], shape (...)."""
+    """Smallest ``d_{i,j}`` over the pairs of :func:`collision_pairs` (``|i - j| >= 3``) [m], shape (...).
+
+    ``inf`` when the body is too short to touch itself.
+    """
     centres = np.asarray(centres, dtype=float)
-    i, j = collision_pairs(centres.shape[-2] - 1, first_rear=3)
-    if i.size == 0:
-        return np.full(centres.shape[:-2], np.inf)
-    return np.linalg.norm(centres[..., i, :] - centres[..., j, :], axis=-1).min(axis=-1)
+    flat = np.ascontiguousarray(centres.reshape(-1, centres.shape[-2], 2))
+    return _min_self_distance_batch(flat).reshape(centres.shape[:-2])
 
 
 def wrap_angle(angle):

@@ -18,17 +18,27 @@ The projector is formed without a pseudo inverse: with ``D`` the 0/1 mask of the
 rows (grounded wheels and the SCP) and ``X = D B'~``, ``B~_sigma^+ B~_sigma = X^T G^-1 X`` with
 ``G = X X^T + (I - D)``, which is exact because ``B'~`` is invertible.
 
+Beyond the paper, ``null_space_rate_limit_rad_s`` bounds the null-space motion:
+``u_ker = -k_eta s P eta`` with ``s = min(1, r_max / (2 k'_eta |P eta|))``, so that
+``|u_ker| <= r_max k_eta / (2 k'_eta) <= r_max``.  Near a singular configuration ``eta`` of
+``V_s = 1 / det`` grows without bound (thousands), and even the small ``k_eta`` of the first
+sample after a switch would saturate ``u`` (30) and make it jump.  The direction of ``P eta`` is
+kept, and ``u_ker`` stays zero at the switching times.  0 turns the bound off.
+
 The controller calls this with a batch of one; the mode selection with one state per candidate.
+:func:`joint_input_batch` is the kernel (numba) that both run.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from snake_shape_ros.core import geometry
-from snake_shape_ros.core.cost import CostFunction, CostWeights
+from snake_shape_ros.core import geometry, model
+from snake_shape_ros.core.cost import CostFunction, CostWeights, cost_and_gradient
 
 
 @dataclass
@@ -62,15 +72,219 @@ class InputTerms:
     theta: np.ndarray
 
 
+@njit(cache=True)
+def _tracking_weight(margin, k0):
+    margin = min(max(margin, 0.0), k0)
+    return 0.5 * (1.0 - math.cos(math.pi * margin / k0))
+
+
 def tracking_weight(margin, k0: float) -> np.ndarray:
     """``k_t(Phi)`` of (28): ``(1 - cos(pi Phi / k0)) / 2`` below ``k0``, else 1 (Phi clamped at 0)."""
-    margin = np.clip(np.asarray(margin, dtype=float), 0.0, k0)
-    return 0.5 * (1.0 - np.cos(np.pi * margin / k0))
+    margin = np.asarray(margin, dtype=float)
+    return np.vectorize(_tracking_weight, otypes=[float])(margin, float(k0))
 
 
 def null_space_gain(time_in_period: float, period: float, k_eta_max: float) -> float:
     """``k_eta`` of (16): ``(1 - cos(2 pi t / Delta T)) k'_eta``, zero at every switching time."""
     return (1.0 - np.cos(2.0 * np.pi * time_in_period / period)) * k_eta_max
+
+
+@njit(cache=True)
+def _solve_spd(gram, rhs, size):
+    """Solve ``gram[:size, :size] x = rhs[:size]`` in place by Cholesky (``gram`` is overwritten)."""
+    for j in range(size):
+        pivot = gram[j, j]
+        for k in range(j):
+            pivot -= gram[j, k] * gram[j, k]
+        pivot = math.sqrt(pivot)
+        gram[j, j] = pivot
+        for i in range(j + 1, size):
+            value = gram[i, j]
+            for k in range(j):
+                value -= gram[i, k] * gram[j, k]
+            gram[i, j] = value / pivot
+    for i in range(size):
+        value = rhs[i]
+        for k in range(i):
+            value -= gram[i, k] * rhs[k]
+        rhs[i] = value / gram[i, i]
+    for i in range(size - 1, -1, -1):
+        value = rhs[i]
+        for k in range(i + 1, size):
+            value -= gram[k, i] * rhs[k]
+        rhs[i] = value / gram[i, i]
+
+
+@njit(cache=True)
+def joint_input_batch(
+    w,
+    phi,
+    lifted,
+    w_d,
+    scp_ref,
+    scp_rate,
+    k_eta,
+    scp,
+    settings,
+    weights,
+    pair_i,
+    pair_j,
+    half_link_length,
+    u,
+    head_rate,
+    value,
+    margin,
+    k_t,
+    centres,
+    theta,
+):
+    """(9)-(11), (27)-(30) for M states; the outputs are written in place.
+
+    Parameters
+    ----------
+    w, phi, lifted : numpy.ndarray, shapes (M, 3), (M, n), (M, n)
+        Head poses [m, m, rad], joint angles [rad], lift patterns.
+    w_d : numpy.ndarray, shape (3,)
+        Desired head pose.
+    scp_ref, scp_rate : numpy.ndarray, shape (M,)
+        The SCP's desired angle [rad] and rate [rad/s].
+    k_eta : float
+        Null-space gain (16).
+    scp : int
+        0-based SCP joint; joints ``scp + 1 ..`` are the rear joints.
+    settings : numpy.ndarray, shape (12,)
+        ``phi_limit, k0, K'_x, K'_y, K'_theta, K'_scp, deadband_x, deadband_y, deadband_theta,
+        u_limit, k'_eta, r_max``.
+    weights, pair_i, pair_j, half_link_length
+        The cost (see :func:`cost_and_gradient`).
+    u, head_rate, value, margin, k_t, centres, theta : numpy.ndarray
+        Outputs, shapes (M, n), (M, 3), (M,), (M,), (M,), (M, n + 1, 2), (M, n + 1).
+    """
+    count, n = phi.shape
+    phi_limit, k0 = settings[0], settings[1]
+    u_limit, k_eta_max, rate_max = settings[9], settings[10], settings[11]
+    a = np.empty((n, 3))
+    b = np.empty((n, n))
+    eta = np.empty(n)
+    jac_a = np.empty((n, 3, n))
+    jac_c = np.empty((n + 1, 2, n))
+    rows = np.empty(n, dtype=np.int64)
+    gram = np.empty((n, n))
+    x_eta = np.empty(n)
+    e_w = np.empty(3)
+    rhs = np.empty(n)
+    grounded = np.empty(n, dtype=np.bool_)
+    for s in range(count):
+        th = theta[s]
+        geometry.fill_link_yaws(w[s, 2], phi[s], th)
+        geometry.fill_link_centres(w[s, 0], w[s, 1], th, half_link_length, centres[s])
+        model.fill_constraint_matrices(th, half_link_length, a, b)
+
+        # Phi (26) and k_t (28).
+        phi_margin = np.inf
+        for i in range(scp + 1, n):
+            phi_margin = min(phi_margin, phi_limit - abs(phi[s, i]))
+        margin[s] = phi_margin
+        weight = _tracking_weight(phi_margin, k0)
+        k_t[s] = weight
+
+        # Desired velocity of the controlled variable, (10) with K_sigma = k_t K' (27).
+        for p in range(3):
+            e_w[p] = w[s, p] - w_d[p]
+        e_w[2] = e_w[2] - 2.0 * math.pi * math.floor((e_w[2] + math.pi) / (2.0 * math.pi))
+        for p in range(3):
+            # Dead zone (zero inside, linear outside, so continuous): on a real body, correcting
+            # sub-millimetre head errors would move the joints ahead of the SCP off their targets.
+            band = settings[6 + p]
+            error = e_w[p] - min(max(e_w[p], -band), band)
+            head_rate[s, p] = -weight * settings[2 + p] * error
+        v_scp = weight * (scp_rate[s] - settings[5] * (phi[s, scp] - scp_ref[s]))
+
+        # Full model (7): B'~ is B with the SCP's row replaced by C = e_scp; it stays lower
+        # triangular with a non-zero diagonal, so forward substitution solves (10).
+        for r in range(n):
+            b[scp, r] = 0.0
+        b[scp, scp] = 1.0
+        for r in range(n):
+            rhs[r] = a[r, 0] * head_rate[s, 0] + a[r, 1] * head_rate[s, 1] + a[r, 2] * head_rate[s, 2]
+        rhs[scp] = v_scp
+        for r in range(n):
+            total = rhs[r]
+            for j in range(r):
+                total -= b[r, j] * u[s, j]
+            u[s, r] = total / b[r, r]
+
+        for r in range(n):
+            grounded[r] = not lifted[s, r]
+        value[s] = cost_and_gradient(
+            phi[s],
+            th,
+            centres[s],
+            a,
+            grounded,
+            scp + 1,
+            pair_i,
+            pair_j,
+            weights,
+            half_link_length,
+            eta,
+            jac_a,
+            jac_c,
+        )
+        if k_eta > 0.0:
+            # u_ker (11): eta minus its part in the row space of the constrained rows
+            # X = D B'~ (grounded wheels and the SCP), X^T (X X^T)^-1 X eta.
+            size = 0
+            for r in range(n):
+                if grounded[r] or r == scp:
+                    rows[size] = r
+                    size += 1
+            for p in range(size):
+                row_p = rows[p]
+                total = 0.0
+                for j in range(row_p + 1):
+                    total += b[row_p, j] * eta[j]
+                x_eta[p] = total
+                for q in range(p + 1):
+                    row_q = rows[q]
+                    dot = 0.0
+                    for j in range(min(row_p, row_q) + 1):
+                        dot += b[row_p, j] * b[row_q, j]
+                    gram[p, q] = dot
+                    gram[q, p] = dot
+            _solve_spd(gram, x_eta, size)
+            for j in range(n):
+                eta_j = eta[j]
+                for p in range(size):
+                    eta_j -= b[rows[p], j] * x_eta[p]
+                eta[j] = eta_j
+            scale = 1.0
+            if rate_max > 0.0 and k_eta_max > 0.0:
+                norm = math.sqrt(np.sum(eta * eta))
+                if 2.0 * k_eta_max * norm > rate_max:
+                    scale = rate_max / (2.0 * k_eta_max * norm)
+            for j in range(n):
+                u[s, j] -= k_eta * scale * eta[j]
+
+        # (29)-(30): one factor for the whole input keeps A w_dot = B u.
+        peak = 0.0
+        for j in range(n):
+            peak = max(peak, abs(u[s, j]))
+        k_u = u_limit / max(peak, 1e-12) if peak > u_limit else 1.0
+        for j in range(n):
+            u[s, j] *= k_u
+        for p in range(3):
+            head_rate[s, p] *= k_u
+
+
+def _per_state(value, count: int) -> np.ndarray:
+    """Return a scalar or an (M,) array as a contiguous (M,) float array."""
+    value = np.asarray(value, dtype=float)
+    if value.shape == (count,):
+        return np.ascontiguousarray(value)
+    return (
+        np.full(count, value) if value.ndim == 0 else np.ascontiguousarray(np.broadcast_to(value, (count,)))
+    )
 
 
 class JointInput:
@@ -99,9 +313,19 @@ class JointInput:
         self.k_scp = float(gains.k_gains[3])
         self.deadband = np.array([gains.head_deadband_m, gains.head_deadband_m, gains.head_deadband_rad])
         self.cost = CostFunction(model, CostWeights.from_params(gains), phase)
-        self.rear = np.arange(model.n) >= phase
-        self._scp_row = np.zeros(model.n)
-        self._scp_row[self.scp] = 1.0
+        self._settings = np.array(
+            [
+                phi_limit,
+                self.k0,
+                *self.k_head,
+                self.k_scp,
+                *self.deadband,
+                self.u_limit,
+                gains.k_eta,
+                gains.null_space_rate_limit_rad_s,
+            ],
+            dtype=float,
+        )
 
     def __call__(self, w, phi, lifted, w_d, scp_ref, scp_rate, k_eta: float) -> InputTerms:
         """Evaluate (9)-(11), (27)-(30) for a batch of states.
@@ -122,53 +346,44 @@ class JointInput:
         k_eta : float
             Null-space gain (16) at this time.
         """
-        theta = geometry.link_yaws(w[:, 2], phi)
-        centres = geometry.link_centres(w[:, :2], theta, self.model.l)
-        a, b = self.model.constraint_matrices_from_yaws(theta)
-
-        if self.rear.any():
-            margin = (self.phi_limit - np.abs(phi[:, self.rear])).min(axis=-1)
-        else:
-            margin = np.full(phi.shape[0], np.inf)
-        k_t = tracking_weight(margin, self.k0)
-
-        # Desired velocity of the controlled variable, (10) with K_sigma = k_t K' (27).
-        e_w = w - w_d
-        e_w[:, 2] = geometry.wrap_angle(e_w[:, 2])
-        # Dead zone (zero inside, linear outside, so continuous): on a real body, correcting
-        # sub-millimetre head errors would move the joints ahead of the SCP off their targets.
-        e_w = e_w - np.clip(e_w, -self.deadband, self.deadband)
-        v_head = -k_t[:, None] * self.k_head * e_w
-        v_scp = k_t * (scp_rate - self.k_scp * (phi[:, self.scp] - scp_ref))
-
-        # Full model (7): B'~ is B with the SCP's row replaced by C.
-        b_full = b.copy()
-        b_full[:, self.scp, :] = self._scp_row
-        rhs = (a @ v_head[..., None])[..., 0]
-        rhs[:, self.scp] = v_scp
-        u_t = np.linalg.solve(b_full, rhs[..., None])[..., 0]
-
-        grounded = ~lifted
-        value, eta = self.cost.evaluate(phi, theta, centres, a, grounded)
-        u_ker = np.zeros_like(u_t)
-        if k_eta > 0.0:
-            constrained = grounded.copy()
-            constrained[:, self.scp] = True
-            x = b_full * constrained[..., None]
-            gram = x @ x.transpose(0, 2, 1) + np.eye(self.model.n) * (~constrained)[:, None, :]
-            x_eta = x @ eta[..., None]
-            row_space = (x.transpose(0, 2, 1) @ np.linalg.solve(gram, x_eta))[..., 0]
-            u_ker = -k_eta * (eta - row_space)
-
-        u = u_t + u_ker
-        peak = np.abs(u).max(axis=-1)
-        k_u = np.where(peak > self.u_limit, self.u_limit / np.maximum(peak, 1e-12), 1.0)
-        return InputTerms(
-            u=u * k_u[:, None],
-            head_rate=v_head * k_u[:, None],
-            value=value,
-            margin=margin,
-            k_t=k_t,
-            centres=centres,
-            theta=theta,
+        w = np.ascontiguousarray(w, dtype=float)
+        phi = np.ascontiguousarray(phi, dtype=float)
+        count, n = phi.shape
+        lifted = np.asarray(lifted, dtype=np.bool_)
+        if lifted.shape != (count, n):
+            lifted = np.broadcast_to(lifted, (count, n))
+        lifted = np.ascontiguousarray(lifted)
+        scp_ref = _per_state(scp_ref, count)
+        scp_rate = _per_state(scp_rate, count)
+        terms = InputTerms(
+            u=np.empty((count, n)),
+            head_rate=np.empty((count, 3)),
+            value=np.empty(count),
+            margin=np.empty(count),
+            k_t=np.empty(count),
+            centres=np.empty((count, n + 1, 2)),
+            theta=np.empty((count, n + 1)),
         )
+        joint_input_batch(
+            w,
+            phi,
+            lifted,
+            np.asarray(w_d, dtype=float),
+            scp_ref,
+            scp_rate,
+            float(k_eta),
+            self.scp,
+            self._settings,
+            self.cost.weight_vector,
+            self.cost.pair_i,
+            self.cost.pair_j,
+            self.model.l,
+            terms.u,
+            terms.head_rate,
+            terms.value,
+            terms.margin,
+            terms.k_t,
+            terms.centres,
+            terms.theta,
+        )
+        return terms

@@ -2,14 +2,202 @@
 
 This is the one implementation of the kinematics: the kinematic simulator integrates it, the
 controller's input and the mode selection's prediction are built on it, and the nodes call it
-for markers and validation.
+for markers and validation.  The per-state kernels (``fill_*``, :func:`head_motion`,
+:func:`integrate_rk4`) are compiled with numba, because the plant, the input law and the
+prediction call them thousands of times per second on arrays of n = 8; :class:`SnakeModel`
+wraps them for batches of states.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from snake_shape_ros.core import geometry
+
+
+@njit(cache=True)
+def fill_constraint_matrices(theta, half_link_length, a, b):
+    """Write ``A`` (n, 3) and ``B`` (n, n) of (1) for one state.
+
+    See :meth:`SnakeModel.constraint_matrices_from_yaws` for the formulas.
+    """
+    n = theta.shape[0] - 1
+    for r in range(1, n + 1):
+        th_r = theta[r]
+        a[r - 1, 0] = -math.sin(th_r)
+        a[r - 1, 1] = math.cos(th_r)
+        # tail = sum_{m=j}^{r-1} cos(th_r - th_m), built from j = r down to 1.
+        tail = 0.0
+        for j in range(r, 0, -1):
+            if j < r:
+                tail += math.cos(th_r - theta[j])
+            b[r - 1, j - 1] = half_link_length * (2.0 * tail + 1.0)
+        for j in range(r + 1, n + 1):
+            b[r - 1, j - 1] = 0.0
+        a[r - 1, 2] = -half_link_length * (math.cos(th_r - theta[0]) + 2.0 * tail + 1.0)
+
+
+@njit(cache=True)
+def fill_constraint_jacobian_a(theta, half_link_length, jac):
+    """Write ``dA / dphi`` (n, 3, n) of one state; see :meth:`SnakeModel.constraint_jacobian_a`."""
+    n = theta.shape[0] - 1
+    jac[:] = 0.0
+    for r in range(1, n + 1):
+        th_r = theta[r]
+        cos_r = math.cos(th_r)
+        sin_r = math.sin(th_r)
+        # d_theta[k] = l (sin(th_r - th_0) + 2 sum_{m=1}^{k-1} sin(th_r - th_m)) for k <= r.
+        partial = math.sin(th_r - theta[0])
+        for k in range(1, r + 1):
+            if k > 1:
+                partial += 2.0 * math.sin(th_r - theta[k - 1])
+            jac[r - 1, 0, k - 1] = -cos_r
+            jac[r - 1, 1, k - 1] = -sin_r
+            jac[r - 1, 2, k - 1] = half_link_length * partial
+
+
+@njit(cache=True)
+def fill_centre_jacobian(theta, half_link_length, jac):
+    """Write ``dp_i / dphi_k`` (n + 1, 2, n) of one state; see :meth:`SnakeModel.centre_jacobian`."""
+    links = theta.shape[0]
+    jac[:] = 0.0
+    for i in range(1, links):
+        # Walk k from i down to 1: span = sum_{m=k}^{i-1} n_m with n_m = (-sin th_m, cos th_m).
+        span_x = 0.0
+        span_y = 0.0
+        normal_x = -math.sin(theta[i])
+        normal_y = math.cos(theta[i])
+        for k in range(i, 0, -1):
+            if k < i:
+                span_x -= math.sin(theta[k])
+                span_y += math.cos(theta[k])
+            jac[i, 0, k - 1] = -half_link_length * (2.0 * span_x + normal_x)
+            jac[i, 1, k - 1] = -half_link_length * (2.0 * span_y + normal_y)
+
+
+@njit(cache=True)
+def head_motion(theta, half_link_length, u, grounded, a, b):
+    """Head velocity and largest grounded lateral slip of one state; see :meth:`SnakeModel.head_velocity`.
+
+    ``a`` (n, 3) and ``b`` (n, n) are scratch space.  Returns ``(w_dot (3,), slip [m/s])``.
+    """
+    n = u.shape[0]
+    fill_constraint_matrices(theta, half_link_length, a, b)
+    lateral = b @ u
+    count = 0
+    normal = np.zeros((3, 3))
+    moment = np.zeros(3)
+    for r in range(n):
+        if grounded[r]:
+            count += 1
+            for p in range(3):
+                moment[p] += a[r, p] * lateral[r]
+                for q in range(3):
+                    normal[p, q] += a[r, p] * a[r, q]
+    w_dot = np.zeros(3)
+    if count == 0:
+        return w_dot, 0.0
+    # The normal equations are 3x3: closed form (adjugate); the minimum-norm least-squares
+    # solution with fewer than 3 grounded wheels or in a singular configuration.
+    adj = np.empty((3, 3))
+    for p in range(3):
+        p1 = (p + 1) % 3
+        p2 = (p + 2) % 3
+        for q in range(3):
+            q1 = (q + 1) % 3
+            q2 = (q + 2) % 3
+            adj[q, p] = normal[p1, q1] * normal[p2, q2] - normal[p1, q2] * normal[p2, q1]
+    det = normal[0, 0] * adj[0, 0] + normal[0, 1] * adj[1, 0] + normal[0, 2] * adj[2, 0]
+    if count >= 3 and abs(det) > 1e-10:
+        for p in range(3):
+            w_dot[p] = (adj[p, 0] * moment[0] + adj[p, 1] * moment[1] + adj[p, 2] * moment[2]) / det
+    else:
+        rows = np.empty((count, 3))
+        rhs = np.empty(count)
+        k = 0
+        for r in range(n):
+            if grounded[r]:
+                rows[k] = a[r]
+                rhs[k] = lateral[r]
+                k += 1
+        w_dot[:] = np.linalg.lstsq(rows, rhs, rcond=-1.0)[0]
+    slip = 0.0
+    for r in range(n):
+        if grounded[r]:
+            residual = abs(a[r, 0] * w_dot[0] + a[r, 1] * w_dot[1] + a[r, 2] * w_dot[2] - lateral[r])
+            slip = max(slip, residual)
+    return w_dot, slip
+
+
+@njit(cache=True)
+def _head_motion_at(w, phi, half_link_length, u, grounded, theta, a, b):
+    geometry.fill_link_yaws(w[2], phi, theta)
+    return head_motion(theta, half_link_length, u, grounded, a, b)
+
+
+@njit(cache=True)
+def integrate_rk4(w, phi, u, grounded, half_link_length, duration, substeps):
+    """Integrate (2) over ``duration`` [s] with ``u`` held: ``substeps`` RK4 steps of one state.
+
+    Returns ``(w_end (3,), phi_end (n,), slip)``, the slip [m/s] being the largest grounded
+    lateral velocity at any RK4 stage; see :meth:`SnakeModel.integrate_with_slip`.
+    """
+    n = phi.shape[0]
+    theta = np.empty(n + 1)
+    a = np.empty((n, 3))
+    b = np.empty((n, n))
+    w = w.copy()
+    phi = phi.copy()
+    h = duration / substeps
+    slip = 0.0
+    for _ in range(substeps):
+        k1, s1 = _head_motion_at(w, phi, half_link_length, u, grounded, theta, a, b)
+        mid = phi + 0.5 * h * u
+        k2, s2 = _head_motion_at(w + 0.5 * h * k1, mid, half_link_length, u, grounded, theta, a, b)
+        k3, s3 = _head_motion_at(w + 0.5 * h * k2, mid, half_link_length, u, grounded, theta, a, b)
+        end = phi + h * u
+        k4, s4 = _head_motion_at(w + h * k3, end, half_link_length, u, grounded, theta, a, b)
+        w = w + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        phi = end
+        slip = max(slip, s1, s2, s3, s4)
+    return w, phi, slip
+
+
+@njit(cache=True)
+def _constraint_matrices_batch(theta, half_link_length):
+    count, links = theta.shape
+    a = np.empty((count, links - 1, 3))
+    b = np.empty((count, links - 1, links - 1))
+    for k in range(count):
+        fill_constraint_matrices(theta[k], half_link_length, a[k], b[k])
+    return a, b
+
+
+@njit(cache=True)
+def _constraint_jacobian_a_batch(theta, half_link_length):
+    count, links = theta.shape
+    jac = np.empty((count, links - 1, 3, links - 1))
+    for k in range(count):
+        fill_constraint_jacobian_a(theta[k], half_link_length, jac[k])
+    return jac
+
+
+@njit(cache=True)
+def _centre_jacobian_batch(theta, half_link_length):
+    count, links = theta.shape
+    jac = np.empty((count, links, 2, links - 1))
+    for k in range(count):
+        fill_centre_jacobian(theta[k], half_link_length, jac[k])
+    return jac
+
+
+def _flat_yaws(theta) -> tuple[np.ndarray, tuple]:
+    """``theta`` (..., n + 1) as a contiguous (M, n + 1) array, and its batch shape."""
+    theta = np.asarray(theta, dtype=float)
+    return np.ascontiguousarray(theta.reshape(-1, theta.shape[-1])), theta.shape[:-1]
 
 
 class SnakeModel:
@@ -28,13 +216,6 @@ class SnakeModel:
             raise ValueError('the snake needs at least one yaw joint')
         self.n = int(n)
         self.l = float(half_link_length)
-        # Masks used to build A and B with cumulative sums (rows r = wheel 1..n).
-        r = np.arange(1, self.n + 1)[:, None]
-        m = np.arange(self.n + 1)[None, :]
-        self._below = (m >= 1) & (m < r)  # 1 <= m <= r - 1
-        self._lower = np.arange(1, self.n + 1)[None, :] <= r  # column j <= row r
-        # tail[r, j] = sum_{m >= j} inner[r, m] as one matmul: _suffix[m, j] = (m >= j).
-        self._suffix = np.tril(np.ones((self.n, self.n)))
 
     @classmethod
     def from_params(cls, robot) -> SnakeModel:
@@ -72,16 +253,9 @@ class SnakeModel:
         B : numpy.ndarray, shape (..., n, n)
             [m]; lower triangular with ``l`` on the diagonal, so it is always invertible.
         """
-        theta = np.asarray(theta, dtype=float)
-        th_r = theta[..., 1:, None]  # (..., n, 1)
-        cos_rm = np.cos(th_r - theta[..., None, :])  # (..., n, n + 1), m = 0..n
-        inner = np.where(self._below, cos_rm, 0.0)  # keep 1 <= m <= r - 1
-        # tail[r, j] = sum_{m=j}^{r-1} c_rm for j = 1..n (inner is zero for m >= r).
-        tail = inner[..., 1:] @ self._suffix
-        b = self.l * np.where(self._lower, 2.0 * tail + 1.0, 0.0)
-        a_theta = -self.l * (cos_rm[..., 0] + 2.0 * inner.sum(axis=-1) + 1.0)
-        a = np.stack([-np.sin(theta[..., 1:]), np.cos(theta[..., 1:]), a_theta], axis=-1)
-        return a, b
+        flat, batch = _flat_yaws(theta)
+        a, b = _constraint_matrices_batch(flat, self.l)
+        return a.reshape(batch + (self.n, 3)), b.reshape(batch + (self.n, self.n))
 
     def constraint_matrices(self, w, phi) -> tuple[np.ndarray, np.ndarray]:
         """Return ``A`` (..., n, 3) and ``B`` (..., n, n) of (1) at the state ``(w, phi)``."""
@@ -92,36 +266,16 @@ class SnakeModel:
 
         Used for the gradient of the singularity cost ``V_s`` of (19).
         """
-        theta = np.asarray(theta, dtype=float)
-        th_r = theta[..., 1:, None]
-        sin_rm = np.sin(th_r - theta[..., None, :])  # (..., n, n + 1)
-        k = np.arange(1, self.n + 1)
-        upto = k[None, :] <= np.arange(1, self.n + 1)[:, None]  # [r, k]: k <= r
-        # q[r, k] = sum_{m=1}^{k-1} sin(th_r - th_m)
-        partial = np.cumsum(sin_rm[..., 1:], axis=-1)  # sum_{m=1}^{k}
-        q = np.concatenate([np.zeros_like(partial[..., :1]), partial[..., :-1]], axis=-1)
-        d_theta = self.l * (sin_rm[..., :1] + 2.0 * q)
-        d_x = -np.cos(theta[..., 1:, None]) * np.ones(self.n)
-        d_y = -np.sin(theta[..., 1:, None]) * np.ones(self.n)
-        jac = np.stack([d_x, d_y, d_theta], axis=-2)  # (..., n, 3, n)
-        return np.where(upto[:, None, :], jac, 0.0)
+        flat, batch = _flat_yaws(theta)
+        return _constraint_jacobian_a_batch(flat, self.l).reshape(batch + (self.n, 3, self.n))
 
     def centre_jacobian(self, theta) -> np.ndarray:
         """``dp_i / dphi_k`` with the head held: shape (..., n + 1, 2, n) [m/rad].
 
         ``dp_i/dphi_k = -l (2 sum_{m=k}^{i-1} n_m + n_i)`` for ``k <= i``, zero otherwise.
         """
-        normals = geometry.lateral_axes(theta)  # (..., n + 1, 2)
-        cums = np.cumsum(normals, axis=-2)  # sum_{m=0}^{i}
-        i = np.arange(self.n + 1)[:, None]
-        k = np.arange(1, self.n + 1)[None, :]
-        # sum_{m=k}^{i-1} n_m = cums[i-1] - cums[k-1]
-        prev_i = cums[..., np.maximum(i - 1, 0)[:, 0], :]  # (..., n + 1, 2)
-        prev_k = cums[..., k[0] - 1, :]  # (..., n, 2)
-        span = prev_i[..., :, None, :] - prev_k[..., None, :, :]  # (..., n+1, n, 2)
-        jac = -self.l * (2.0 * span + normals[..., :, None, :])
-        jac = np.where((k <= i)[..., None], jac, 0.0)
-        return np.swapaxes(jac, -1, -2)
+        flat, batch = _flat_yaws(theta)
+        return _centre_jacobian_batch(flat, self.l).reshape(batch + (self.n + 1, 2, self.n))
 
     # ------------------------------------------------------------------ motion
     def head_velocity(self, w, phi, u, grounded) -> np.ndarray:
@@ -151,23 +305,12 @@ class SnakeModel:
 
     def _motion(self, w, phi, u, grounded) -> tuple[np.ndarray, float]:
         """Head velocity (see :meth:`head_velocity`) and the largest grounded lateral slip [m/s]."""
-        a, b = self.constraint_matrices(w, phi)
-        rows = np.asarray(grounded, dtype=bool)
-        if not rows.any():
-            return np.zeros(3), 0.0
-        a_g = a[rows]
-        lateral = b[rows] @ np.asarray(u, dtype=float)
-        normal = a_g.T @ a_g
-        # The normal equations are 3x3: solve them in closed form (adjugate), which is far
-        # cheaper than a LAPACK call at this size; fall back to the minimum-norm solution with
-        # fewer than 3 grounded wheels or in a singular configuration.
-        adjugate = np.cross(normal[[1, 2, 0]], normal[[2, 0, 1]])
-        det = float(normal[0] @ adjugate[0])
-        if rows.sum() >= 3 and abs(det) > 1e-10:
-            w_dot = adjugate @ (a_g.T @ lateral) / det
-        else:
-            w_dot = np.linalg.lstsq(a_g, lateral, rcond=None)[0]
-        return w_dot, float(np.abs(a_g @ w_dot - lateral).max())
+        theta = self.link_yaws(w, phi)
+        a = np.empty((self.n, 3))
+        b = np.empty((self.n, self.n))
+        grounded = np.ascontiguousarray(grounded, dtype=np.bool_)
+        w_dot, slip = head_motion(theta, self.l, np.asarray(u, dtype=float), grounded, a, b)
+        return w_dot, float(slip)
 
     def lateral_slip(self, w, phi, w_dot, u) -> np.ndarray:
         """Lateral velocity of every wheel, ``A w_dot - B u`` [m/s], shape (n,)."""
@@ -205,17 +348,13 @@ class SnakeModel:
         The slip is taken at every RK4 stage (start, middle and end of each step), so it covers
         the whole hold interval, not only the sample instant.
         """
-        w = np.array(w, dtype=float)
-        phi = np.array(phi, dtype=float)
-        u = np.asarray(u, dtype=float)
-        h = duration / substeps
-        slip = 0.0
-        for _ in range(substeps):
-            k1, s1 = self._motion(w, phi, u, grounded)
-            k2, s2 = self._motion(w + 0.5 * h * k1, phi + 0.5 * h * u, u, grounded)
-            k3, s3 = self._motion(w + 0.5 * h * k2, phi + 0.5 * h * u, u, grounded)
-            k4, s4 = self._motion(w + h * k3, phi + h * u, u, grounded)
-            w = w + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            phi = phi + h * u
-            slip = max(slip, s1, s2, s3, s4)
-        return w, phi, slip
+        w_end, phi_end, slip = integrate_rk4(
+            np.array(w, dtype=float),
+            np.array(phi, dtype=float),
+            np.array(u, dtype=float),
+            np.ascontiguousarray(grounded, dtype=np.bool_),
+            self.l,
+            float(duration),
+            int(substeps),
+        )
+        return w_end, phi_end, float(slip)

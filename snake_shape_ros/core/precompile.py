@@ -1,0 +1,64 @@
+"""Compile the core's numba kernels into their on-disk cache, once, before they are needed.
+
+Usage::
+
+    python -m snake_shape_ros.core.precompile
+
+The kernels are compiled on first use and cached beside their modules (``cache=True``); the
+first compile takes several seconds.  ``make setup`` and the test session run this, so that a
+node started by a test or by the demo loads the kernels in well under a second instead of
+compiling them while its peers wait.  It runs one short shape change on the kinematic plant,
+which calls every kernel with the argument types the controller, the mode selection and the
+plant use.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+
+def precompile() -> float:
+    """Run every kernel once; return the wall time [s] it took."""
+    from snake_shape_ros import params
+    from snake_shape_ros.core import geometry
+    from snake_shape_ros.core.controller import ShapeController
+    from snake_shape_ros.core.cost import CostFunction, CostWeights
+    from snake_shape_ros.core.simulator import simulate
+
+    started = time.perf_counter()
+    robot = params.load_robot()
+    gains = params.load_profile('simulation')
+    controller = ShapeController(robot, gains)
+    model = controller.model
+    start = np.full(robot.n_joints, 0.3)
+    target = start + np.where(np.arange(robot.n_joints) % 2 == 0, 0.01, -0.01)
+    simulate(controller, start, target, record=False)
+    # What the shape change may not reach: the cost and Jacobian wrappers, the slip model.
+    w = np.array(gains.head_pose, dtype=float)
+    theta = model.link_yaws(w, start)
+    a, _ = model.constraint_matrices(w, start)
+    CostFunction(model, CostWeights.from_params(gains), 1).evaluate(
+        start[None],
+        theta[None],
+        model.link_centres(w, start)[None],
+        a[None],
+        np.ones((1, robot.n_joints), bool),
+    )
+    model.constraint_jacobian_a(theta)
+    model.centre_jacobian(theta)
+    model.head_velocity(w, start, np.ones(robot.n_joints), np.ones(robot.n_joints, bool))
+    geometry.min_self_distance(model.link_centres(w, start))
+    return time.perf_counter() - started
+
+
+def main(args=None) -> int:
+    """Compile and say how long it took."""
+    print(f'numba kernels ready in {precompile():.1f} s', file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,99 @@
+"""Print the README's parameter tables from the dataclasses and the YAML profiles.
+
+Usage::
+
+    python -m snake_shape_ros.tools.parameter_tables
+
+The README's tables of ``config/robot.yaml`` and of the two gain profiles are this output, so a
+test can tell when one of them has gone stale.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from snake_shape_ros import params
+
+
+def _number(value) -> str:
+    return f'{value:g}' if isinstance(value, float) else str(value)
+
+
+def _value(value) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, list):
+        return '[' + ', '.join(_number(v) for v in value) + ']'
+    return _number(value)
+
+
+def _type(value) -> str:
+    if isinstance(value, bool):
+        return 'bool'
+    if isinstance(value, int):
+        return 'int'
+    if isinstance(value, float):
+        return 'double'
+    if isinstance(value, list):
+        return 'double[]'
+    return 'string'
+
+
+def _range(f: dataclasses.Field, value) -> str:
+    meta = f.metadata
+    if meta.get('choices'):
+        return ' \\| '.join(meta['choices'])
+    if meta.get('low') is None:
+        return '–'
+    text = f'[{_number(float(meta["low"]))}, {_number(float(meta["high"]))}]'
+    return text + ' each' if isinstance(value, list) else text
+
+
+def _text(description: str) -> str:
+    """Escape a description for a table cell: a bare ``|`` would end the cell."""
+    return description.replace('|', '\\|')
+
+
+def _names(names: list) -> str:
+    return f'{len(names)} names: `{names[0]}` … `{names[-1]}`'
+
+
+def robot_table() -> list[str]:
+    """Rows of the robot.yaml table: field, value in the shipped file, range, description."""
+    robot = params.load_robot()
+    rows = ['| Field | Default | Range | Description |', '|---|---|---|---|']
+    for f in dataclasses.fields(robot):
+        value = getattr(robot, f.name)
+        shown = _names(value) if f.name.endswith('_names') else _value(value)
+        rows.append(f'| `{f.name}` | {shown} | {_range(f, value)} | {_text(f.metadata["description"])} |')
+    return rows
+
+
+def profile_table() -> list[str]:
+    """Rows of the profile table: field, type, both profiles' values, range, description."""
+    profiles = {name: params.load_profile(name) for name in ('simulation', 'experiment')}
+    rows = [
+        '| Field (under `simulation.` and `experiment.`) | Type | `simulation` | `experiment` '
+        '| Range | Description |',
+        '|---|---|---|---|---|---|',
+    ]
+    for f in dataclasses.fields(params.ShapeControlParams):
+        sim = getattr(profiles['simulation'], f.name)
+        exp = getattr(profiles['experiment'], f.name)
+        rows.append(
+            f'| `{f.name}` | {_type(sim)} | {_value(sim)} | {_value(exp)} | {_range(f, sim)} | '
+            f'{_text(f.metadata["description"])} |'
+        )
+    return rows
+
+
+def main(args=None) -> int:
+    """Print both tables."""
+    print('\n'.join(robot_table()))
+    print()
+    print('\n'.join(profile_table()))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
