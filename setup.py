@@ -17,7 +17,7 @@ setup(
         (f'share/{PACKAGE}/launch', glob('launch/*.py')),
     ],
     install_requires=['setuptools'],
-    zip_safe=True,
+    zip_safe=False,  # numba caches its compiled kernels beside the modules
     maintainer='snake_shape_ros developers',
     maintainer_email='snake-shape-ros@example.com',
     description='Shape control of a passive-wheeled snake robot that holds its head still.',

@@ -39,6 +39,7 @@ from snake_shape_interfaces.action import ChangeShape
 from snake_shape_interfaces.msg import ShapeControlStatus
 from snake_shape_ros import params as P  # noqa: N812 - short name for the shared loader
 from snake_shape_ros import ros_params
+from snake_shape_ros.core.precompile import precompile
 from snake_shape_ros.ros_conversions import BadMessageError, float64_array, joint_positions, planar_pose
 
 R = ChangeShape.Result
@@ -150,9 +151,9 @@ class ShapeControllerNode(Node):
 
     def __init__(self, controller_factory=None, **kwargs):
         super().__init__('controller', **kwargs)
-        # The mode selection is some thousand short numpy calls, each of which may release the
-        # GIL; with the default 5 ms switch interval, every release can hand the GIL to an
-        # executor thread for 5 ms, which stretched a 30 ms selection to seconds.
+        # The mode selection is a few hundred short numpy and kernel calls, each of which may
+        # release the GIL; with the default 5 ms switch interval, every release can hand the GIL
+        # to an executor thread for 5 ms (this once stretched a 30 ms selection to seconds).
         sys.setswitchinterval(min(sys.getswitchinterval(), GIL_SWITCH_INTERVAL_S))
         self._factory = controller_factory or make_controller
         self._declare_parameters()
@@ -677,6 +678,9 @@ def main(args=None):
     node = None
     executor = MultiThreadedExecutor(num_threads=5)
     try:
+        # Load (or, the first time, compile) the core's numba kernels before the node takes
+        # goals, so that no control step of the first goal waits for the compiler.
+        precompile()
         node = ShapeControllerNode()
         executor.add_node(node)
         # Short waits, not spin(): with a paused /clock nothing would wake the wait, and

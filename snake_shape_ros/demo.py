@@ -109,7 +109,12 @@ def run_method(method: str, initial, target, robot, options, domain_id: int) -> 
         handle = None
         for _attempt in range(10):  # the controller refuses goals until its sensors are fresh
             future = monitor.client.send_goal_async(goal, feedback_callback=monitor.on_feedback)
+            answer_deadline = time.monotonic() + options.startup_timeout
             while not future.done():
+                if time.monotonic() > answer_deadline:
+                    raise RuntimeError(
+                        f'the controller did not answer the goal within {options.startup_timeout:.0f} s'
+                    )
                 time.sleep(0.02)
             handle = future.result()
             if handle.accepted:

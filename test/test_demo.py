@@ -1,5 +1,6 @@
 """The main job end to end in lockstep pybullet, and its process cleanup (issue: sim bridge + demo)."""
 
+import contextlib
 import json
 import os
 import signal
@@ -33,6 +34,34 @@ def _alive(pid: int) -> bool:
     return status.exists() and 'zombie' not in status.read_text()
 
 
+@contextlib.contextmanager
+def _demo_process(command):
+    """Run the demo in a session of its own; on the way out, stop it and every node it started.
+
+    SIGINT lets the demo stop its nodes itself; whatever is left after that (a demo that hangs,
+    a timeout in the test) is killed by process group: the demo's, and each node's (the demo
+    starts every node in a session of its own, so killing the demo alone would leave them).
+    """
+    demo = subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    nodes = set()
+    try:
+        yield demo
+    finally:
+        if demo.poll() is None:
+            nodes.update(_children(demo.pid))
+            os.killpg(demo.pid, signal.SIGINT)
+            try:
+                demo.communicate(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(demo.pid, signal.SIGKILL)
+                demo.communicate(timeout=10)
+        for pid in nodes:
+            if _alive(pid):
+                os.killpg(pid, signal.SIGKILL)
+
+
 def _demo_command(out_dir, summary_path, domain_id) -> list[str]:
     """The demo, proposed method only, writing into ``out_dir`` in ROS domain ``domain_id``."""
     return [
@@ -52,13 +81,9 @@ def _demo_command(out_dir, summary_path, domain_id) -> list[str]:
 
 def test_demo_fig5_succeeds_with_the_head_held(tmp_path, ros_domain):
     summary_path = tmp_path / 'summary.json'
-    result = subprocess.run(
-        _demo_command(tmp_path, summary_path, ros_domain),
-        capture_output=True,
-        text=True,
-        timeout=400,
-    )
-    assert result.returncode == 0, result.stderr[-2000:]
+    with _demo_process(_demo_command(tmp_path, summary_path, ros_domain)) as demo:
+        _out, err = demo.communicate(timeout=400)
+    assert demo.returncode == 0, err[-2000:]
     summary = json.loads(summary_path.read_text())
     assert summary['success'] and summary['method'] == 'proposed'
     # Targets of the issue, measured on the simulator's ground truth.
@@ -75,14 +100,7 @@ def test_demo_fig5_succeeds_with_the_head_held(tmp_path, ros_domain):
 
 
 def test_demo_stops_everything_when_the_controller_dies(tmp_path, ros_domain):
-    demo = subprocess.Popen(
-        _demo_command(tmp_path, tmp_path / 'summary.json', ros_domain),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
-    try:
+    with _demo_process(_demo_command(tmp_path, tmp_path / 'summary.json', ros_domain)) as demo:
         deadline = time.monotonic() + 60.0
         nodes = {}
         while time.monotonic() < deadline and len(nodes) < 2:
@@ -106,10 +124,6 @@ def test_demo_stops_everything_when_the_controller_dies(tmp_path, ros_domain):
         assert 'exited' in err
         for pid in nodes.values():
             assert not _alive(pid), f'process {pid} left running'
-    finally:
-        if demo.poll() is None:
-            os.killpg(demo.pid, signal.SIGKILL)
-            demo.wait(timeout=10)
 
 
 @pytest.mark.parametrize('method', ['proposed'])

@@ -14,9 +14,9 @@ In phase i (SCP = joint i) with mode sigma (lift pattern), for a batch of states
   joints;
 - ``u = k_u (u_t + u_ker)`` (29)-(30) keeps ``max |u| <= u_limit`` without breaking (1).
 
-The projector is formed without a pseudo inverse: with ``D`` the 0/1 mask of the constrained
-rows (grounded wheels and the SCP) and ``X = D B'~``, ``B~_sigma^+ B~_sigma = X^T G^-1 X`` with
-``G = X X^T + (I - D)``, which is exact because ``B'~`` is invertible.
+The projector is formed without a pseudo inverse: with ``X`` the constrained rows of ``B'~``
+(grounded wheels and the SCP), ``B~_sigma^+ B~_sigma = X^T (X X^T)^-1 X``.  ``X X^T`` is positive
+definite because ``B'~`` is invertible, so a Cholesky solve gives it exactly.
 
 Beyond the paper, ``null_space_rate_limit_rad_s`` bounds the null-space motion:
 ``u_ker = -k_eta s P eta`` with ``s = min(1, r_max / (2 k'_eta |P eta|))``, so that
