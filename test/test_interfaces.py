@@ -15,21 +15,14 @@ from snake_shape_interfaces.msg import ShapeControlStatus
 
 REPO = Path(__file__).resolve().parent.parent
 
+# Every module of core/ (found, so that a new one cannot be missed), and the ROS-free tools.
 CORE_MODULES = [
     'snake_shape_ros.params',
     'snake_shape_ros.runlog',
     'snake_shape_ros.robot_interface',
-    'snake_shape_ros.core.geometry',
-    'snake_shape_ros.core.model',
-    'snake_shape_ros.core.modes',
-    'snake_shape_ros.core.cost',
-    'snake_shape_ros.core.stability',
-    'snake_shape_ros.core.cam',
-    'snake_shape_ros.core.joint_input',
-    'snake_shape_ros.core.selection',
-    'snake_shape_ros.core.controller',
-    'snake_shape_ros.core.naive',
-    'snake_shape_ros.core.simulator',
+    *sorted(
+        f'snake_shape_ros.core.{path.stem}' for path in (REPO / 'snake_shape_ros' / 'core').glob('[!_]*.py')
+    ),
     'snake_shape_ros.simulate',
     'snake_shape_ros.benchmark',
 ]
