@@ -108,7 +108,11 @@ def run_method(method: str, initial, target, robot, options, domain_id: int) -> 
         monitor.start_recording(target)
         handle = None
         for _attempt in range(10):  # the controller refuses goals until its sensors are fresh
-            future = monitor.client.send_goal_async(goal, feedback_callback=monitor.on_feedback)
+            future = _on_executor(
+                executor,
+                lambda: monitor.client.send_goal_async(goal, feedback_callback=monitor.on_feedback),
+                options.startup_timeout,
+            )
             answer_deadline = time.monotonic() + options.startup_timeout
             while not future.done():
                 if time.monotonic() > answer_deadline:
@@ -122,7 +126,7 @@ def run_method(method: str, initial, target, robot, options, domain_id: int) -> 
             time.sleep(0.5)
         if handle is None or not handle.accepted:
             raise RuntimeError('the controller refused the goal')
-        result_future = handle.get_result_async()
+        result_future = _on_executor(executor, handle.get_result_async, options.startup_timeout)
         last_print = 0.0
         while not result_future.done() and time.monotonic() - started < options.wall_limit:
             dead = [proc for proc in processes.procs if proc.poll() is not None]
@@ -140,7 +144,7 @@ def run_method(method: str, initial, target, robot, options, domain_id: int) -> 
         if result_future.done():
             result = result_future.result().result
         else:
-            handle.cancel_goal_async()
+            _on_executor(executor, handle.cancel_goal_async, options.startup_timeout)
             result = ChangeShape.Result(
                 error_code=ChangeShape.Result.TIMEOUT,
                 message=f'demo: no result within {options.wall_limit:.0f} s of wall time',
@@ -155,6 +159,23 @@ def run_method(method: str, initial, target, robot, options, domain_id: int) -> 
         monitor.destroy_node()
         rclpy.try_shutdown(context=context)
         spinner.join(timeout=2.0)
+
+
+def _on_executor(executor, call, timeout_s: float):
+    """Run ``call()`` in the thread that spins ``executor``, and return what it returned.
+
+    rclpy 7.1's ActionClient sends a request before it registers the request's future: when an
+    executor spinning in another thread takes the response in between, the response is dropped
+    and the future never completes (ros2/rclpy#1123; seen here once in about a dozen demo runs).
+    A call made from the executor's own thread cannot interleave with it.
+    """
+    task = executor.create_task(call)
+    deadline = time.monotonic() + timeout_s
+    while not task.done():
+        if time.monotonic() > deadline:
+            raise RuntimeError(f'the demo executor did not run a call within {timeout_s:.0f} s')
+        time.sleep(0.01)
+    return task.result()
 
 
 def _progress(method: str, monitor, robot) -> None:
