@@ -55,7 +55,7 @@ controller:
       a_scp: 0.0001
       k0_rad: 0.7853981633974483
       k_eta: 1.0
-      null_space_rate_limit_rad_s: 1.0
+      null_space_rate_limit_rad_s: 0.0   # off: in pybullet at 0.2 s it made the final shape worse
       k_gains: [1.0, 1.0, 0.5, 0.5]
       u_limit_rad_s: 0.7853981633974483
       eps_p_rad: 0.005
