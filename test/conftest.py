@@ -27,6 +27,18 @@ def pytest_sessionstart(session):
 
 
 @pytest.fixture
+def emulator(request):
+    """A protocol 2.0 servo emulator on a pty with the test module's ``IDS``, stopped afterwards."""
+    from dynamixel_emulator import DynamixelEmulator
+
+    emu = DynamixelEmulator(request.module.IDS).start()
+    try:
+        yield emu
+    finally:
+        emu.stop()
+
+
+@pytest.fixture
 def ros_domain(monkeypatch):
     """Give the test a ROS_DOMAIN_ID of its own (1..100) and keep discovery on loopback."""
     domain = 1 + (_BASE_DOMAIN + next(_domains)) % 100

@@ -35,28 +35,19 @@ def _alive(pid: int) -> bool:
 
 
 @contextlib.contextmanager
-def _demo_process(command):
-    """Run the demo in a session of its own; on the way out, stop it and every node it started.
+def _demo_process(processes, command):
+    """Run the demo in the test's :class:`ProcessGroup`; on the way out, stop it and its nodes.
 
-    SIGINT lets the demo stop its nodes itself; whatever is left after that (a demo that hangs,
-    a timeout in the test) is killed by process group: the demo's, and each node's (the demo
-    starts every node in a session of its own, so killing the demo alone would leave them).
+    ``stop_all`` sends SIGINT, so the demo stops its nodes itself, then SIGKILL.  The demo starts
+    every node in a session of its own, so a demo that had to be killed would leave them: those
+    are killed by their process groups too.
     """
-    demo = subprocess.Popen(
-        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
-    )
-    nodes = set()
+    demo = processes.start(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         yield demo
     finally:
-        if demo.poll() is None:
-            nodes.update(_children(demo.pid))
-            os.killpg(demo.pid, signal.SIGINT)
-            try:
-                demo.communicate(timeout=30)
-            except subprocess.TimeoutExpired:
-                os.killpg(demo.pid, signal.SIGKILL)
-                demo.communicate(timeout=10)
+        nodes = _children(demo.pid) if demo.poll() is None else []
+        processes.stop_all(timeout_s=30.0)
         for pid in nodes:
             if _alive(pid):
                 os.killpg(pid, signal.SIGKILL)
@@ -79,9 +70,9 @@ def _demo_command(out_dir, summary_path, domain_id) -> list[str]:
     ]
 
 
-def test_demo_fig5_succeeds_with_the_head_held(tmp_path, ros_domain):
+def test_demo_fig5_succeeds_with_the_head_held(tmp_path, ros_domain, processes):
     summary_path = tmp_path / 'summary.json'
-    with _demo_process(_demo_command(tmp_path, summary_path, ros_domain)) as demo:
+    with _demo_process(processes, _demo_command(tmp_path, summary_path, ros_domain)) as demo:
         _out, err = demo.communicate(timeout=400)
     assert demo.returncode == 0, err[-2000:]
     summary = json.loads(summary_path.read_text())
@@ -100,8 +91,8 @@ def test_demo_fig5_succeeds_with_the_head_held(tmp_path, ros_domain):
         assert (tmp_path / name).stat().st_size > 1000, name
 
 
-def test_demo_stops_everything_when_the_controller_dies(tmp_path, ros_domain):
-    with _demo_process(_demo_command(tmp_path, tmp_path / 'summary.json', ros_domain)) as demo:
+def test_demo_stops_everything_when_the_controller_dies(tmp_path, ros_domain, processes):
+    with _demo_process(processes, _demo_command(tmp_path, tmp_path / 'summary.json', ros_domain)) as demo:
         deadline = time.monotonic() + 60.0
         nodes = {}
         while time.monotonic() < deadline and len(nodes) < 2:

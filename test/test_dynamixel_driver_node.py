@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from dynamixel_emulator import DynamixelEmulator
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -116,15 +115,6 @@ class Harness:
             if node is not None:
                 node.destroy_node()
         rclpy.try_shutdown(context=self.context)
-
-
-@pytest.fixture
-def emulator():
-    emu = DynamixelEmulator(IDS).start()
-    try:
-        yield emu
-    finally:
-        emu.stop()
 
 
 @pytest.fixture

@@ -35,15 +35,6 @@ def section():
         return copy.deepcopy(yaml.safe_load(stream)['dynamixel_driver']['ros__parameters'])
 
 
-@pytest.fixture
-def emulator():
-    emu = DynamixelEmulator(IDS).start()
-    try:
-        yield emu
-    finally:
-        emu.stop()
-
-
 def make_robot(emu, changes=None, **kwargs):
     # A 1 s Bus Watchdog unless a test is about it: a loaded CI machine must not expire it.
     kwargs.setdefault('bus_watchdog_s', 1.0)

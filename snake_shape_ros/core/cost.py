@@ -189,7 +189,6 @@ class CostFunction:
         self.model = model
         self.weights = weights
         self.phase = phase
-        self.rear = np.arange(model.n) >= phase  # joints n'+1..n (0-based index >= n')
         self.pair_i, self.pair_j = geometry.collision_pairs(model.n, first_rear=phase + 1)
         self.weight_vector = np.array([weights.a_l, weights.a_c, weights.a_s, weights.c_phi, weights.d0])
 

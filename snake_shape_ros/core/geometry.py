@@ -9,6 +9,7 @@ integration all call them.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -113,6 +114,7 @@ def lateral_axes(theta) -> np.ndarray:
     return np.stack([-np.sin(theta), np.cos(theta)], axis=-1)
 
 
+@functools.cache
 def collision_pairs(n: int, first_rear: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Index pairs ``(i, j)`` of link centres that can collide: ``j <= i - 3``.
 
@@ -129,25 +131,24 @@ def collision_pairs(n: int, first_rear: int = 1) -> tuple[np.ndarray, np.ndarray
     i, j : numpy.ndarray of int
         Pairs with ``first_rear <= i <= n`` and ``0 <= j <= i - 3``.  The head centre
         (``j = 0``) is included, unlike the paper's ``j >= 1``, because the head link can touch
-        the tail as well.
+        the tail as well.  The arrays are cached and read-only: every step asks for them.
     """
     rows = [(i, j) for i in range(max(first_rear, 3), n + 1) for j in range(0, i - 2)]
-    if not rows:
-        return np.zeros(0, dtype=int), np.zeros(0, dtype=int)
-    pairs = np.array(rows, dtype=int)
-    return pairs[:, 0], pairs[:, 1]
+    pairs = np.array(rows, dtype=np.int64).reshape(-1, 2)
+    first, second = np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1])
+    first.setflags(write=False)
+    second.setflags(write=False)
+    return first, second
 
 
 @njit(cache=True)
-def _min_self_distance_batch(centres):
-    count, links = centres.shape[0], centres.shape[1]
-    smallest = np.full(count, np.inf)
-    for k in range(count):
-        for i in range(3, links):
-            for j in range(i - 2):
-                dx = centres[k, i, 0] - centres[k, j, 0]
-                dy = centres[k, i, 1] - centres[k, j, 1]
-                smallest[k] = min(smallest[k], math.sqrt(dx * dx + dy * dy))
+def _min_self_distance_batch(centres, pair_i, pair_j):
+    smallest = np.full(centres.shape[0], np.inf)
+    for k in range(centres.shape[0]):
+        for p in range(pair_i.shape[0]):
+            dx = centres[k, pair_i[p], 0] - centres[k, pair_j[p], 0]
+            dy = centres[k, pair_i[p], 1] - centres[k, pair_j[p], 1]
+            smallest[k] = min(smallest[k], math.sqrt(dx * dx + dy * dy))
     return smallest
 
 
@@ -158,7 +159,8 @@ def min_self_distance(centres) -> np.ndarray:
     """
     centres = np.asarray(centres, dtype=float)
     flat = np.ascontiguousarray(centres.reshape(-1, centres.shape[-2], 2))
-    return _min_self_distance_batch(flat).reshape(centres.shape[:-2])
+    pair_i, pair_j = collision_pairs(centres.shape[-2] - 1, first_rear=3)
+    return _min_self_distance_batch(flat, pair_i, pair_j).reshape(centres.shape[:-2])
 
 
 def wrap_angle(angle):

@@ -306,21 +306,17 @@ class JointInput:
         self.model = model
         self.phase = phase
         self.scp = phase - 1
-        self.phi_limit = phi_limit
-        self.k0 = gains.k0_rad
-        self.u_limit = gains.u_limit_rad_s
-        self.k_head = np.asarray(gains.k_gains[:3], dtype=float)
-        self.k_scp = float(gains.k_gains[3])
-        self.deadband = np.array([gains.head_deadband_m, gains.head_deadband_m, gains.head_deadband_rad])
         self.cost = CostFunction(model, CostWeights.from_params(gains), phase)
+        # The kernel's settings vector; see joint_input_batch for the order.
         self._settings = np.array(
             [
                 phi_limit,
-                self.k0,
-                *self.k_head,
-                self.k_scp,
-                *self.deadband,
-                self.u_limit,
+                gains.k0_rad,
+                *gains.k_gains,
+                gains.head_deadband_m,
+                gains.head_deadband_m,
+                gains.head_deadband_rad,
+                gains.u_limit_rad_s,
                 gains.k_eta,
                 gains.null_space_rate_limit_rad_s,
             ],
