@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import itertools
 import os
-import threading
 
 import numpy as np
 import rclpy
@@ -18,6 +17,7 @@ from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from spin_thread import SpinThread
 from visualization_msgs.msg import MarkerArray
 
 from snake_shape_interfaces.action import ChangeShape
@@ -75,8 +75,7 @@ class Harness:
             )
             self.node_executor = MultiThreadedExecutor(num_threads=4, context=self.context)
             self.node_executor.add_node(self.node)
-            self.thread = threading.Thread(target=self.node_executor.spin, daemon=True)
-            self.thread.start()
+            self.thread = SpinThread(self.node_executor)
         if standin:
             self.standin = KinematicStandin(context=self.context, namespace=self.namespace, **standin_kwargs)
             if realtime:
@@ -132,12 +131,12 @@ class Harness:
     def close(self):
         """Stop everything (safe stop of the controller first); always called."""
         try:
+            if self.thread is not None:
+                self.thread.stop()
             if self.node is not None:
-                self.node.destroy_node()
+                self.node.destroy_node()  # publishes zero velocity and wheels down
             if self.node_executor is not None:
                 self.node_executor.shutdown(timeout_sec=2.0)
-            if self.thread is not None:
-                self.thread.join(timeout=2.0)
             if self.client is not None:
                 self.client.destroy()
             if self.standin is not None:

@@ -77,6 +77,7 @@ class KinematicStandin(Node):
         self.pitch_log: list[list[float]] = []
         self.max_abs_u = 0.0
         self.sim_time_ns = 0
+        self.stale_ticks: list[tuple[float, str]] = []  # lockstep ticks on an older state
         self._sim_time = sim_time
         self._last_integration = None
         self.create_subscription(Float64MultiArray, 'yaw_velocity_controller/commands', self._on_yaw, 10)
@@ -143,13 +144,28 @@ class KinematicStandin(Node):
         """Publish the driven sim time on /clock."""
         self.clock_pub.publish(Clock(clock=_time_msg(self.sim_time_ns)))
 
-    def lockstep(self, executor, period_s: float, until, max_steps: int, wait_s: float = 5.0):
+    def lockstep(
+        self,
+        executor,
+        period_s: float,
+        until,
+        max_steps: int,
+        wait_s: float = 5.0,
+        statuses=None,
+        state_lead_s: float = 0.003,
+    ):
         """Advance sim time one period per controller command until ``until()`` is true.
 
-        Each step: publish the state at sim time t, then /clock = t (the state first, so the
-        controller's tick at t sees it); wait for the command of that tick (yaw and pitch);
-        integrate one period with it; t += period.  The first tick is at t = one period.
-        Returns the number of steps taken.
+        Each step: publish the state at sim time t, wait ``state_lead_s`` of wall time, then
+        /clock = t (the state first, so the controller's tick at t sees it); wait for the command
+        of that tick (yaw and pitch); integrate one period with it; t += period.  The first tick
+        is at t = one period.  Returns the number of steps taken.
+
+        With ``statuses`` (the list the controller's status messages are appended to), each step
+        also waits for the status of its tick and records in ``stale_ticks`` (sim time [s], topics)
+        for each tick whose command was computed from an older message than the one published
+        for the tick (it reached the node after its tick: the run left exact lockstep there).
+        Each such tick doubles ``state_lead_s`` for the rest of the run (up to period / 5).
 
         Raises
         ------
@@ -162,23 +178,54 @@ class KinematicStandin(Node):
             self.sim_time_ns += period_ns
             yaw, pitch = self.yaw_count, self.pitch_count
             self.publish_state()
-            time.sleep(0.003)  # let the state reach the controller before its tick
+            time.sleep(state_lead_s)
             self.publish_clock()
             deadline = time.monotonic() + wait_s
             resend = time.monotonic() + 0.5
-            while self.yaw_count == yaw or self.pitch_count == pitch:
+            status_deadline = None  # the status follows the commands; allow it 0.5 s
+            tick_status = None
+            while True:
+                commanded = self.yaw_count != yaw and self.pitch_count != pitch
+                if statuses is not None and tick_status is None:
+                    tick_status = self._status_at(statuses, self.sim_time_ns)
+                if commanded:
+                    status_deadline = status_deadline or time.monotonic() + 0.5
+                    if statuses is None or tick_status is not None or time.monotonic() > status_deadline:
+                        break
                 executor.spin_once(timeout_sec=0.01)
                 if until():
                     return steps
-                if time.monotonic() > resend:  # the controller was not connected yet
-                    self.publish_state()
+                if not commanded and time.monotonic() > resend:
+                    self.publish_state()  # the controller was not connected yet
                     self.publish_clock()
                     resend = time.monotonic() + 0.5
-                if time.monotonic() > deadline:
+                if not commanded and time.monotonic() > deadline:
                     raise TimeoutError(f'no command for {wait_s} s at sim time {self.sim_time_ns * 1e-9} s')
+            if tick_status is not None:
+                # Fresh: the state arrived while the node's clock still read t - period.
+                late = [
+                    name
+                    for name, age in (
+                        ('head_pose', tick_status.head_pose_age_s),
+                        ('joint_states', tick_status.joint_states_age_s),
+                    )
+                    if age > 1.5 * period_s
+                ]
+                if late:
+                    self.stale_ticks.append((self.sim_time_ns * 1e-9, '+'.join(late)))
+                    # a loaded machine: give the node more time from now on
+                    state_lead_s = min(2.0 * state_lead_s, 0.2 * period_s)
             self.integrate(period_s)
             steps += 1
         return steps
+
+    @staticmethod
+    def _status_at(statuses, stamp_ns: int):
+        """The newest status stamped ``stamp_ns``, or None."""
+        for status in reversed(statuses[-5:]):
+            if status.header.stamp.sec * 1_000_000_000 + status.header.stamp.nanosec == stamp_ns:
+                return status
+        return None
 
 
 def spin_until(executor, predicate, timeout_s: float) -> bool:

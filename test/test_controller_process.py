@@ -121,6 +121,10 @@ def test_fig5_shape_change_through_node_and_client(harness, processes, tmp_path)
     # comes one tick after the goal starts).  Node and core are compared without it.
     _start_node(processes, harness.namespace, tmp_path / 'node.log', *NO_DEAD_ZONE, sim_time=True)
     h = harness.start(controller=False, realtime=False, sim_time=True, clock_topic='clock')
+    # the goal is checked against the robot state: the node must have heard it first
+    h.standin.lockstep(h.executor, GAINS.sampling_time_s, h.sensors_fresh, 100, statuses=h.statuses)
+    assert h.sensors_fresh(), 'the node hears the stand-in in lockstep'
+    h.standin.stale_ticks.clear()
     target = ','.join(str(v) for v in FIG5_TARGET)
     client = processes.start(
         [*CLIENT, '--target', target, '--server-wait', '20', '--ros-args', '-r', f'__ns:={h.namespace}'],
@@ -128,29 +132,54 @@ def test_fig5_shape_change_through_node_and_client(harness, processes, tmp_path)
         stderr=subprocess.PIPE,
         text=True,
     )
-    started = time.monotonic()
-    steps = h.standin.lockstep(h.executor, GAINS.sampling_time_s, lambda: client.poll() is not None, 2000)
+    started, goal_sim_s = time.monotonic(), h.standin.sim_time_ns * 1e-9
+    steps = h.standin.lockstep(
+        h.executor,
+        GAINS.sampling_time_s,
+        lambda: client.poll() is not None,
+        2000,
+        statuses=h.statuses,
+        state_lead_s=0.01,
+    )
     wall = time.monotonic() - started
     out, err = client.communicate(timeout=10)
     log = (tmp_path / 'node.log').read_text()
     assert client.returncode == 0, (out, err, log[-2000:])
-    match = re.search(r'SUCCESS \(0\): .*\n.*head position error max ([\d.]+) mm.*elapsed ([\d.]+) s', out)
+    match = re.search(
+        r'SUCCESS \(0\): .*\n.*head position error max ([\d.]+) mm, head yaw error max ([\d.]+) deg, '
+        r'elapsed ([\d.]+) s',
+        out,
+    )
     assert match, out
-    head_mm, elapsed = float(match.group(1)), float(match.group(2))
+    head_mm, yaw_deg, elapsed = (float(v) for v in match.groups())
+    # Ticks after the goal ended (the client still exiting) do not matter.
+    stale = [
+        (t, late) for t, late in h.standin.stale_ticks if t <= goal_sim_s + elapsed + GAINS.sampling_time_s
+    ]
+    # An older head pose differs by micrometres (the head is held); an older joint state by up
+    # to u_limit * T, which can change the selected mode and the path from there on.
+    stale_joints = [t for t, late in stale if 'joint_states' in late]
     x0, y0, yaw = h.standin.w
     print(
-        f'\nFig. 5 via node: SUCCESS, head error max {head_mm:.1f} mm (core alone {ref_worst * 1e3:.1f} mm), '
-        f'final head ({x0 * 1e3:.2f}, {y0 * 1e3:.2f}) mm, '
-        f'elapsed {elapsed:.1f} s sim (core {ref.elapsed_s:.1f} s), '
-        f'{steps} steps in {wall:.1f} s wall'
+        f'\nFig. 5 via node: SUCCESS, head error max {head_mm:.1f} mm / {yaw_deg:.2f} deg '
+        f'(core alone {ref_worst * 1e3:.1f} mm), final head ({x0 * 1e3:.2f}, {y0 * 1e3:.2f}) mm, '
+        f'elapsed {elapsed:.1f} s sim (core {ref.elapsed_s:.1f} s), {steps} steps in {wall:.1f} s wall, '
+        f'ticks on an older state: {stale}'
     )
-    assert head_mm <= max(1.5 * ref_worst * 1e3, ref_worst * 1e3 + 3.0)
     assert abs(x0) < 0.01 and abs(y0) < 0.01 and abs(math.remainder(yaw - math.pi, 2 * math.pi)) < 0.05
-    # Lockstep is paced by messages: a state that arrives after its /clock tick changes the path
-    # a little, which can add a relief phase (a few switching periods) to the node's run.
-    assert abs(elapsed - ref.elapsed_s) < 8 * GAINS.switching_period_s
-    # the method converges joint by joint (18); earlier joints may drift: compare with the core
-    assert np.max(np.abs(h.standin.phi - ref_phi)) < 0.02
+    if not stale_joints:
+        # exact lockstep: the node runs the core's own computation, tick for tick
+        assert abs(head_mm - ref_worst * 1e3) <= 0.1 + 0.05 * ref_worst * 1e3
+        assert abs(elapsed - ref.elapsed_s) <= GAINS.sampling_time_s + 0.05
+        assert np.max(np.abs(h.standin.phi - ref_phi)) < 1e-3
+    else:
+        # A joint state that reached the node after its tick (a loaded machine) changes the path: a
+        # different mode or a relief phase (a few switching periods).  The head must then still
+        # stay inside the experiment profile's dead zone, the error the real robot accepts.
+        assert head_mm <= GAINS.head_deadband_m * 1e3 and math.radians(yaw_deg) <= GAINS.head_deadband_rad
+        assert abs(elapsed - ref.elapsed_s) < 8 * GAINS.switching_period_s
+        # the method converges joint by joint (18); earlier joints may drift
+        assert np.max(np.abs(h.standin.phi - ref_phi)) < 0.02
     assert abs(h.standin.phi[-1] - FIG5_TARGET[-1]) < GAINS.eps_p_rad
     assert h.standin.max_abs_u <= GAINS.u_limit_rad_s + 1e-12
     assert wall < 60.0, 'lockstep sim time runs faster than real time'

@@ -4,7 +4,6 @@ import math
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -16,6 +15,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
+from spin_thread import SpinThread
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
@@ -93,15 +93,14 @@ class Harness:
             self.stop()
             raise
         self.executor.add_node(self.driver)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.thread = SpinThread(self.executor)
 
     def pause(self):
         """Stop the executor: the node is alive but silent, as if it hung."""
-        self.executor.shutdown()
         if self.thread is not None:
-            self.thread.join(timeout=5.0)
+            self.thread.stop()
             self.thread = None
+        self.executor.shutdown()
 
     def call_reboot(self, timeout=5.0):
         assert self.probe.reboot.wait_for_service(timeout_sec=timeout)

@@ -2,13 +2,13 @@
 
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import rclpy
 from rclpy.action import ActionClient, ActionServer
 from rclpy.executors import MultiThreadedExecutor
+from spin_thread import SpinThread
 
 from snake_shape_interfaces.action import ChangeShape
 from snake_shape_interfaces.msg import ShapeControlStatus
@@ -84,8 +84,7 @@ def test_change_shape_action_round_trip(ros_domain):
     server = ActionServer(node, ChangeShape, 'change_shape', execute)
     client = ActionClient(node, ChangeShape, 'change_shape')
     executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
+    spinner = SpinThread(executor)
     feedback = []
     try:
         assert client.wait_for_server(timeout_sec=10.0)
@@ -101,12 +100,12 @@ def test_change_shape_action_round_trip(ros_domain):
             time.sleep(0.01)
         result = result_future.result().result
     finally:
+        spinner.stop()
         executor.shutdown()
         server.destroy()
         client.destroy()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-        spinner.join(timeout=2.0)
     assert received['target'] == [0.1, -0.2, 0.3]
     assert result.error_code == ChangeShape.Result.SUCCESS and result.message == 'done'
     assert result.elapsed_s == 1.5
