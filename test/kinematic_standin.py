@@ -164,7 +164,8 @@ class KinematicStandin(Node):
         With ``statuses`` (the list the controller's status messages are appended to), each step
         also waits for the status of its tick and records in ``stale_ticks`` (sim time [s], topics)
         for each tick whose command was computed from an older message than the one published
-        for the tick (it reached the node after its tick: the run left exact lockstep there).
+        for the tick (it reached the node after its tick: the run left exact lockstep there), or
+        whose status did not come (topics ``'no status'``).
         Each such tick doubles ``state_lead_s`` for the rest of the run (up to period / 5).
 
         Raises
@@ -201,7 +202,9 @@ class KinematicStandin(Node):
                     resend = time.monotonic() + 0.5
                 if not commanded and time.monotonic() > deadline:
                     raise TimeoutError(f'no command for {wait_s} s at sim time {self.sim_time_ns * 1e-9} s')
-            if tick_status is not None:
+            if statuses is not None and tick_status is None:
+                self.stale_ticks.append((self.sim_time_ns * 1e-9, 'no status'))  # unknown: not exact
+            elif tick_status is not None:
                 # Fresh: the state arrived while the node's clock still read t - period.
                 late = [
                     name

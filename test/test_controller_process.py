@@ -158,7 +158,7 @@ def test_fig5_shape_change_through_node_and_client(harness, processes, tmp_path)
     ]
     # An older head pose differs by micrometres (the head is held); an older joint state by up
     # to u_limit * T, which can change the selected mode and the path from there on.
-    stale_joints = [t for t, late in stale if 'joint_states' in late]
+    stale_joints = [t for t, late in stale if 'joint_states' in late or late == 'no status']
     x0, y0, yaw = h.standin.w
     print(
         f'\nFig. 5 via node: SUCCESS, head error max {head_mm:.1f} mm / {yaw_deg:.2f} deg '
