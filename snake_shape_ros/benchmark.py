@@ -43,14 +43,8 @@ def draw_shapes(seed: int, trial: int, robot) -> tuple[np.ndarray, np.ndarray]:
             return pair[0], pair[1]
 
 
+# The robot and the controller of the run, set by main before the workers fork from it.
 _worker = {}
-
-
-def _init_worker(profile: str, params_file: str | None) -> None:
-    robot = params.load_robot()
-    gains = params.load_profile(profile, params_file)
-    _worker['robot'] = robot
-    _worker['controller'] = ShapeController(robot, gains)
 
 
 def run_trial(job: tuple[int, int]) -> dict:
@@ -149,7 +143,9 @@ def main(args=None) -> int:
     # Read every parameter once, before the run: the files may change while it goes on.
     robot = params.load_robot()
     gains = params.load_profile(options.profile, options.params)
-    n_modes = len(ShapeController(robot, gains).candidates[1])
+    controller = ShapeController(robot, gains)
+    n_modes = len(controller.candidates[1])
+    _worker.update(robot=robot, controller=controller)
     # Compiled once here, the kernels are inherited by the forked workers.
     precompile()
     out = Path(options.out)
@@ -157,9 +153,8 @@ def main(args=None) -> int:
     partial = out.with_suffix('.trials.jsonl')  # one line per finished trial, kept on a crash
     started = time.perf_counter()
     trials = []
-    init = (options.profile, options.params)
     with (
-        multiprocessing.get_context('fork').Pool(max(1, options.jobs), _init_worker, init) as pool,
+        multiprocessing.get_context('fork').Pool(max(1, options.jobs)) as pool,
         open(partial, 'w', encoding='utf-8') as stream,
     ):
         for record in pool.imap_unordered(run_trial, jobs):

@@ -371,6 +371,7 @@ class ShapeController:
                     return True
                 goal.sweep += 1
                 goal.phase = int(off[0]) + 1
+                goal.reliefs_in_phase = 0
                 scp, desired = goal.phase, float(goal.target[goal.phase - 1])
             else:
                 goal.phase += 1

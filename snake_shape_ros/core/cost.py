@@ -109,20 +109,9 @@ def cost_and_gradient(
                 )
 
     # V_s = 1 / det(M), M = A^T D A; dV_s/dphi_k = -2 V_s tr(M^-1 A^T D dA_k).
-    gram = np.zeros((3, 3))
-    for r in range(n):
-        if grounded[r]:
-            for p in range(3):
-                for q in range(3):
-                    gram[p, q] += a[r, p] * a[r, q]
+    gram = np.empty((3, 3))
     adj = np.empty((3, 3))
-    for p in range(3):
-        for q in range(3):
-            adj[q, p] = (
-                gram[(p + 1) % 3, (q + 1) % 3] * gram[(p + 2) % 3, (q + 2) % 3]
-                - gram[(p + 1) % 3, (q + 2) % 3] * gram[(p + 2) % 3, (q + 1) % 3]
-            )
-    det = gram[0, 0] * adj[0, 0] + gram[0, 1] * adj[1, 0] + gram[0, 2] * adj[2, 0]
+    det, _ = model.fill_grounded_normal(a, grounded, gram, adj)
     v_s = 1.0 / max(det, 1e-12)
     if a_s > 0.0:
         if det <= 1e-12:
@@ -187,7 +176,6 @@ class CostFunction:
 
     def __init__(self, model, weights: CostWeights, phase: int):
         self.model = model
-        self.weights = weights
         self.phase = phase
         self.pair_i, self.pair_j = geometry.collision_pairs(model.n, first_rear=phase + 1)
         self.weight_vector = np.array([weights.a_l, weights.a_c, weights.a_s, weights.c_phi, weights.d0])

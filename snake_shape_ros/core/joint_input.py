@@ -194,7 +194,7 @@ def joint_input_batch(
         e_w[2] = e_w[2] - 2.0 * math.pi * math.floor((e_w[2] + math.pi) / (2.0 * math.pi))
         for p in range(3):
             # Dead zone (zero inside, linear outside, so continuous): on a real body, correcting
-            # sub-millimetre head errors would move the joints ahead of the SCP off their targets.
+            # millimetre-scale head errors would move the joints ahead of the SCP off their targets.
             band = settings[6 + p]
             error = e_w[p] - min(max(e_w[p], -band), band)
             head_rate[s, p] = -weight * settings[2 + p] * error
@@ -259,7 +259,7 @@ def joint_input_batch(
                     eta_j -= b[rows[p], j] * x_eta[p]
                 eta[j] = eta_j
             scale = 1.0
-            if rate_max > 0.0 and k_eta_max > 0.0:
+            if rate_max > 0.0:
                 norm = math.sqrt(np.sum(eta * eta))
                 if 2.0 * k_eta_max * norm > rate_max:
                     scale = rate_max / (2.0 * k_eta_max * norm)

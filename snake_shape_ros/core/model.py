@@ -79,30 +79,22 @@ def fill_centre_jacobian(theta, half_link_length, jac):
 
 
 @njit(cache=True)
-def head_motion(theta, half_link_length, u, grounded, a, b):
-    """Head velocity and largest grounded lateral slip of one state; see :meth:`SnakeModel.head_velocity`.
+def fill_grounded_normal(a, grounded, normal, adj):
+    """M = A_σᵀ A_σ over the grounded rows of ``a`` (n, 3), its adjugate, and det(M).
 
-    ``a`` (n, 3) and ``b`` (n, n) are scratch space.  Returns ``(w_dot (3,), slip [m/s])``.
+    Writes M into ``normal`` (3, 3) and adj(M) into ``adj`` (3, 3), so M^-1 = adj / det.
+    Returns ``(det, count)``, ``count`` being the number of grounded wheels.  Shared by the
+    least-slip head motion and the singularity cost V_s (19).
     """
-    n = u.shape[0]
-    fill_constraint_matrices(theta, half_link_length, a, b)
-    lateral = b @ u
     count = 0
-    normal = np.zeros((3, 3))
-    moment = np.zeros(3)
-    for r in range(n):
+    normal[:, :] = 0.0
+    for r in range(a.shape[0]):
         if grounded[r]:
             count += 1
             for p in range(3):
-                moment[p] += a[r, p] * lateral[r]
                 for q in range(3):
                     normal[p, q] += a[r, p] * a[r, q]
-    w_dot = np.zeros(3)
-    if count == 0:
-        return w_dot, 0.0
-    # The normal equations are 3x3: closed form (adjugate); the minimum-norm least-squares
-    # solution with fewer than 3 grounded wheels or in a singular configuration.
-    adj = np.empty((3, 3))
+    # 3x3: closed form
     for p in range(3):
         p1 = (p + 1) % 3
         p2 = (p + 2) % 3
@@ -111,6 +103,31 @@ def head_motion(theta, half_link_length, u, grounded, a, b):
             q2 = (q + 2) % 3
             adj[q, p] = normal[p1, q1] * normal[p2, q2] - normal[p1, q2] * normal[p2, q1]
     det = normal[0, 0] * adj[0, 0] + normal[0, 1] * adj[1, 0] + normal[0, 2] * adj[2, 0]
+    return det, count
+
+
+@njit(cache=True)
+def head_motion(theta, half_link_length, u, grounded, a, b):
+    """Head velocity and largest grounded lateral slip of one state; see :meth:`SnakeModel.head_velocity`.
+
+    ``a`` (n, 3) and ``b`` (n, n) are scratch space.  Returns ``(w_dot (3,), slip [m/s])``.
+    """
+    n = u.shape[0]
+    fill_constraint_matrices(theta, half_link_length, a, b)
+    lateral = b @ u
+    normal = np.empty((3, 3))
+    adj = np.empty((3, 3))
+    det, count = fill_grounded_normal(a, grounded, normal, adj)
+    w_dot = np.zeros(3)
+    if count == 0:
+        return w_dot, 0.0
+    moment = np.zeros(3)
+    for r in range(n):
+        if grounded[r]:
+            for p in range(3):
+                moment[p] += a[r, p] * lateral[r]
+    # The normal equations in closed form (adjugate); the minimum-norm least-squares
+    # solution with fewer than 3 grounded wheels or in a singular configuration.
     if count >= 3 and abs(det) > 1e-10:
         for p in range(3):
             w_dot[p] = (adj[p, 0] * moment[0] + adj[p, 1] * moment[1] + adj[p, 2] * moment[2]) / det
@@ -149,8 +166,6 @@ def integrate_rk4(w, phi, u, grounded, half_link_length, duration, substeps):
     theta = np.empty(n + 1)
     a = np.empty((n, 3))
     b = np.empty((n, n))
-    w = w.copy()
-    phi = phi.copy()
     h = duration / substeps
     slip = 0.0
     for _ in range(substeps):
@@ -301,16 +316,11 @@ class SnakeModel:
         numpy.ndarray, shape (3,)
             ``[x0_dot, y0_dot, theta0_dot]`` [m/s, m/s, rad/s].
         """
-        return self._motion(w, phi, u, grounded)[0]
-
-    def _motion(self, w, phi, u, grounded) -> tuple[np.ndarray, float]:
-        """Head velocity (see :meth:`head_velocity`) and the largest grounded lateral slip [m/s]."""
         theta = self.link_yaws(w, phi)
         a = np.empty((self.n, 3))
         b = np.empty((self.n, self.n))
         grounded = np.ascontiguousarray(grounded, dtype=np.bool_)
-        w_dot, slip = head_motion(theta, self.l, np.asarray(u, dtype=float), grounded, a, b)
-        return w_dot, float(slip)
+        return head_motion(theta, self.l, np.asarray(u, dtype=float), grounded, a, b)[0]
 
     def lateral_slip(self, w, phi, w_dot, u) -> np.ndarray:
         """Lateral velocity of every wheel, ``A w_dot - B u`` [m/s], shape (n,)."""

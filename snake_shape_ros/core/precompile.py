@@ -5,11 +5,11 @@ Usage::
     python -m snake_shape_ros.core.precompile
 
 The kernels are compiled on first use and cached beside their modules (``cache=True``); the
-first compile takes several seconds.  ``make setup`` and the test session run this, so that a
-node started by a test or by the demo loads the kernels in well under a second instead of
-compiling them while its peers wait.  It runs one short shape change on the kinematic plant,
-which calls every kernel with the argument types the controller, the mode selection and the
-plant use.
+first compile takes about 25 s.  The pytest session start, ``demo``, ``benchmark`` (before it
+forks its workers) and the controller node's ``main`` run this, so that a node loads the
+kernels in well under a second instead of compiling them while its peers wait.  It runs one
+short shape change on the kinematic plant, which calls every kernel with the argument types
+the controller, the mode selection and the plant use.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ Links have equal mass at their centres, so the centre of gravity is the mean of 
 Wheel pair i touches the ground at ``p_i +- (track / 2) n_i``.  The support polygon is the
 convex hull of the contact points of the grounded pairs.
 
-:func:`support_margin` uses scipy's hull for one state; :func:`support_margin_batch` computes
+:func:`support_margin` uses scipy's hull for one state; :class:`BatchSupportMargin` computes
 the same signed distance for a batch of states at once (the mode selection checks every
 candidate over the horizon) by testing every pair of contact points as a possible hull edge.
 """
