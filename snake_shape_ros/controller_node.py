@@ -29,7 +29,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallb
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -40,7 +40,13 @@ from snake_shape_interfaces.msg import ShapeControlStatus
 from snake_shape_ros import params as P  # noqa: N812 - short name for the shared loader
 from snake_shape_ros import ros_params
 from snake_shape_ros.core.precompile import precompile
-from snake_shape_ros.ros_conversions import BadMessageError, float64_array, joint_positions, planar_pose
+from snake_shape_ros.ros_conversions import (
+    LATCHED_QOS,
+    BadMessageError,
+    float64_array,
+    joint_positions,
+    planar_pose,
+)
 
 R = ChangeShape.Result
 CODE_NAMES = {
@@ -58,9 +64,6 @@ FAILURE_CODES = (R.DEADLOCK, R.TIMEOUT, R.SENSOR_TIMEOUT, R.HARDWARE_FAULT)
 METHODS = ('proposed', 'naive')
 REORDER_WINDOW_NS = 1_000_000_000  # an older stamp within this is a reordered message
 MARKER_PERIOD_S = 0.2  # markers are for a person: 5 Hz is plenty
-LATCHED = QoSProfile(
-    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
-)
 
 # Node-level parameters: name -> (default, description, low, high, choices, read_only).
 NODE_PARAMETERS = {
@@ -132,7 +135,10 @@ class _Goal:
         return bytes(self.handle.goal_id.uuid)
 
 
-# Python's thread switch interval in the controller process [s] (default 5 ms); see __init__.
+# Python's thread switch interval in the controller process [s] (default 5 ms).  The mode
+# selection is a few hundred short numpy and kernel calls, each of which may release the GIL;
+# with 5 ms, every release can hand the GIL to an executor thread for 5 ms (this once stretched
+# a 30 ms selection to seconds).  Process-wide, so main sets it, not the node.
 GIL_SWITCH_INTERVAL_S = 2e-4
 
 
@@ -151,10 +157,6 @@ class ShapeControllerNode(Node):
 
     def __init__(self, controller_factory=None, **kwargs):
         super().__init__('controller', **kwargs)
-        # The mode selection is a few hundred short numpy and kernel calls, each of which may
-        # release the GIL; with the default 5 ms switch interval, every release can hand the GIL
-        # to an executor thread for 5 ms (this once stretched a 30 ms selection to seconds).
-        sys.setswitchinterval(min(sys.getswitchinterval(), GIL_SWITCH_INTERVAL_S))
         self._factory = controller_factory or make_controller
         self._declare_parameters()
         robot_config = self.get_parameter('robot_config').value
@@ -191,7 +193,7 @@ class ShapeControllerNode(Node):
 
         self._yaw_pub = self.create_publisher(Float64MultiArray, 'yaw_velocity_controller/commands', 10)
         self._pitch_pub = self.create_publisher(Float64MultiArray, 'pitch_position_controller/commands', 10)
-        self._status_pub = self.create_publisher(ShapeControlStatus, 'shape_control/status', LATCHED)
+        self._status_pub = self.create_publisher(ShapeControlStatus, 'shape_control/status', LATCHED_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, 'shape_control/markers', 1)
         self.create_subscription(
             PoseStamped,
@@ -672,6 +674,7 @@ def main(args=None):
     # rclpy's own SIGINT handler would shut the context down before we can publish the safe
     # state, so SIGINT and SIGTERM raise KeyboardInterrupt here and the node cleans up first.
     # A shell's background job starts with SIGINT ignored: install the handler explicitly.
+    sys.setswitchinterval(min(sys.getswitchinterval(), GIL_SWITCH_INTERVAL_S))
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _raise_keyboard_interrupt)
     signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)

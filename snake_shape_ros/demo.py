@@ -13,7 +13,7 @@ is measured from the simulator's ground truth.  ``launch`` is not installable he
 starts and always stops the processes itself, on success, failure or Ctrl-C.
 
 Exit status: 0 when every run reached the goal (for ``naive`` the shape, whatever the head did),
-1 otherwise.
+1 otherwise (a failed goal, a node that died, a time limit), 2 for bad angles, 130 on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -24,7 +24,6 @@ import math
 import os
 import signal
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -35,6 +34,7 @@ from snake_shape_ros.core import geometry
 from snake_shape_ros.core.model import SnakeModel
 from snake_shape_ros.processes import ProcessGroup
 from snake_shape_ros.simulate import parse_angles
+from snake_shape_ros.spin_thread import SpinThread, wait_for
 
 FIG5_INITIAL = [0.63, -0.44, -1.57, -0.36, -0.57, -0.34, -1.00, -0.91]
 FIG5_TARGET = [0.29, 0.30, -1.02, 1.36, -1.39, -0.94, 0.025, 0.81]
@@ -72,8 +72,7 @@ def run_method(method: str, initial, target, robot, options, domain_id: int) -> 
     executor = SingleThreadedExecutor(context=context)
     monitor = DemoMonitor(robot, context=context)
     executor.add_node(monitor)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
+    spinner = SpinThread(executor)
     started = time.monotonic()
     try:
         bridge_args = [
@@ -98,35 +97,24 @@ def run_method(method: str, initial, target, robot, options, domain_id: int) -> 
         deadline = time.monotonic() + options.startup_timeout
         while not monitor.state_ready():
             if time.monotonic() > deadline:
-                raise RuntimeError(f'no ground truth or joint states from sim_bridge (see {logs})')
+                raise RuntimeError(
+                    f'no fresh ground truth and joint states from sim_bridge, here and at the '
+                    f'controller, within {options.startup_timeout:.0f} s (see {logs})'
+                )
             time.sleep(0.05)
-        time.sleep(1.0)  # let the controller see fresh sensor data too
 
         goal = ChangeShape.Goal()
         goal.target_joint_angles = [float(v) for v in target]
         goal.time_limit_s = float(options.time_limit)
         monitor.start_recording(target)
-        handle = None
-        for _attempt in range(10):  # the controller refuses goals until its sensors are fresh
-            future = _on_executor(
-                executor,
-                lambda: monitor.client.send_goal_async(goal, feedback_callback=monitor.on_feedback),
-                options.startup_timeout,
-            )
-            answer_deadline = time.monotonic() + options.startup_timeout
-            while not future.done():
-                if time.monotonic() > answer_deadline:
-                    raise RuntimeError(
-                        f'the controller did not answer the goal within {options.startup_timeout:.0f} s'
-                    )
-                time.sleep(0.02)
-            handle = future.result()
-            if handle.accepted:
-                break
-            time.sleep(0.5)
-        if handle is None or not handle.accepted:
-            raise RuntimeError('the controller refused the goal')
-        result_future = _on_executor(executor, handle.get_result_async, options.startup_timeout)
+        future = spinner.call(
+            lambda: monitor.client.send_goal_async(goal, feedback_callback=monitor.on_feedback),
+            options.startup_timeout,
+        )
+        handle = wait_for(future, options.startup_timeout, 'the controller did not answer the goal')
+        if not handle.accepted:  # it accepts every goal but while shutting down
+            raise RuntimeError('the controller rejected the goal')
+        result_future = spinner.call(handle.get_result_async, options.startup_timeout)
         last_print = 0.0
         while not result_future.done() and time.monotonic() - started < options.wall_limit:
             dead = [proc for proc in processes.procs if proc.poll() is not None]
@@ -144,7 +132,7 @@ def run_method(method: str, initial, target, robot, options, domain_id: int) -> 
         if result_future.done():
             result = result_future.result().result
         else:
-            _on_executor(executor, handle.cancel_goal_async, options.startup_timeout)
+            spinner.call(handle.cancel_goal_async, options.startup_timeout)
             result = ChangeShape.Result(
                 error_code=ChangeShape.Result.TIMEOUT,
                 message=f'demo: no result within {options.wall_limit:.0f} s of wall time',
@@ -155,27 +143,10 @@ def run_method(method: str, initial, target, robot, options, domain_id: int) -> 
         return summary, monitor.log
     finally:
         processes.stop_all()
+        spinner.stop()
         executor.shutdown()
         monitor.destroy_node()
         rclpy.try_shutdown(context=context)
-        spinner.join(timeout=2.0)
-
-
-def _on_executor(executor, call, timeout_s: float):
-    """Run ``call()`` in the thread that spins ``executor``, and return what it returned.
-
-    rclpy 7.1's ActionClient sends a request before it registers the request's future: when an
-    executor spinning in another thread takes the response in between, the response is dropped
-    and the future never completes (ros2/rclpy#1123; seen here once in about a dozen demo runs).
-    A call made from the executor's own thread cannot interleave with it.
-    """
-    task = executor.create_task(call)
-    deadline = time.monotonic() + timeout_s
-    while not task.done():
-        if time.monotonic() > deadline:
-            raise RuntimeError(f'the demo executor did not run a call within {timeout_s:.0f} s')
-        time.sleep(0.01)
-    return task.result()
 
 
 def _progress(method: str, monitor, robot) -> None:
@@ -273,7 +244,8 @@ def main(args=None) -> int:
     from snake_shape_ros import plots
 
     Path(options.plots).mkdir(parents=True, exist_ok=True)
-    # Compile the numba kernels here, once, rather than in every node while the clock runs.
+    # Fill the numba cache here, before any node starts: a cold compile (~25 s) inside the
+    # controller would hold back its change_shape server; the node's own call then only loads.
     from snake_shape_ros.core.precompile import precompile
 
     precompile()
@@ -301,7 +273,7 @@ def main(args=None) -> int:
     except KeyboardInterrupt:
         print('\ndemo: interrupted; every process was stopped', file=sys.stderr)
         return 130
-    except RuntimeError as exc:
+    except (RuntimeError, TimeoutError) as exc:
         print(f'\ndemo: {exc}', file=sys.stderr)
         return 1
     if len(logs) > 1:

@@ -20,8 +20,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from snake_shape_interfaces.action import ChangeShape
-from snake_shape_ros.ros_conversions import BadMessageError, joint_positions, planar_pose
+from snake_shape_interfaces.msg import ShapeControlStatus
+from snake_shape_ros.ros_conversions import LATCHED_QOS, BadMessageError, joint_positions, planar_pose
 from snake_shape_ros.runlog import RunLog
+
+# A sensor reading the controller's status reports as younger than this [s] is fresh: the
+# controller's default sensor_timeout_s, past which it refuses a goal.
+FRESH_S = 0.5
 
 
 class DemoMonitor(Node):
@@ -56,6 +61,8 @@ class DemoMonitor(Node):
         self.create_subscription(JointState, 'joint_states', self._on_joints, qos_profile_sensor_data)
         self.create_subscription(Float64MultiArray, 'yaw_velocity_controller/commands', self._on_yaw, 10)
         self.create_subscription(Float64MultiArray, 'pitch_position_controller/commands', self._on_pitch, 10)
+        self.status: ShapeControlStatus | None = None
+        self.create_subscription(ShapeControlStatus, 'shape_control/status', self._on_status, LATCHED_QOS)
 
     # ------------------------------------------------------------------ callbacks
     def _on_truth(self, msg: PoseStamped) -> None:
@@ -103,6 +110,10 @@ class DemoMonitor(Node):
                 feedback.mode if feedback else 0,
             )
 
+    def _on_status(self, msg: ShapeControlStatus) -> None:
+        with self.lock:
+            self.status = msg
+
     def on_feedback(self, message) -> None:
         """Keep the newest action feedback (phase, mode) for the log and the progress line."""
         with self.lock:
@@ -110,9 +121,15 @@ class DemoMonitor(Node):
 
     # ------------------------------------------------------------------ goal
     def state_ready(self) -> bool:
-        """Tell whether ground truth and joint states have arrived."""
+        """Tell whether the goal can go: ground truth and joint states arrived here, and fresh.
+
+        Fresh at the controller, by its status, so that it takes the goal.
+        """
         with self.lock:
-            return self.truth is not None and self.phi is not None
+            status = self.status
+            heard = self.truth is not None and self.phi is not None
+        ages = () if status is None else (status.head_pose_age_s, status.joint_states_age_s)
+        return heard and len(ages) == 2 and all(0.0 <= age < FRESH_S for age in ages)
 
     def start_recording(self, target) -> None:
         """Begin a fresh log for the goal about to be sent."""

@@ -20,9 +20,15 @@ _domains = itertools.count()
 
 
 def pytest_sessionstart(session):
-    """Compile the numba kernels before any test starts a node that needs them."""
+    """Compile the numba kernels before any test starts a node that needs them.
+
+    The in-process controller tests get the thread switch interval the controller's ``main``
+    sets, for the whole session (it is process-wide).
+    """
+    from snake_shape_ros.controller_node import GIL_SWITCH_INTERVAL_S
     from snake_shape_ros.core.precompile import precompile
 
+    sys.setswitchinterval(min(sys.getswitchinterval(), GIL_SWITCH_INTERVAL_S))
     precompile()
 
 

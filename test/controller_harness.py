@@ -16,13 +16,13 @@ from kinematic_standin import KinematicStandin, spin_until
 from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from spin_thread import SpinThread
 from visualization_msgs.msg import MarkerArray
 
 from snake_shape_interfaces.action import ChangeShape
 from snake_shape_interfaces.msg import ShapeControlStatus
 from snake_shape_ros.controller_node import ShapeControllerNode
+from snake_shape_ros.ros_conversions import LATCHED_QOS
+from snake_shape_ros.spin_thread import SpinThread
 
 _names = itertools.count()
 
@@ -82,11 +82,8 @@ class Harness:
                 self.standin.start_realtime()
             self.executor.add_node(self.standin)
             self.client = ActionClient(self.standin, ChangeShape, 'change_shape')
-            latched = QoSProfile(
-                depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
-            )
             self.standin.create_subscription(
-                ShapeControlStatus, 'shape_control/status', self.statuses.append, latched
+                ShapeControlStatus, 'shape_control/status', self.statuses.append, LATCHED_QOS
             )
             self.standin.create_subscription(MarkerArray, 'shape_control/markers', self.markers.append, 5)
             assert self.client.wait_for_server(timeout_sec=5.0), 'no change_shape action server'

@@ -77,7 +77,7 @@ class KinematicStandin(Node):
         self.pitch_log: list[list[float]] = []
         self.max_abs_u = 0.0
         self.sim_time_ns = 0
-        self.stale_ticks: list[tuple[float, str]] = []  # lockstep ticks on an older state
+        self.stale_ticks: list[tuple[float, str]] = []  # of the last lockstep call (see there)
         self._sim_time = sim_time
         self._last_integration = None
         self.create_subscription(Float64MultiArray, 'yaw_velocity_controller/commands', self._on_yaw, 10)
@@ -162,11 +162,11 @@ class KinematicStandin(Node):
         is at t = one period.  Returns the number of steps taken.
 
         With ``statuses`` (the list the controller's status messages are appended to), each step
-        also waits for the status of its tick and records in ``stale_ticks`` (sim time [s], topics)
-        for each tick whose command was computed from an older message than the one published
-        for the tick (it reached the node after its tick: the run left exact lockstep there), or
-        whose status did not come (topics ``'no status'``).
-        Each such tick doubles ``state_lead_s`` for the rest of the run (up to period / 5).
+        also waits for the status of its tick.  ``stale_ticks`` then lists, for this call,
+        (sim time [s], topics) of each tick whose command was computed from an older message than
+        the one published for the tick (it reached the node after its tick: the run left exact
+        lockstep there); such a tick doubles ``state_lead_s`` for the rest of the call (up to
+        period / 5).  A tick whose status did not come within 0.5 s is listed as ``'no status'``.
 
         Raises
         ------
@@ -175,6 +175,7 @@ class KinematicStandin(Node):
         """
         period_ns = round(period_s * 1e9)
         steps = 0
+        self.stale_ticks = []
         while not until() and steps < max_steps:
             self.sim_time_ns += period_ns
             yaw, pitch = self.yaw_count, self.pitch_count
@@ -202,20 +203,11 @@ class KinematicStandin(Node):
                     resend = time.monotonic() + 0.5
                 if not commanded and time.monotonic() > deadline:
                     raise TimeoutError(f'no command for {wait_s} s at sim time {self.sim_time_ns * 1e-9} s')
-            if statuses is not None and tick_status is None:
-                self.stale_ticks.append((self.sim_time_ns * 1e-9, 'no status'))  # unknown: not exact
-            elif tick_status is not None:
-                # Fresh: the state arrived while the node's clock still read t - period.
-                late = [
-                    name
-                    for name, age in (
-                        ('head_pose', tick_status.head_pose_age_s),
-                        ('joint_states', tick_status.joint_states_age_s),
-                    )
-                    if age > 1.5 * period_s
-                ]
+            if statuses is not None:
+                late = 'no status' if tick_status is None else _late_topics(tick_status, period_s)
                 if late:
-                    self.stale_ticks.append((self.sim_time_ns * 1e-9, '+'.join(late)))
+                    self.stale_ticks.append((self.sim_time_ns * 1e-9, late))
+                if tick_status is not None and late:
                     # a loaded machine: give the node more time from now on
                     state_lead_s = min(2.0 * state_lead_s, 0.2 * period_s)
             self.integrate(period_s)
@@ -229,6 +221,16 @@ class KinematicStandin(Node):
             if status.header.stamp.sec * 1_000_000_000 + status.header.stamp.nanosec == stamp_ns:
                 return status
         return None
+
+
+def _late_topics(status, period_s: float) -> str:
+    """The sensors whose reading at ``status``'s tick is older than the one published for it.
+
+    Fresh, a reading arrived while the node's clock still read t - period: its age is one
+    period; an older one is two periods old.  Returns the topics joined by '+', or ''.
+    """
+    ages = (('head_pose', status.head_pose_age_s), ('joint_states', status.joint_states_age_s))
+    return '+'.join(name for name, age in ages if age > 1.5 * period_s)
 
 
 def spin_until(executor, predicate, timeout_s: float) -> bool:

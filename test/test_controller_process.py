@@ -36,7 +36,7 @@ def _start_node(processes, namespace, log_path, *params, sim_time=False):
         args += ['-p', 'use_sim_time:=true', '-r', f'/clock:={namespace}/clock']
     for p in params:
         args += ['-p', p]
-    return processes.start(args, stdout=open(log_path, 'w'), stderr=subprocess.STDOUT)
+    return processes.start(args, log_path=log_path)
 
 
 def test_5hz_rate_and_zeros_at_shutdown(harness, processes, tmp_path):
@@ -124,7 +124,6 @@ def test_fig5_shape_change_through_node_and_client(harness, processes, tmp_path)
     # the goal is checked against the robot state: the node must have heard it first
     h.standin.lockstep(h.executor, GAINS.sampling_time_s, h.sensors_fresh, 100, statuses=h.statuses)
     assert h.sensors_fresh(), 'the node hears the stand-in in lockstep'
-    h.standin.stale_ticks.clear()
     target = ','.join(str(v) for v in FIG5_TARGET)
     client = processes.start(
         [*CLIENT, '--target', target, '--server-wait', '20', '--ros-args', '-r', f'__ns:={h.namespace}'],

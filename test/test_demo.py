@@ -9,8 +9,6 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
-
 from snake_shape_ros import params
 
 ROBOT = params.load_robot()
@@ -109,6 +107,7 @@ def test_demo_stops_everything_when_the_controller_dies(tmp_path, ros_domain, pr
             log.read_text() if log.exists() else ''
         ):
             time.sleep(0.2)
+        assert 'goal accepted' in log.read_text(), 'the goal never started'
         time.sleep(2.0)
         os.kill(nodes['controller_node'], signal.SIGKILL)
         _out, err = demo.communicate(timeout=60)
@@ -118,10 +117,9 @@ def test_demo_stops_everything_when_the_controller_dies(tmp_path, ros_domain, pr
             assert not _alive(pid), f'process {pid} left running'
 
 
-@pytest.mark.parametrize('method', ['proposed'])
-def test_demo_rejects_bad_angles(method):
+def test_demo_rejects_bad_angles():
     result = subprocess.run(
-        [sys.executable, '-m', 'snake_shape_ros.demo', '--method', method, '--target', '1,x'],
+        [sys.executable, '-m', 'snake_shape_ros.demo', '--method', 'proposed', '--target', '1,x'],
         capture_output=True,
         text=True,
         timeout=60,

@@ -15,7 +15,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
-from spin_thread import SpinThread
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
@@ -24,6 +23,7 @@ from snake_shape_ros.dynamixel.bus import BusError
 from snake_shape_ros.dynamixel.dynamixel_robot import STATE_COMM_ERROR, STATE_HARDWARE_FAULT, STATE_OK
 from snake_shape_ros.dynamixel_driver_node import DynamixelDriver
 from snake_shape_ros.params import ParameterError, load_robot
+from snake_shape_ros.spin_thread import SpinThread
 
 ROBOT = load_robot()
 YAW_IDS = list(range(1, 9))

@@ -8,10 +8,10 @@ from pathlib import Path
 import rclpy
 from rclpy.action import ActionClient, ActionServer
 from rclpy.executors import MultiThreadedExecutor
-from spin_thread import SpinThread
 
 from snake_shape_interfaces.action import ChangeShape
 from snake_shape_interfaces.msg import ShapeControlStatus
+from snake_shape_ros.spin_thread import SpinThread, wait_for
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -89,16 +89,12 @@ def test_change_shape_action_round_trip(ros_domain):
     try:
         assert client.wait_for_server(timeout_sec=10.0)
         goal = ChangeShape.Goal(target_joint_angles=[0.1, -0.2, 0.3], time_limit_s=5.0)
-        future = client.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback))
-        deadline = time.monotonic() + 10.0
-        while not future.done() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        handle = future.result()
+        # action calls on the spinning thread: see SpinThread.call (rclpy#1123)
+        on_feedback = lambda m: feedback.append(m.feedback)  # noqa: E731
+        future = spinner.call(lambda: client.send_goal_async(goal, feedback_callback=on_feedback), 10.0)
+        handle = wait_for(future, 10.0, 'no goal response')
         assert handle.accepted
-        result_future = handle.get_result_async()
-        while not result_future.done() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        result = result_future.result().result
+        result = wait_for(spinner.call(handle.get_result_async, 10.0), 10.0, 'no result').result
     finally:
         spinner.stop()
         executor.shutdown()

@@ -39,10 +39,13 @@ def test_package_xml_is_valid(path):
     assert result.returncode == 0, result.stderr
 
 
-@pytest.mark.parametrize('path', ['package.xml', 'snake_shape_interfaces/package.xml'])
-def test_package_xml_parses_with_catkin_pkg(path):
+@pytest.mark.parametrize(
+    ('path', 'name'),
+    [('package.xml', 'snake_shape_ros'), ('snake_shape_interfaces/package.xml', 'snake_shape_interfaces')],
+)
+def test_package_xml_parses_with_catkin_pkg(path, name):
     from catkin_pkg.package import parse_package
 
     package = parse_package(str(REPO / path))
     assert package.package_format == 3
-    assert package.name == Path(path).parent.name or package.name == 'snake_shape_ros'
+    assert package.name == name

@@ -11,11 +11,13 @@ README = (Path(__file__).resolve().parents[1] / 'README.md').read_text(encoding=
 
 @pytest.mark.parametrize('table', ['robot_table', 'profile_table'])
 def test_parameter_table_is_current(table):
+    """The README holds the generated table whole: no row missing, changed or left over."""
     rows = getattr(parameter_tables, table)()
-    missing = [row for row in rows if row not in README.splitlines()]
-    assert not missing, 'stale README rows; regenerate with python -m snake_shape_ros.tools.parameter_tables'
-
-
-def test_every_field_has_a_row():
-    rows = parameter_tables.profile_table()
-    assert len(rows) == 2 + len(parameter_tables.params.ShapeControlParams.__dataclass_fields__)
+    lines = README.splitlines()
+    assert rows[0] in lines, f'no {table} in the README'
+    start = lines.index(rows[0])
+    end = start
+    while end < len(lines) and lines[end].startswith('|'):
+        end += 1
+    regenerate = 'python -m snake_shape_ros.tools.parameter_tables'
+    assert lines[start:end] == rows, f'stale README rows; regenerate with {regenerate}'
