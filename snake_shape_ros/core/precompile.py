@@ -7,7 +7,7 @@ Usage::
 The kernels are compiled on first use and cached beside their modules (``cache=True``); the
 first compile takes about 25 s.  The pytest session start, ``demo``, ``benchmark`` (before it
 forks its workers) and the controller node's ``main`` run this, so that a node loads the
-kernels in well under a second instead of compiling them while its peers wait.  It runs one
+kernels in under a second instead of compiling them while its peers wait.  It runs one
 short shape change on the kinematic plant, which calls every kernel with the argument types
 the controller, the mode selection and the plant use.
 """
