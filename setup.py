@@ -31,6 +31,8 @@ setup(
             f'simulate = {PACKAGE}.simulate:main',
             f'benchmark = {PACKAGE}.benchmark:main',
             f'demo = {PACKAGE}.demo:main',
+            f'plots = {PACKAGE}.plots:main',
+            f'bag_recorder = {PACKAGE}.bag_recorder:main',
         ],
     },
 )

@@ -1,9 +1,11 @@
 """The demo's observer: sends the ChangeShape goal and records the simulator's ground truth.
 
-It is a thin ROS node: it converts messages into a :class:`RunLog` (one row per yaw command, the
-controller's sampling period) and hands the goal to the controller's action server.  The head is
-measured from ``sim/head_pose_truth``, the simulator's ground truth, not from the controller's
-belief.
+It is a thin ROS node: it keeps the messages of the goal with their stamps and sent times and,
+when the goal ends, turns them into a :class:`RunLog` with :func:`runlog.append_commands` (one row
+per yaw command, the controller's sampling period, with the states stamped at the command's
+period; the bag reader uses the same rule on a recorded bag).  It hands the goal to the
+controller's action server.  The head is measured from ``sim/head_pose_truth``, the simulator's
+ground truth, not from the controller's belief.
 """
 
 from __future__ import annotations
@@ -22,11 +24,14 @@ from std_msgs.msg import Float64MultiArray
 from snake_shape_interfaces.action import ChangeShape
 from snake_shape_interfaces.msg import ShapeControlStatus
 from snake_shape_ros.ros_conversions import LATCHED_QOS, BadMessageError, joint_positions, planar_pose
-from snake_shape_ros.runlog import RunLog
+from snake_shape_ros.runlog import RunLog, append_commands
 
 # A sensor reading the controller's status reports as younger than this [s] is fresh: the
 # controller's default sensor_timeout_s, past which it refuses a goal.
 FRESH_S = 0.5
+# Queue of the state subscriptions: in lockstep a chunk's 20-odd states come as one burst, and a
+# row needs the state stamped at its period, not the newest that survived a short queue.
+SAMPLE_QUEUE = 200
 
 
 class DemoMonitor(Node):
@@ -49,20 +54,29 @@ class DemoMonitor(Node):
         self.log = RunLog()
         self.truth: np.ndarray | None = None
         self.phi: np.ndarray | None = None
-        self.lifted = np.zeros(robot.n_joints, dtype=bool)
         self.feedback = None
         self.recording = False
         self.phi_samples: list[np.ndarray] = []
         self.truth_samples: list[np.ndarray] = []
-        self._threshold = 0.5 * (robot.pitch_grounded_rad + robot.pitch_lifted_rad)
-        self._lift_sign = np.sign(robot.pitch_lifted_rad - robot.pitch_grounded_rad) or 1.0
+        self._stamps = {'truth': 0.0, 'phi': 0.0}
+        self._stamped: dict[str, list] = {}
         self.client = ActionClient(self, ChangeShape, 'change_shape')
-        self.create_subscription(PoseStamped, 'sim/head_pose_truth', self._on_truth, QoSProfile(depth=50))
-        self.create_subscription(JointState, 'joint_states', self._on_joints, qos_profile_sensor_data)
+        self.create_subscription(
+            PoseStamped, 'sim/head_pose_truth', self._on_truth, QoSProfile(depth=SAMPLE_QUEUE)
+        )
+        self.create_subscription(
+            JointState,
+            'joint_states',
+            self._on_joints,
+            QoSProfile(depth=SAMPLE_QUEUE, reliability=qos_profile_sensor_data.reliability),
+        )
         self.create_subscription(Float64MultiArray, 'yaw_velocity_controller/commands', self._on_yaw, 10)
-        self.create_subscription(Float64MultiArray, 'pitch_position_controller/commands', self._on_pitch, 10)
         self.status: ShapeControlStatus | None = None
-        self.create_subscription(ShapeControlStatus, 'shape_control/status', self._on_status, LATCHED_QOS)
+        # Every period's status (not only the newest) while recording: a deeper queue.
+        status_qos = QoSProfile(
+            depth=50, reliability=LATCHED_QOS.reliability, durability=LATCHED_QOS.durability
+        )
+        self.create_subscription(ShapeControlStatus, 'shape_control/status', self._on_status, status_qos)
 
     # ------------------------------------------------------------------ callbacks
     def _on_truth(self, msg: PoseStamped) -> None:
@@ -71,9 +85,10 @@ class DemoMonitor(Node):
         except BadMessageError:
             return
         with self.lock:
-            self.truth = pose
+            self.truth, self._stamps['truth'] = pose, _stamp_s(msg.header)
             if self.recording:
                 self.truth_samples.append(pose)
+                self._stamped['truth'].append((self._stamps['truth'], pose))
 
     def _on_joints(self, msg: JointState) -> None:
         try:
@@ -81,38 +96,31 @@ class DemoMonitor(Node):
         except BadMessageError:
             return
         with self.lock:
-            self.phi = phi
+            self.phi, self._stamps['phi'] = phi, _stamp_s(msg.header)
             if self.recording:
                 self.phi_samples.append(phi)
+                self._stamped['phi'].append((self._stamps['phi'], phi))
 
-    def _on_pitch(self, msg: Float64MultiArray) -> None:
-        if len(msg.data) == self.robot.n_joints:
-            with self.lock:
-                self.lifted = self._lift_sign * (np.asarray(msg.data) - self._threshold) > 0.0
-
-    def _on_yaw(self, msg: Float64MultiArray) -> None:
+    def _on_yaw(self, msg: Float64MultiArray, info) -> None:
         with self.lock:
-            if (
-                not self.recording
-                or self.truth is None
-                or self.phi is None
-                or len(msg.data) != self.robot.n_joints
-            ):
-                return
-            feedback = self.feedback
-            self.log.append(
-                self.get_clock().now().nanoseconds * 1e-9,
-                self.truth,
-                self.phi,
-                msg.data,
-                ~self.lifted,
-                feedback.phase if feedback else 0,
-                feedback.mode if feedback else 0,
-            )
+            if self.recording and len(msg.data) == self.robot.n_joints:
+                now = self.get_clock().now().nanoseconds * 1e-9
+                self._stamped['yaw'].append((now, np.array(msg.data), info['source_timestamp'] * 1e-9))
 
-    def _on_status(self, msg: ShapeControlStatus) -> None:
+    def _on_status(self, msg: ShapeControlStatus, info) -> None:
         with self.lock:
             self.status = msg
+            if self.recording:
+                self._stamped['status'].append(
+                    (
+                        _stamp_s(msg.header),
+                        msg.state == ShapeControlStatus.STATE_ACTIVE,
+                        msg.phase,
+                        msg.mode,
+                        np.array(msg.lifted, dtype=bool),
+                        info['source_timestamp'] * 1e-9,
+                    )
+                )
 
     def on_feedback(self, message) -> None:
         """Keep the newest action feedback (phase, mode) for the log and the progress line."""
@@ -136,19 +144,29 @@ class DemoMonitor(Node):
         with self.lock:
             self.log = RunLog(target=np.asarray(target, dtype=float), w_d=self.truth.copy())
             self.phi_samples, self.truth_samples = [], []
+            self._stamped = {
+                'truth': [(self._stamps['truth'], self.truth)],
+                'phi': [(self._stamps['phi'], self.phi)],
+                'yaw': [],
+                'status': [],
+            }
             self.recording = True
 
     def stop_recording(self) -> None:
-        """Freeze the log, closing it with the final state and zero input."""
+        """Freeze the log: one row per yaw command received since :meth:`start_recording`."""
         with self.lock:
-            if self.truth is not None and self.phi is not None:
-                self.log.append(
-                    self.get_clock().now().nanoseconds * 1e-9,
-                    self.truth,
-                    self.phi,
-                    np.zeros(self.robot.n_joints),
-                    ~self.lifted,
-                    self.feedback.phase if self.feedback else 0,
-                    self.feedback.mode if self.feedback else 0,
-                )
             self.recording = False
+            got = self._stamped
+        if not got.get('yaw'):
+            return
+        times, commands, sent = (np.array(column) for column in zip(*got['yaw'], strict=True))
+        head = tuple(np.array(column) for column in zip(*got['truth'], strict=True))
+        joints = tuple(np.array(column) for column in zip(*got['phi'], strict=True))
+        periods = (
+            tuple(list(column) for column in zip(*got['status'], strict=True)) if got['status'] else None
+        )
+        append_commands(self.log, times, commands, head, joints, periods, sent=sent)
+
+
+def _stamp_s(header) -> float:
+    return header.stamp.sec + 1e-9 * header.stamp.nanosec

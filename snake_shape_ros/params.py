@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 PACKAGE_NAME = 'snake_shape_ros'
@@ -183,6 +184,12 @@ class RobotParams:
     def pitch_commands(self, lifted) -> list[float]:
         """Pitch-joint angles [rad] that realise a lift pattern (sequence of n bools)."""
         return [self.pitch_lifted_rad if up else self.pitch_grounded_rad for up in lifted]
+
+    def lifted_from_pitch(self, pitch) -> np.ndarray:
+        """Return the lift pattern (n bools) of pitch angles [rad]: past halfway to lifted is lifted."""
+        threshold = 0.5 * (self.pitch_grounded_rad + self.pitch_lifted_rad)
+        sign = np.sign(self.pitch_lifted_rad - self.pitch_grounded_rad) or 1.0
+        return sign * (np.asarray(pitch, dtype=float) - threshold) > 0.0
 
 
 @dataclass

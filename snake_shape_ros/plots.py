@@ -540,3 +540,78 @@ def plot_comparison(logs: dict, robot, path, title: str | None = None) -> Path:
     )
     fig.suptitle(title or 'head error: ' + ' vs '.join(logs), fontsize=13)
     return _save(fig, path)
+
+
+def build_parser():
+    """Command-line options of ``python -m snake_shape_ros.plots``."""
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog='plots',
+        description='Draw the Fig. 5 / 7 / 8 style figures of every goal in a recorded bag (MCAP).',
+    )
+    parser.add_argument('--bag', required=True, help='the .mcap file (demo or ros2 bag record -s mcap)')
+    parser.add_argument('--out', required=True, help='folder for the PNG files')
+    parser.add_argument('--namespace', default='', help="the robot's namespace, when it has one")
+    parser.add_argument(
+        '--head-topic', help='head pose topic (default: sim/head_pose_truth when recorded, else head_pose)'
+    )
+    parser.add_argument(
+        '--target', help='target joint angles a1,...,an [rad] to draw (default: from the bag)'
+    )
+    parser.add_argument('--run', type=int, help='draw only goal K (1-based; default: every goal)')
+    parser.add_argument('--csv', action='store_true', help='also write each goal as a run-log CSV')
+    return parser
+
+
+def main(args=None) -> int:
+    """Draw the figures of a bag; exit 0, or 2 with a one-line reason for a bag that cannot be drawn."""
+    import sys
+
+    from snake_shape_ros import params
+    from snake_shape_ros.bag_reader import read_bag
+    from snake_shape_ros.simulate import parse_angles
+
+    options = build_parser().parse_args(args)
+    robot = params.load_robot()
+    try:
+        target = None if options.target is None else parse_angles(options.target, '--target')
+        found = read_bag(options.bag, robot, namespace=options.namespace, head_topic=options.head_topic)
+    except (OSError, ValueError) as exc:
+        print(f'plots: {exc}', file=sys.stderr)
+        return 2
+    runs = list(enumerate(found.runs, start=1))
+    if options.run is not None:
+        runs = [(k, log) for k, log in runs if k == options.run]
+        if not runs:
+            print(f'plots: the bag has {len(found.runs)} goal(s), no goal {options.run}', file=sys.stderr)
+            return 2
+    stem = Path(options.bag).stem
+    out = Path(options.out)
+    print(
+        f'{options.bag}: {len(found.runs)} goal(s); topics '
+        + ', '.join(f'{k}={v}' for k, v in found.topics.items())
+    )
+    logs = {}
+    for k, log in runs:
+        if target is not None:
+            log.target = np.asarray(target, dtype=float)
+        name = f'{stem}_goal{k}'
+        title = f'{stem}, goal {k} ({found.topics["head"]})'
+        written = [plot_run(log, robot, out / f'{name}_time_response.png', title=title)]
+        written.append(plot_top_view(log, robot, out / f'{name}_top_view.png'))
+        if options.csv:
+            log.write_csv(out / f'{name}_log.csv')
+            written.append(out / f'{name}_log.csv')
+        logs[f'goal {k}'] = log
+        print(
+            f'goal {k}: t {log.t[0]:.1f}..{log.t[-1]:.1f} s, {len(log.t)} rows -> '
+            + ', '.join(map(str, written))
+        )
+    path = plot_comparison(logs, robot, out / f'{stem}_head_error.png', title=f'head error: {stem}')
+    print(f'head error: {path}')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
