@@ -1,7 +1,7 @@
 """Record topics to a rosbag2-format MCAP file, like ``ros2 bag record -s mcap``, from rclpy.
 
-:class:`TopicRecorder` adds raw subscriptions to a node it is given (the demo gives it its monitor
-node, so the bag's times are the monitor's sim time) and hands the serialised messages to a
+:class:`TopicRecorder` adds raw subscriptions to a node it is given (``main`` makes one; the demo
+runs ``main`` as a process of its own beside the nodes) and hands the serialised messages to a
 :class:`~snake_shape_ros.bag_writer.McapBagWriter`.  Like rosbag2 it looks for new topics every
 0.1 s of wall time, asks for the QoS the publishers offer (reliable / transient local only when
 every publisher offers it), stores their offered QoS and type hash with the topic, and leaves out

@@ -9,8 +9,10 @@ It starts ``sim_bridge`` (pybullet, lockstep) and ``controller`` (sim time) as p
 own, sends the paper's Fig. 5 goal through the ``change_shape`` action, shows progress
 (phase k/n, mode, head error, elapsed time), and writes plots: Fig. 5-style time responses and
 Fig. 7(b)-style top views, plus a head-error comparison when both methods run.  The head error
-is measured from the simulator's ground truth.  ``launch`` is not installable here, so the demo
-starts and always stops the processes itself, on success, failure or Ctrl-C.
+is measured from the simulator's ground truth.  A ``bag_recorder`` process records every topic of
+each run to ``<plots>/<method>.mcap`` (rosbag2 format; ``--no-record`` leaves it out).
+``launch`` is not installable here, so the demo starts and always stops the processes itself, on
+success, failure or Ctrl-C.
 
 Exit status: 0 when every run reached the goal (for ``naive`` the shape, whatever the head did),
 1 otherwise (a failed goal, a node that died, a time limit), 2 for bad angles, 130 on Ctrl-C.
@@ -40,6 +42,13 @@ FIG5_INITIAL = [0.63, -0.44, -1.57, -0.36, -0.57, -0.34, -1.00, -0.91]
 FIG5_TARGET = [0.29, 0.30, -1.02, 1.36, -1.39, -0.94, 0.025, 0.81]
 HEAD_POSE = [0.0, 0.0, math.pi]  # the paper's w_d (Table I)
 DEFAULT_DOMAIN_ID = 73
+RECORDER_NODE = 'bag_recorder'
+RECORDED_FOR_FIGURES = (
+    'joint_states',
+    'sim/head_pose_truth',
+    'yaw_velocity_controller/commands',
+    'shape_control/status',
+)
 
 
 def node_environment(domain_id: int) -> dict:
@@ -81,6 +90,9 @@ def run_method(method: str, initial, target, robot, options, domain_id: int) -> 
             f'initial_head_pose:={_list_arg(HEAD_POSE)}',
         ]
         controller_args = ['use_sim_time:=true', f'method:={method}', f'profile:={options.profile}']
+        recorder = _recorder_command(method, initial, target, options)
+        if recorder is not None:
+            processes.start(recorder, log_path=logs / f'{method}_bag_recorder.log', env=env)
         for module, name, ros_params in (
             ('sim_bridge.bridge_node', 'sim_bridge', bridge_args),
             ('snake_shape_ros.controller_node', 'controller', controller_args),
@@ -95,11 +107,11 @@ def run_method(method: str, initial, target, robot, options, domain_id: int) -> 
                 f'(see {logs})'
             )
         deadline = time.monotonic() + options.startup_timeout
-        while not monitor.state_ready():
+        while not monitor.state_ready() or (recorder is not None and not _recording(monitor)):
             if time.monotonic() > deadline:
                 raise RuntimeError(
                     f'no fresh ground truth and joint states from sim_bridge, here and at the '
-                    f'controller, within {options.startup_timeout:.0f} s (see {logs})'
+                    f'controller, or no recorder, within {options.startup_timeout:.0f} s (see {logs})'
                 )
             time.sleep(0.05)
 
@@ -147,6 +159,29 @@ def run_method(method: str, initial, target, robot, options, domain_id: int) -> 
         executor.shutdown()
         monitor.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def _recorder_command(method: str, initial, target, options) -> list[str] | None:
+    """Return the recorder process of a run: every topic to ``<plots>/<method>.mcap``, sim time."""
+    if options.no_record:
+        return None
+    goal = {
+        'method': method,
+        'profile': options.profile,
+        'initial_joint_angles': json.dumps([float(v) for v in initial]),
+        'target_joint_angles': json.dumps([float(v) for v in target]),
+    }
+    out = Path(options.plots) / f'{method}.mcap'
+    recorder = [sys.executable, '-m', 'snake_shape_ros.bag_recorder', '--out', str(out), '--use-sim-time']
+    return recorder + ['--metadata', 'snake_shape_ros', json.dumps(goal)]
+
+
+def _recording(monitor) -> bool:
+    """Tell whether the recorder subscribes to the topics the run's figures are drawn from."""
+    return all(
+        any(info.node_name == RECORDER_NODE for info in monitor.get_subscriptions_info_by_topic(topic))
+        for topic in RECORDED_FOR_FIGURES
+    )
 
 
 def _progress(method: str, monitor, robot) -> None:
@@ -222,6 +257,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--time-limit', type=float, default=300.0, help='goal time limit [s of sim time]')
     parser.add_argument('--wall-limit', type=float, default=170.0, help='wall time limit of one run [s]')
     parser.add_argument('--startup-timeout', type=float, default=30.0, help='wait for the nodes [s]')
+    parser.add_argument(
+        '--no-record', action='store_true', help='do not record the runs to <plots>/<method>.mcap'
+    )
     parser.add_argument(
         '--domain-id', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', DEFAULT_DOMAIN_ID))
     )

@@ -9,7 +9,14 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+import yaml
+from mcap.reader import make_reader
+
 from snake_shape_ros import params
+from snake_shape_ros.bag_reader import read_bag
+from snake_shape_ros.core import geometry
+from snake_shape_ros.runlog import RunLog
 
 ROBOT = params.load_robot()
 
@@ -85,8 +92,72 @@ def test_demo_fig5_succeeds_with_the_head_held(tmp_path, ros_domain, processes):
     # varies the path a little (one earlier run on a loaded machine went above 0.02); the bound
     # leaves that room.
     assert summary['final_joint_err_max_rad'] <= 0.03
-    for name in ('proposed_time_response.png', 'proposed_top_view.png', 'proposed_log.csv'):
+    for name in ('proposed_time_response.png', 'proposed_top_view.png', 'proposed_log.csv', 'proposed.mcap'):
         assert (tmp_path / name).stat().st_size > 1000, name
+    _check_bag_agrees_with_csv(tmp_path / 'proposed.mcap', tmp_path / 'proposed_log.csv')
+
+
+def _check_bag_agrees_with_csv(bag_path, csv_path):
+    """The figures drawn from the demo's bag and from its CSV come from the same run-log arrays.
+
+    The CSV is made live by the demo's monitor from its own subscriptions; the bag is written by
+    the recorder's raw subscriptions and decoded from the file's own schemas.  Both apply
+    ``runlog.append_commands``: a row is a yaw command at its period's time (the controller's
+    status stamp) with the states stamped at that time.  So the times, inputs, phases, modes and
+    wheel patterns, which come over reliable topics, must agree on every row (to the CSV's 9
+    significant digits, atol 1e-8 in rad, m and rad/s; the integers exactly).  The joint states
+    and head poses are best-effort sensor data: on a loaded machine either subscriber may lose a
+    sample, and its row then holds the newest earlier one, at most one lockstep chunk (0.2 s)
+    older.  So they must agree exactly on at least 90 % of the rows, and on every row within
+    what the joints can move in a chunk (u_limit 0.785 rad/s x 0.2 s) and the head's error band.
+    The bag's goal starts at the first ACTIVE status, while the monitor records from just before
+    it sends the goal to just after the result: the CSV may have a few more rows at either end
+    (idle periods), none in between.
+    """
+    with open(bag_path, 'rb') as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        channels = {c.topic: c for c in summary.channels.values()}
+        records = {m.name: m.metadata for m in reader.iter_metadata()}
+    # What ros2 bag info and Foxglove read: ros2msg schemas, cdr, QoS, the rosbag2 record.
+    assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
+    offered = yaml.safe_load(channels['/shape_control/status'].metadata['offered_qos_profiles'])
+    assert offered[0]['durability'] == 'transient_local'
+    assert records['rosbag2']['ROS_DISTRO'] == 'jazzy'
+    for topic in ('/joint_states', '/head_pose', '/yaw_velocity_controller/commands', '/clock'):
+        assert summary.statistics.channel_message_counts[channels[topic].id] > 100, topic
+
+    found = read_bag(bag_path, ROBOT, time_origin=0.0)
+    assert len(found.runs) == 1 and found.topics['head'] == '/sim/head_pose_truth'
+    np.testing.assert_allclose(found.runs[0].target, [0.29, 0.30, -1.02, 1.36, -1.39, -0.94, 0.025, 0.81])
+    bag, csv = found.runs[0].arrays(), RunLog.read_csv(csv_path).arrays()
+    # A stop command after the last status shares its time with the command before it.
+    t_bag, first = np.unique(np.round(bag['t'], 6), return_index=True)
+    bag = {key: value[first] for key, value in bag.items()}
+    t_csv = np.round(csv['t'], 6)
+    rows = np.searchsorted(t_csv, t_bag)
+    assert np.array_equal(t_csv[np.minimum(rows, len(t_csv) - 1)], t_bag), 'bag rows the CSV lacks'
+    assert rows[-1] - rows[0] == len(rows) - 1, 'CSV rows missing from the bag inside the goal'
+    assert len(rows) > 400 and len(t_csv) - len(rows) <= 10
+    np.testing.assert_allclose(bag['u'], csv['u'][rows], rtol=1e-8, atol=1e-8)
+    for key in ('grounded', 'phase', 'mode'):
+        np.testing.assert_array_equal(bag[key], csv[key][rows], err_msg=key)
+    gains = params.load_profile('experiment')
+    diff_w = bag['w'] - csv['w'][rows]
+    diff_w[:, 2] = geometry.wrap_angle(diff_w[:, 2])  # the held yaw is pi: either sign
+    chunk = gains.u_limit_rad_s * gains.sampling_time_s
+    for key, diff, bound in (('phi', bag['phi'] - csv['phi'][rows], chunk), ('w', diff_w, 0.02)):
+        exact = np.all(np.abs(diff) <= 1e-8 + 1e-8 * np.abs(bag[key]), axis=1)
+        assert exact.mean() >= 0.9, f'{key}: {np.sum(~exact)} of {len(exact)} rows differ'
+        assert np.abs(diff).max() <= bound, key
+
+    # A robot-PC bag has no ground truth: the mocap head_pose gives the same rows, w within the
+    # mocap model's error (off by default; a few mm with the hardware profile).
+    mocap = read_bag(bag_path, ROBOT, head_topic='head_pose', time_origin=0.0).runs[0].arrays()
+    np.testing.assert_array_equal(mocap['t'], bag['t'])
+    np.testing.assert_array_equal(mocap['phi'], bag['phi'])
+    assert np.abs(mocap['w'][:, :2] - bag['w'][:, :2]).max() < 0.01
+    assert np.abs(geometry.wrap_angle(mocap['w'][:, 2] - bag['w'][:, 2])).max() < 0.02
 
 
 def test_demo_stops_everything_when_the_controller_dies(tmp_path, ros_domain, processes):
