@@ -67,11 +67,14 @@ class BagRuns:
         Role (``yaw``, ``joints``, ``head``, ...) to the bag topic read for it.
     metadata : dict
         The demo's metadata record (method, target, ...) when the bag has one.
+    message_counts : dict of str to int
+        Messages per topic of the whole bag (its summary statistics).
     """
 
     runs: list = field(default_factory=list)
     topics: dict = field(default_factory=dict)
     metadata: dict = field(default_factory=dict)
+    message_counts: dict = field(default_factory=dict)
 
 
 def _find_topic(channels: set, name: str, namespace: str) -> str | None:
@@ -194,7 +197,12 @@ def read_bag(path, robot, namespace: str = '', head_topic: str | None = None, ti
     runs = _split_runs(samples, statuses, robot, time_origin)
     for run in runs:
         run.target = None if target is None else np.array(json.loads(target), dtype=float)
-    return BagRuns(runs=runs, topics=topics, metadata=metadata)
+    counts = {}
+    if summary is not None and summary.statistics is not None:
+        counts = {
+            summary.channels[cid].topic: n for cid, n in summary.statistics.channel_message_counts.items()
+        }
+    return BagRuns(runs=runs, topics=topics, metadata=metadata, message_counts=counts)
 
 
 def _goal_windows(statuses) -> list:

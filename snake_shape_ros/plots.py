@@ -561,7 +561,24 @@ def build_parser():
     )
     parser.add_argument('--run', type=int, help='draw only goal K (1-based; default: every goal)')
     parser.add_argument('--csv', action='store_true', help='also write each goal as a run-log CSV')
+    parser.add_argument('--summary', help='also write a JSON summary of the bag and of every goal drawn')
     return parser
+
+
+def goal_summary(log) -> dict:
+    """Figures of one goal's run log: rows, times, head errors against w_d, final joint error."""
+    data = _series(log)
+    err = data['w'] - data['w_d']
+    final = None if data['target'] is None else float(np.abs(data['phi'][-1] - data['target']).max())
+    return {
+        'rows': len(data['t']),
+        't_start_s': float(data['t'][0]),
+        't_end_s': float(data['t'][-1]),
+        'head_pos_err_max_m': float(np.hypot(err[:, 0], err[:, 1]).max()),
+        'head_yaw_err_max_rad': float(np.abs(geometry.wrap_angle(err[:, 2])).max()),
+        'final_joint_err_max_rad': final,
+        'phases': sorted({int(p) for p in data['phase']}),
+    }
 
 
 def main(args=None) -> int:
@@ -610,6 +627,20 @@ def main(args=None) -> int:
         )
     path = plot_comparison(logs, robot, out / f'{stem}_head_error.png', title=f'head error: {stem}')
     print(f'head error: {path}')
+    if options.summary:
+        import json
+
+        summary = {
+            'bag': str(options.bag),
+            'bag_bytes': Path(options.bag).stat().st_size,
+            'messages': sum(found.message_counts.values()),
+            'message_counts': found.message_counts,
+            'topics_read': found.topics,
+            'goals': {name: goal_summary(log) for name, log in logs.items()},
+        }
+        Path(options.summary).parent.mkdir(parents=True, exist_ok=True)
+        Path(options.summary).write_text(json.dumps(summary, indent=1), encoding='utf-8')
+        print(f'summary: {options.summary}')
     return 0
 
 

@@ -197,7 +197,14 @@ def test_writer_output_is_a_rosbag2_mcap_file(tmp_path):
 def test_plots_cli_draws_every_goal_of_a_bag(tmp_path, capsys):
     path = tmp_path / 'run.mcap'
     _synthetic_bag(path, goals=((1.0, 2.0), (3.0, 4.0)))
-    assert plots.main(['--bag', str(path), '--out', str(tmp_path / 'fig'), '--csv']) == 0
+    summary = tmp_path / 'fig' / 'summary.json'
+    assert (
+        plots.main(['--bag', str(path), '--out', str(tmp_path / 'fig'), '--csv', '--summary', str(summary)])
+        == 0
+    )
+    info = json.loads(summary.read_text())
+    assert info['messages'] == 125 and info['message_counts']['/joint_states'] == 25
+    assert info['goals']['goal 2']['rows'] == 6 and info['goals']['goal 2']['final_joint_err_max_rad'] > 0
     for name in ('run_goal1_time_response.png', 'run_goal2_top_view.png', 'run_head_error.png'):
         assert (tmp_path / 'fig' / name).stat().st_size > 1000, name
     assert len(open(tmp_path / 'fig' / 'run_goal1_log.csv').readlines()) == 1 + 6
