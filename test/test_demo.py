@@ -130,11 +130,14 @@ def _check_bag_agrees_with_csv(bag_path, csv_path):
     found = read_bag(bag_path, ROBOT, time_origin=0.0)
     assert len(found.runs) == 1 and found.topics['head'] == '/sim/head_pose_truth'
     np.testing.assert_allclose(found.runs[0].target, [0.29, 0.30, -1.02, 1.36, -1.39, -0.94, 0.025, 0.81])
-    bag, csv = found.runs[0].arrays(), RunLog.read_csv(csv_path).arrays()
-    # A stop command after the last status shares its time with the command before it.
+    truth = found.runs[0].arrays()
+    bag, csv = dict(truth), RunLog.read_csv(csv_path).arrays()
+    # A command without a status of its own (a tick whose status was not sent, the stop at the
+    # end) shares its time with the command before it: compare the first row of every time.
     t_bag, first = np.unique(np.round(bag['t'], 6), return_index=True)
     bag = {key: value[first] for key, value in bag.items()}
-    t_csv = np.round(csv['t'], 6)
+    t_csv, first = np.unique(np.round(csv['t'], 6), return_index=True)
+    csv = {key: value[first] for key, value in csv.items()}
     rows = np.searchsorted(t_csv, t_bag)
     assert np.array_equal(t_csv[np.minimum(rows, len(t_csv) - 1)], t_bag), 'bag rows the CSV lacks'
     assert rows[-1] - rows[0] == len(rows) - 1, 'CSV rows missing from the bag inside the goal'
@@ -154,10 +157,10 @@ def _check_bag_agrees_with_csv(bag_path, csv_path):
     # A robot-PC bag has no ground truth: the mocap head_pose gives the same rows, w within the
     # mocap model's error (off by default; a few mm with the hardware profile).
     mocap = read_bag(bag_path, ROBOT, head_topic='head_pose', time_origin=0.0).runs[0].arrays()
-    np.testing.assert_array_equal(mocap['t'], bag['t'])
-    np.testing.assert_array_equal(mocap['phi'], bag['phi'])
-    assert np.abs(mocap['w'][:, :2] - bag['w'][:, :2]).max() < 0.01
-    assert np.abs(geometry.wrap_angle(mocap['w'][:, 2] - bag['w'][:, 2])).max() < 0.02
+    np.testing.assert_array_equal(mocap['t'], truth['t'])
+    np.testing.assert_array_equal(mocap['phi'], truth['phi'])
+    assert np.abs(mocap['w'][:, :2] - truth['w'][:, :2]).max() < 0.01
+    assert np.abs(geometry.wrap_angle(mocap['w'][:, 2] - truth['w'][:, 2])).max() < 0.02
 
 
 def test_demo_stops_everything_when_the_controller_dies(tmp_path, ros_domain, processes):
