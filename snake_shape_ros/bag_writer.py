@@ -40,7 +40,6 @@ _BASIC = {
     'double': 'float64',
     'long double': 'float64',
 }
-INFINITE_NS = 2**63 - 1
 
 
 # ---------------------------------------------------------------------------- message definitions
