@@ -429,11 +429,15 @@ class ShapeControllerNode(Node):
             return self._finish_handle(goal)
         self.get_logger().info(f'goal accepted: target {np.round(goal.target, 3).tolist()}')
         goal.done.wait()
-        log = self.get_logger().info if goal.code == R.SUCCESS else self.get_logger().warning
-        log(
+        text = (
             f'goal ended: {CODE_NAMES[goal.code]}: {goal.message} ({goal.elapsed_s:.1f} s, '
             f'slowest step {goal.step_time_max_s * 1e3:.0f} ms)'
         )
+        # One severity per call site: rclpy raises when one site changes its severity.
+        if goal.code == R.SUCCESS:
+            self.get_logger().info(text)
+        else:
+            self.get_logger().warning(text)
         return self._finish_handle(goal)
 
     def _finish_handle(self, goal: _Goal):

@@ -208,8 +208,11 @@ class DynamixelDriver(Node):
 
     def _on_reboot(self, request, response):
         response.success, response.message = self.hw.reboot_faulted()
-        log = self.get_logger().info if response.success else self.get_logger().error
-        log(f'reboot_faulted: {response.message}')
+        # One severity per call site: rclpy raises when one site changes its severity.
+        if response.success:
+            self.get_logger().info(f'reboot_faulted: {response.message}')
+        else:
+            self.get_logger().error(f'reboot_faulted: {response.message}')
         self._publish_diagnostics()
         return response
 
