@@ -20,3 +20,8 @@ robot:
   # Dynamixel MX-106 (Protocol 2.0, 12 V) actuator limits.
   servo_stall_torque_nm: 8.0
   servo_max_speed_rad_s: 4.71  # 45 rpm no-load
+  # Pitch servo motion profile (MX-106 Profile Velocity 112 / Profile Acceleration 108), set by
+  # the Dynamixel driver at start-up: a lift or a lowering of 0.35 rad then takes
+  # 0.35 / 2.0 + 2.0 / 20 = 0.275 s (RobotParams.lift_time_s) instead of a full-speed snap.
+  pitch_profile_velocity_rad_s: 2.0
+  pitch_profile_acceleration_rad_s2: 20.0

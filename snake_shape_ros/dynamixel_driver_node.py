@@ -125,6 +125,7 @@ class DynamixelDriver(Node):
             comm_failure_limit=p['comm_failure_limit'],
             keep_torque_on=p['keep_torque_on_shutdown'],
             usb_latency_ms=p['usb_latency_ms'],
+            cycle_period_s=1.0 / p['publish_rate_hz'],
             log=self._log,
         )
         for warning in self.hw.start():

@@ -166,6 +166,12 @@ class RobotParams:
     pitch_limit_rad: float = _field(0.6, 'pitch joint limit [rad]', 0.0, 1.6)
     servo_stall_torque_nm: float = _field(8.0, 'servo stall torque [N m]', 0.1, 100.0)
     servo_max_speed_rad_s: float = _field(4.71, 'servo no-load speed [rad/s]', 0.1, 50.0)
+    pitch_profile_velocity_rad_s: float = _field(
+        2.0, 'pitch servo Profile Velocity, top speed of a lift; 0 = full speed [rad/s]', 0.0, 50.0
+    )
+    pitch_profile_acceleration_rad_s2: float = _field(
+        20.0, 'pitch servo Profile Acceleration of a lift; 0 = a step [rad/s^2]', 0.0, 12000.0
+    )
 
     def check(self) -> None:
         """Cross-field checks: one name per joint, no duplicates, lift within limits."""
@@ -179,6 +185,24 @@ class RobotParams:
         for key in ('pitch_grounded_rad', 'pitch_lifted_rad'):
             if abs(getattr(self, key)) > self.pitch_limit_rad:
                 raise ParameterError(f'{key} is beyond pitch_limit_rad')
+
+    def lift_time_s(self) -> float:
+        """Duration [s] of one lift or lowering under the pitch servos' trapezoidal profile.
+
+        A move of ``d = |pitch_lifted_rad - pitch_grounded_rad|`` at Profile Velocity ``v`` and
+        Profile Acceleration ``a`` takes ``d / v + v / a`` when ``d >= v^2 / a`` (trapezoid),
+        else ``2 sqrt(d / a)`` (triangle); a zero ``v`` means the servo's top speed
+        ``servo_max_speed_rad_s``, a zero ``a`` an instant start.
+        """
+        d = abs(self.pitch_lifted_rad - self.pitch_grounded_rad)
+        v = self.pitch_profile_velocity_rad_s or self.servo_max_speed_rad_s
+        v = min(v, self.servo_max_speed_rad_s)
+        a = self.pitch_profile_acceleration_rad_s2
+        if a <= 0.0:
+            return d / v
+        if d >= v * v / a:
+            return d / v + v / a
+        return 2.0 * math.sqrt(d / a)
 
     def pitch_commands(self, lifted) -> list[float]:
         """Pitch-joint angles [rad] that realise a lift pattern (sequence of n bools)."""

@@ -8,7 +8,8 @@ CRC-16 (polynomial 0x8005), error field with the alert bit.
 Emulated: PING, READ, WRITE, SYNC_READ, SYNC_WRITE, REBOOT; the control-table rows of
 :mod:`snake_shape_ros.dynamixel.control_table` with their access rules (EEPROM writable only with
 torque off, read-only rows, goal ranges); velocity mode integrates Goal Velocity into Present
-Position over real time, position mode moves toward Goal Position at the Velocity Limit; torque
+Position over real time, position mode moves toward Goal Position on the velocity-based
+trapezoidal profile (Profile Velocity, else the Velocity Limit; Profile Acceleration); torque
 enable gates motion; the Bus Watchdog expires and stops the servo; Return Delay Time delays replies;
 the baud rate must match the one the port was opened with (else the servos stay silent).
 
@@ -19,6 +20,7 @@ a hardware error (Hardware Error Status bits, shutdown, alert bit), slow replies
 from __future__ import annotations
 
 import fcntl
+import math
 import os
 import select
 import struct
@@ -56,6 +58,7 @@ READ_ONLY = {
 FIRMWARE_VERSION = 45
 REBOOT_TIME_S = 0.05
 COUNTS_PER_S_PER_VELOCITY_COUNT = ct.VELOCITY_UNIT_RPM / 60.0 * ct.COUNTS_PER_TURN
+ACCELERATION_COUNTS_PER_S2 = ct.ACCELERATION_UNIT_RPM2 / 3600.0 * ct.COUNTS_PER_TURN
 
 
 def crc16(data: bytes | bytearray, crc: int = 0) -> int:
@@ -192,13 +195,32 @@ class EmulatedServo:
             self.velocity = float(self._get(ct.GOAL_VELOCITY))
             self.position += self.velocity * COUNTS_PER_S_PER_VELOCITY_COUNT * dt
         elif mode == ct.MODE_POSITION:
-            step_max = self._get(ct.VELOCITY_LIMIT) * COUNTS_PER_S_PER_VELOCITY_COUNT * dt
-            error = self._get(ct.GOAL_POSITION) - self.position
-            step = max(-step_max, min(step_max, error))
-            self.position += step
-            self.velocity = step / dt / COUNTS_PER_S_PER_VELOCITY_COUNT
+            self._move_on_profile(dt)
         else:
             self.velocity = 0.0
+
+    def _move_on_profile(self, dt: float) -> None:
+        """Position mode: accelerate at Profile Acceleration to the top speed, brake to the goal."""
+        top = self._get(ct.PROFILE_VELOCITY) or self._get(ct.VELOCITY_LIMIT)
+        top = min(top, self._get(ct.VELOCITY_LIMIT)) * COUNTS_PER_S_PER_VELOCITY_COUNT  # counts/s
+        accel = self._get(ct.PROFILE_ACCELERATION) * ACCELERATION_COUNTS_PER_S2
+        error = self._get(ct.GOAL_POSITION) - self.position
+        speed = self.velocity * COUNTS_PER_S_PER_VELOCITY_COUNT  # signed, counts/s
+        t = 0.0
+        while t < dt and (abs(error) > 1e-9 or speed):
+            h = min(1e-3, dt - t)  # fine steps: the caller's dt may be tens of ms
+            wanted = math.copysign(min(top, math.sqrt(2.0 * accel * abs(error)) if accel else top), error)
+            if accel:
+                speed += max(-accel * h, min(accel * h, wanted - speed))
+            else:
+                speed = wanted
+            step = speed * h
+            if abs(step) >= abs(error) or (step and error and (step > 0) != (error > 0)):
+                step, speed = error, 0.0
+            self.position += step
+            error -= step
+            t += h
+        self.velocity = speed / COUNTS_PER_S_PER_VELOCITY_COUNT
 
     def _expire_watchdog(self) -> None:
         self._set(ct.BUS_WATCHDOG, ct.BUS_WATCHDOG_EXPIRED)
@@ -283,6 +305,10 @@ class EmulatedServo:
                 and self._get(ct.OPERATING_MODE) == ct.MODE_POSITION
                 and not (self._get(ct.MIN_POSITION_LIMIT) <= value <= self._get(ct.MAX_POSITION_LIMIT))
             ):
+                return ERR_DATA_LIMIT
+            if reg is ct.PROFILE_VELOCITY and not 0 <= value <= limit:
+                return ERR_DATA_LIMIT
+            if reg is ct.PROFILE_ACCELERATION and not 0 <= value <= ct.PROFILE_ACCELERATION_MAX_COUNTS:
                 return ERR_DATA_LIMIT
             if reg is ct.VELOCITY_LIMIT and not 0 <= value <= ct.VELOCITY_LIMIT_MAX_COUNTS:
                 return ERR_DATA_RANGE

@@ -306,6 +306,68 @@ def test_software_limit_stops_a_yaw_joint_at_its_limit(robot, emulator):
     assert emulator.get(1, ct.GOAL_VELOCITY) == -42  # back inside is allowed
 
 
+def drive_toward_the_limit(robot, emulator, commands_stop_before_rad):
+    """Drive yaw joint 1 from 1.2 rad toward +pi/2 at 1 rad/s with 5 Hz commands, the read cycle at
+    100 Hz as in the driver; the commands stop ``commands_stop_before_rad`` before the limit
+    (None: they go on).
+    Returns the largest and the final angle of the emulated servo [rad]."""
+    emulator.place(1, 2048 + 782)  # 1.2 rad
+    limit = ROBOT.phi_limit_rad
+    start = last_command = time.monotonic()
+    robot.poll(start)
+    robot.command_yaw_velocities([1.0] + [0.0] * 7, start)
+    peak = angle = 1.2
+    while time.monotonic() - start < 1.3:  # 0.37 s to the limit, the 0.5 s command timeout, margin
+        now = time.monotonic()
+        robot.update(now)
+        robot.poll(now)
+        angle = (emulator.get(1, ct.PRESENT_POSITION) - 2048) * ct.POSITION_UNIT_RAD
+        peak = max(peak, angle)
+        stopped = (
+            commands_stop_before_rad is not None
+            and robot.read_state().yaw_position[0] >= limit - commands_stop_before_rad
+        )
+        if now - last_command >= 0.2 and not stopped:
+            robot.command_yaw_velocities([1.0] + [0.0] * 7, now)
+            last_command = now
+        time.sleep(max(0.0, 0.01 - (time.monotonic() - now)))
+    return peak, angle
+
+
+@pytest.mark.parametrize('commands_stop_before_rad', [None, 0.1], ids=['commands go on', 'commands stop'])
+def test_the_read_cycle_stops_a_yaw_joint_at_its_limit(robot, emulator, commands_stop_before_rad):
+    peak, final = drive_toward_the_limit(robot, emulator, commands_stop_before_rad)
+    limit = ROBOT.phi_limit_rad
+    print(f'\nyaw limit overshoot (stop before {commands_stop_before_rad}): {peak - limit:+.4f} rad')
+    assert peak <= limit + 0.02
+    assert final >= limit - 0.02  # it stopped at the limit, not well before it
+    assert robot.limit_stops >= 1
+    robot.command_yaw_velocities([-1.0] + [0.0] * 7, time.monotonic())
+    assert emulator.get(1, ct.GOAL_VELOCITY) == -42  # away from the limit is allowed
+
+
+def test_pitch_servos_lift_on_the_profile_of_robot_yaml(robot, emulator):
+    assert ROBOT.lift_time_s() == pytest.approx(0.35 / 2.0 + 2.0 / 20.0)
+    for sid in PITCH_IDS:
+        assert emulator.get(sid, ct.PROFILE_VELOCITY) == 83  # 2.0 rad/s / 0.02398
+        assert emulator.get(sid, ct.PROFILE_ACCELERATION) == 53  # 20 rad/s^2 / 0.3745
+    for sid in YAW_IDS:
+        assert emulator.get(sid, ct.PROFILE_ACCELERATION) == 0  # the limit guard stops at once
+    goal = 2048 + 228  # 0.35 rad
+    start = time.monotonic()
+    robot.command_pitch_positions(ROBOT.pitch_commands([True] + [False] * 7), start)
+    while emulator.get(11, ct.PRESENT_POSITION) < goal - 1 and time.monotonic() - start < 2.0:
+        time.sleep(0.005)
+    took = time.monotonic() - start
+    print(f'\nlift of 0.35 rad on the emulator: {took:.3f} s (profile: {ROBOT.lift_time_s():.3f} s)')
+    assert ROBOT.lift_time_s() - 0.03 <= took <= ROBOT.lift_time_s() + 0.1
+    emulator.set_hardware_error(11, 0b100)  # a reboot resets the RAM: the profile comes back
+    robot.check_hardware()
+    assert robot.reboot_faulted()[0]
+    assert emulator.get(11, ct.PROFILE_VELOCITY) == 83
+    assert emulator.get(11, ct.PROFILE_ACCELERATION) == 53
+
+
 def test_command_timeout_zeroes_yaw(robot, emulator):
     now = time.monotonic()
     robot.command_yaw_velocities([1.0] * 8, now)

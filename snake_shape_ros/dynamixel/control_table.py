@@ -14,6 +14,10 @@ Checked on 2026-12-14 against the ROBOTIS e-manual source for the MX-106(2.0)
   Bus Watchdog 98 (1 byte, 20 ms per count, 1..127 arms it, 0 disarms and clears the error,
   -1 (0xFF) = expired; while expired the goal registers are read-only and writes get a Range
   error), Goal Velocity 104 (4 bytes signed, 0.229 rpm, within +-Velocity Limit),
+  Profile Acceleration 108 (4 bytes, 214.577 rev/min^2 per count, 0..32767, 0 = infinite),
+  Profile Velocity 112 (4 bytes, 0.229 rpm per count, 0..Velocity Limit, 0 = infinite; with
+  the velocity-based profile of Drive Mode 0, a position move accelerates at Profile
+  Acceleration to Profile Velocity and decelerates to the goal: a trapezoid),
   Goal Position 116 (4 bytes, within Min..Max Position Limit in position mode),
   Present Velocity 128 (4 bytes signed, 0.229 rpm), Present Position 132 (4 bytes signed;
   multi-turn in velocity mode).
@@ -55,6 +59,8 @@ TORQUE_ENABLE = Register('torque_enable', 64, 1)
 HARDWARE_ERROR_STATUS = Register('hardware_error_status', 70, 1)
 BUS_WATCHDOG = Register('bus_watchdog', 98, 1, signed=True)
 GOAL_VELOCITY = Register('goal_velocity', 104, 4, signed=True)
+PROFILE_ACCELERATION = Register('profile_acceleration', 108, 4)
+PROFILE_VELOCITY = Register('profile_velocity', 112, 4)
 GOAL_POSITION = Register('goal_position', 116, 4, signed=True)
 PRESENT_VELOCITY = Register('present_velocity', 128, 4, signed=True)
 PRESENT_POSITION = Register('present_position', 132, 4, signed=True)
@@ -71,6 +77,8 @@ REGISTERS = (
     HARDWARE_ERROR_STATUS,
     BUS_WATCHDOG,
     GOAL_VELOCITY,
+    PROFILE_ACCELERATION,
+    PROFILE_VELOCITY,
     GOAL_POSITION,
     PRESENT_VELOCITY,
     PRESENT_POSITION,
@@ -95,6 +103,9 @@ CENTER_COUNTS = 2048  # 0 rad
 POSITION_MIN_COUNTS = 0
 POSITION_MAX_COUNTS = COUNTS_PER_TURN - 1
 VELOCITY_LIMIT_MAX_COUNTS = 1023
+ACCELERATION_UNIT_RPM2 = 214.577
+ACCELERATION_UNIT_RAD_S2 = ACCELERATION_UNIT_RPM2 * 2.0 * math.pi / 3600.0  # 0.3745 rad/s^2 per count
+PROFILE_ACCELERATION_MAX_COUNTS = 32767
 BUS_WATCHDOG_UNIT_S = 0.020
 BUS_WATCHDOG_MAX_COUNTS = 127
 BUS_WATCHDOG_EXPIRED = -1

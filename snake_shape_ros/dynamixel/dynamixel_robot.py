@@ -2,8 +2,9 @@
 
 Yaw servos run in velocity mode, pitch servos in position mode.  This module owns the ID map
 (``config/dynamixel.yaml``), the SI <-> counts conversion, the start-up sequence, the
-read/write cycle and the bus-level safety: communication-loss stop, hardware-fault stop,
-the servos' own Bus Watchdog and the reboot of faulted servos.  It imports no ROS package.
+read/write cycle and the bus-level safety: the yaw joint limit guard of every read cycle,
+communication-loss stop, hardware-fault stop, the servos' own Bus Watchdog and the reboot of
+faulted servos.  It imports no ROS package.
 
 Conversion, per joint with ``direction`` s (+-1) and ``zero_offset_rad`` z::
 
@@ -225,6 +226,8 @@ class DynamixelRobot(RobotInterface):
         Watchdog expires).
     usb_latency_ms : float
         USB-serial latency [ms] the reply timeouts allow for (timeout = 2 x this + 2 ms + transfer).
+    cycle_period_s : float
+        Period of the read cycle (:meth:`poll`) [s]; the yaw limit guard looks this far ahead.
     log : callable, optional
         ``log(level, text)`` with level 'info', 'warn' or 'error'.
     """
@@ -238,6 +241,7 @@ class DynamixelRobot(RobotInterface):
         comm_failure_limit: int = 5,
         keep_torque_on: bool = False,
         usb_latency_ms: float = 16.0,
+        cycle_period_s: float = 0.01,
         log=None,
     ):
         super().__init__(robot, command_timeout_s)
@@ -255,6 +259,17 @@ class DynamixelRobot(RobotInterface):
         self.velocity_limit_counts = min(
             ct.VELOCITY_LIMIT_MAX_COUNTS, math.ceil(robot.servo_max_speed_rad_s / ct.VELOCITY_UNIT_RAD_S)
         )
+        self.cycle_period_s = float(cycle_period_s)
+        # Pitch servos move on a trapezoidal profile (robot.yaml): a lift takes robot.lift_time_s().
+        self.pitch_profile_velocity_counts = min(
+            self.velocity_limit_counts, round(robot.pitch_profile_velocity_rad_s / ct.VELOCITY_UNIT_RAD_S)
+        )
+        self.pitch_profile_acceleration_counts = min(
+            ct.PROFILE_ACCELERATION_MAX_COUNTS,
+            round(robot.pitch_profile_acceleration_rad_s2 / ct.ACCELERATION_UNIT_RAD_S2),
+        )
+        self.yaw_goal_counts: dict[int, int] = {}  # Goal Velocity last written per yaw servo
+        self.limit_stops = 0  # read cycles in which the limit guard stopped a yaw joint
         n = self.n
         self._state = JointStateSI(0.0, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
         self.present_counts: dict[int, int] = {}
@@ -290,7 +305,11 @@ class DynamixelRobot(RobotInterface):
                 warnings.append(note)
             self._check_presence()
             for servo in self.config.servos:
-                warnings += self._configure(servo)
+                warnings += self._configure(servo, arm_watchdog=False)
+            # Armed once all are configured: the unicasts to the others do not feed a servo's
+            # Bus Watchdog, and 16 servos' set-up takes longer than 0.2 s on a slow USB link.
+            for servo in self.config.servos:
+                self._arm_bus_watchdog(servo.servo_id)
             self._read_present(strict=True)
         except BaseException:
             self._torque_off_all()
@@ -327,7 +346,7 @@ class DynamixelRobot(RobotInterface):
         if wrong:
             raise BusError(f'not MX-106 2.0 (model {ct.MODEL_NUMBER_MX106_P2}): {", ".join(wrong)}')
 
-    def _configure(self, servo: ServoConfig) -> list[str]:
+    def _configure(self, servo: ServoConfig, arm_watchdog: bool = True) -> list[str]:
         """Write one servo's settings: torque off first (EEPROM rows), torque on holding at the end."""
         warnings = []
         sid = servo.servo_id
@@ -341,8 +360,13 @@ class DynamixelRobot(RobotInterface):
         self.bus.write(sid, ct.MAX_POSITION_LIMIT, high)
         self.bus.write(sid, ct.MIN_POSITION_LIMIT, low)
         if servo.role == 'yaw':
+            # No profile in velocity mode: the limit guard's stop must act at once.
+            self.bus.write(sid, ct.PROFILE_ACCELERATION, 0)
             self.bus.write(sid, ct.GOAL_VELOCITY, 0)
+            self.yaw_goal_counts[sid] = 0
         else:
+            self.bus.write(sid, ct.PROFILE_ACCELERATION, self.pitch_profile_acceleration_counts)
+            self.bus.write(sid, ct.PROFILE_VELOCITY, self.pitch_profile_velocity_counts)
             present = self.bus.read(sid, ct.PRESENT_POSITION)
             hold = min(max(present, low), high)
             if hold != present:
@@ -352,9 +376,13 @@ class DynamixelRobot(RobotInterface):
                 )
             self.bus.write(sid, ct.GOAL_POSITION, hold)
         self.bus.write(sid, ct.TORQUE_ENABLE, 1)
+        if arm_watchdog:
+            self._arm_bus_watchdog(sid)
+        return warnings
+
+    def _arm_bus_watchdog(self, sid: int) -> None:
         if self.bus_watchdog_counts:
             self.bus.write(sid, ct.BUS_WATCHDOG, self.bus_watchdog_counts)
-        return warnings
 
     # ------------------------------------------------------------------ the cycle
     def read_state(self) -> JointStateSI:
@@ -387,7 +415,23 @@ class DynamixelRobot(RobotInterface):
                 )
         else:
             self.consecutive_failures = 0
+        self._guard_yaw_limits(failed)
         return events
+
+    def _guard_yaw_limits(self, failed: list[int]) -> None:
+        """Stop, in this read cycle, every yaw joint that would pass its limit before the next one.
+
+        Velocity mode ignores the position limits, and commands come at the controller's rate
+        (5-50 Hz) or stop altogether, so the guard runs on every fresh reading (100 Hz).
+        """
+        if not self.commanding or not any(self.yaw_goal_counts.values()):
+            return
+        fresh = [s for s in self.yaw_servos if s.servo_id not in failed]
+        values = self._yaw_goal_counts(self.yaw_velocity_command, fresh)
+        changed = {sid: c for sid, c in values.items() if c != self.yaw_goal_counts.get(sid)}
+        if changed:
+            self.limit_stops += 1
+            self._sync_write(ct.GOAL_VELOCITY, changed)
 
     def _read_present(self, strict: bool) -> list[int]:
         replies, failed = self.bus.sync_read(ct.PRESENT_BLOCK_ADDRESS, ct.PRESENT_BLOCK_SIZE, self.servos)
@@ -475,14 +519,25 @@ class DynamixelRobot(RobotInterface):
     def _write_yaw_velocities(self, velocities: np.ndarray) -> None:
         if not self.commanding and np.any(velocities):
             raise CommandRejected(f'driver in {self.state} state: yaw command refused')
+        self._sync_write(ct.GOAL_VELOCITY, self._yaw_goal_counts(velocities, self.yaw_servos))
+
+    def _yaw_goal_counts(self, velocities, servos) -> dict[int, int]:
+        """Goal Velocity counts of ``servos`` for the yaw rates, zero where a limit is near.
+
+        Velocity mode ignores the position limits: a joint whose last measured angle, advanced
+        by one read cycle at its rate, reaches a limit gets zero rate toward that limit.
+        """
         values = {}
+        wanted = {s.servo_id for s in servos}
         for servo, rate, angle in zip(self.yaw_servos, velocities, self._state.yaw_position, strict=True):
-            # Velocity mode ignores the position limits: keep the joint from driving past them.
-            if (angle >= servo.max_rad and rate > 0.0) or (angle <= servo.min_rad and rate < 0.0):
+            if servo.servo_id not in wanted:
+                continue
+            ahead = angle + rate * self.cycle_period_s
+            if (ahead >= servo.max_rad and rate > 0.0) or (ahead <= servo.min_rad and rate < 0.0):
                 rate = 0.0
             counts = servo.rate_to_counts(rate)
             values[servo.servo_id] = max(-self.velocity_limit_counts, min(self.velocity_limit_counts, counts))
-        self._sync_write(ct.GOAL_VELOCITY, values)
+        return values
 
     def _write_pitch_positions(self, positions: np.ndarray) -> None:
         if not self.commanding:
@@ -498,6 +553,8 @@ class DynamixelRobot(RobotInterface):
             return
         try:
             self.bus.sync_write(reg, values)
+            if reg is ct.GOAL_VELOCITY:
+                self.yaw_goal_counts.update(values)
         except BusError as exc:
             self.consecutive_failures += 1
             self.comm_failures_total += 1
