@@ -31,6 +31,9 @@ controller:
       stability_margin_m: 0.005    # COG must be this far inside the support polygon (22)
       min_grounded_wheels: 3
       mode_table: all              # all | paper_table_ii
+      # No candidate meets (22)-(23): the kinematic benchmark takes the least-violating mode,
+      # as the paper does (README "Infeasible selections").
+      infeasible_policy: least_violating
       head_deadband_m: 0.0         # no dead zone on the head feedback in the kinematic simulation
       head_deadband_rad: 0.0
       final_tolerance_rad: 0.01    # refinement sweep (not in the paper): see core/controller.py
@@ -65,6 +68,9 @@ controller:
       stability_margin_m: 0.005
       min_grounded_wheels: 3
       mode_table: all
+      # On the robot a mode predicted to tip over or to pass a joint limit is not applied: the
+      # body holds (u = 0, every wheel down) until a candidate is feasible again.
+      infeasible_policy: hold
       head_deadband_m: 0.006       # mm-scale head errors from wheel-lift transients are left alone:
       head_deadband_rad: 0.02      # correcting them would move finished joints (not in the paper)
       final_tolerance_rad: 0.01

@@ -10,6 +10,9 @@ Trial k draws its shapes from ``numpy.random.default_rng([seed, k])``: every joi
 trial.  The JSON holds the summary (keys below) and every trial; a Fig. 4-style plot is written
 beside it.  ``mode_selection_s`` is the wall time of one full mode selection in phase 1 (all
 candidates); ``control_step_s`` is one computation of u without a selection.
+``infeasible_selections`` and ``relief_phases`` count, per trial and in the summary (total,
+trials with any, largest per trial), the mode selections without a feasible candidate and the
+relief phases (deadlock recovery) of the run.
 """
 
 from __future__ import annotations
@@ -68,6 +71,8 @@ def run_trial(job: tuple[int, int]) -> dict:
         'max_input_step_rad_s': result.max_input_step_rad_s,
         'max_switch_step_rad_s': result.max_switch_step_rad_s,
         'max_lateral_slip_m_s': result.max_lateral_slip_m_s,
+        'infeasible_selections': result.infeasible_selections,
+        'relief_phases': result.relief_phases,
         'phase1_selection_s': [s for phase, s in result.selection_s if phase == 1],
         'control_step_median_s': float(np.median(result.control_step_s)),
         'control_step_max_s': float(np.max(result.control_step_s)),
@@ -81,6 +86,12 @@ def _spread(values) -> dict:
     if values.size == 0:
         return {'min': None, 'median': None, 'max': None}
     return {'min': float(values.min()), 'median': float(np.median(values)), 'max': float(values.max())}
+
+
+def _count(trials: list[dict], key: str) -> dict:
+    """Total of a per-trial count, the trials where it is not zero, and the largest."""
+    values = [int(t.get(key, 0)) for t in trials]
+    return {'total': sum(values), 'trials': sum(v > 0 for v in values), 'max': max(values, default=0)}
 
 
 def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int) -> dict:
@@ -105,6 +116,8 @@ def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int) -> dict:
         'max_input_step_rad_s': float(max(t['max_input_step_rad_s'] for t in trials)),
         'max_switch_step_rad_s': float(max(t['max_switch_step_rad_s'] for t in trials)),
         'max_lateral_slip_m_s': float(max(t['max_lateral_slip_m_s'] for t in trials)),
+        'infeasible_selections': _count(trials, 'infeasible_selections'),
+        'relief_phases': _count(trials, 'relief_phases'),
         'wall_s': wall_s,
         'mode_selection_s': {
             'median': float(np.median(selections)) if selections else None,

@@ -87,6 +87,14 @@ NODE_PARAMETERS = {
         None,
         False,
     ),
+    'idle_hold': (
+        False,
+        'between goals keep publishing the safe state every period (false: once, then quiet)',
+        None,
+        None,
+        None,
+        False,
+    ),
 }
 
 
@@ -128,6 +136,8 @@ class _Goal:
     head_yaw_error_max: float = 0.0
     final_joint_error_max: float = float('nan')
     step_time_max_s: float = 0.0  # wall time of the slowest controller step (mode selection)
+    infeasible_selections: int = 0
+    relief_phases: int = 0
 
     @property
     def key(self) -> bytes:
@@ -184,6 +194,9 @@ class ShapeControllerNode(Node):
         self._last_output = None
         self._running_executes = 0
         self._shutting_down = False
+        # Idle: the safe state goes out for one period once joint_states were heard (and after
+        # every goal), then the controller is quiet unless idle_hold; see _on_control_timer.
+        self._idle_sent = False
 
         self._control_group = MutuallyExclusiveCallbackGroup()
         # Reentrant: in rclpy's MultiThreadedExecutor a message waiting for a busy exclusive
@@ -224,7 +237,6 @@ class ShapeControllerNode(Node):
         )
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
-        self._publish_commands(self._zeros, self._down)
         self.get_logger().info(
             f'controller ready: profile {self.get_parameter("profile").value}, method '
             f'{self.get_parameter("method").value}, {n} joints, control period {self._period_s} s'
@@ -293,7 +305,7 @@ class ShapeControllerNode(Node):
             self._gains = self._read_gains(self.get_parameter('profile').value)
             if self._goal is None:
                 self._ensure_timer(self._gains.sampling_time_s)
-        if names - {'head_frame_id', 'sensor_timeout_s', 'default_time_limit_s', 'use_sim_time'}:
+        if names - {'head_frame_id', 'sensor_timeout_s', 'default_time_limit_s', 'idle_hold', 'use_sim_time'}:
             self.get_logger().info(f'parameters changed: {", ".join(sorted(names))}')
 
     def _ensure_timer(self, period_s: float) -> None:
@@ -384,6 +396,7 @@ class ShapeControllerNode(Node):
             if goal is not None and goal.key == bytes(goal_handle.goal_id.uuid):
                 self._end_goal(goal, R.CANCELED, 'canceled by the client')
                 self._publish_commands(self._zeros, self._down)  # now, not at the next tick
+                self._idle_sent = True
         return CancelResponse.ACCEPT
 
     def _execute(self, goal_handle):
@@ -448,6 +461,8 @@ class ShapeControllerNode(Node):
             head_position_error_max=float(goal.head_position_error_max),
             head_yaw_error_max=float(goal.head_yaw_error_max),
             elapsed_s=float(goal.elapsed_s),
+            infeasible_selections=int(goal.infeasible_selections),
+            relief_phases=int(goal.relief_phases),
         )
         handle = goal.handle
         try:
@@ -534,7 +549,13 @@ class ShapeControllerNode(Node):
                     self._end_goal(goal, R.SENSOR_TIMEOUT, problem)
                 else:
                     u, lifted = self._step(goal, now, w, phi)
-            self._publish_commands(u, lifted)
+                self._publish_commands(u, lifted)  # zero and wheels down if it has just ended
+                self._idle_sent = self._goal is None
+            elif phi is not None and (not self._idle_sent or self.get_parameter('idle_hold').value):
+                # Idle: the safe state once (another commander, e.g. a teleop, may take over),
+                # and never before joint_states were heard (the driver may hold a lifted pose).
+                self._publish_commands(u, lifted)
+                self._idle_sent = True
             self._publish_status(head_age, joint_age, problem)
         self._publish_markers(now, w, phi, lifted)
 
@@ -558,6 +579,7 @@ class ShapeControllerNode(Node):
         goal.head_position_error_max = max(goal.head_position_error_max, float(out.head_position_error))
         goal.head_yaw_error_max = max(goal.head_yaw_error_max, abs(float(out.head_yaw_error)))
         goal.elapsed_s = float(out.elapsed_s)
+        self._report_selection(goal, out)
         goal.handle.publish_feedback(
             ChangeShape.Feedback(
                 phase=int(out.phase),
@@ -571,6 +593,11 @@ class ShapeControllerNode(Node):
                 min_self_distance=float(out.min_self_distance),
                 joint_limit_margin=float(out.joint_limit_margin),
                 elapsed_s=float(out.elapsed_s),
+                mode_feasible=bool(getattr(out, 'mode_feasible', True)),
+                holding=bool(getattr(out, 'holding', False)),
+                relief=bool(getattr(out, 'relief', False)),
+                infeasible_selections=goal.infeasible_selections,
+                relief_phases=goal.relief_phases,
             )
         )
         if out.finished:
@@ -578,6 +605,32 @@ class ShapeControllerNode(Node):
             self._end_goal(goal, int(result), out.message)
             return self._zeros, self._down
         return u, lifted
+
+    def _report_selection(self, goal: _Goal, out) -> None:
+        """Count and log an infeasible mode selection and a new relief phase (never silent)."""
+        selection = getattr(out, 'selection', None)
+        relief_phases = int(getattr(out, 'relief_phases', 0))
+        if relief_phases > goal.relief_phases:
+            goal.relief_phases = relief_phases
+            self.get_logger().info(
+                f'relief phase {relief_phases}: joint {out.phase} swings away from its limit '
+                f'before the main phase goes on'
+            )
+        if selection is None or selection.any_feasible:
+            return
+        count = getattr(out, 'infeasible_selections', goal.infeasible_selections + 1)
+        goal.infeasible_selections = int(count)
+        margin = float(np.max(selection.support_margin)) if len(selection.support_margin) else math.nan
+        action = (
+            'holding: zero input, every wheel down, until a candidate is feasible'
+            if getattr(out, 'holding', False)
+            else f'applying the least-violating mode {out.mode_index}'
+        )
+        self.get_logger().warning(
+            f'phase {out.phase}: no candidate mode meets the stability and joint-limit constraints '
+            f'(22)-(23) (best predicted stability margin {margin * 1e3:.1f} mm, '
+            f'{goal.infeasible_selections} in this goal); {action}'
+        )
 
     def _publish_commands(self, u, lifted) -> None:
         try:
@@ -597,9 +650,15 @@ class ShapeControllerNode(Node):
             msg.state = ShapeControlStatus.STATE_ERROR
         else:
             msg.state = ShapeControlStatus.STATE_IDLE
+        msg.mode_feasible = True
         if out is not None and self._goal is not None:
             msg.phase, msg.num_phases, msg.mode = int(out.phase), int(out.num_phases), int(out.mode_index)
             msg.lifted = [bool(v) for v in out.lifted]
+            msg.mode_feasible = bool(getattr(out, 'mode_feasible', True))
+            msg.holding = bool(getattr(out, 'holding', False))
+            msg.relief = bool(getattr(out, 'relief', False))
+            msg.infeasible_selections = self._goal.infeasible_selections
+            msg.relief_phases = self._goal.relief_phases
         else:
             msg.lifted = [False] * self._robot.n_joints
         msg.last_error_code = int(self._last_code)
@@ -648,7 +707,8 @@ class ShapeControllerNode(Node):
                 self._end_goal(self._goal, R.CANCELED, 'controller node shutting down')
             try:
                 self._timer.cancel()
-                self._publish_commands(self._zeros, self._down)
+                if self._joints.value is not None:  # nothing before joint_states were heard
+                    self._publish_commands(self._zeros, self._down)
             except Exception as exc:  # context may already be gone
                 self.get_logger().error(f'could not publish the safe state: {exc}')
                 return

@@ -209,6 +209,10 @@ class RobotParams:
         return [self.pitch_lifted_rad if up else self.pitch_grounded_rad for up in lifted]
 
 
+# What the controller does at a switching time when no candidate mode meets (22)-(23).
+INFEASIBLE_POLICIES = ('least_violating', 'hold')
+
+
 @dataclass
 class ShapeControlParams:
     """Gains and settings of the shape controller, one paper profile (Table I or Section VI)."""
@@ -236,6 +240,11 @@ class ShapeControlParams:
     min_grounded_wheels: int = _field(3, 'fewest grounded wheels of a candidate mode', 3, 32)
     mode_table: str = _field(
         'all', 'candidate modes: all, or the paper Table II', choices=('all', 'paper_table_ii')
+    )
+    infeasible_policy: str = _field(
+        'least_violating',
+        'no candidate meets (22)-(23): apply the least-violating mode, or hold (u = 0, wheels down)',
+        choices=INFEASIBLE_POLICIES,
     )
     head_deadband_m: float = _field(
         0.0, 'dead zone of the head position feedback: smaller errors are left alone [m]', 0.0, 0.1

@@ -31,8 +31,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from snake_shape_interfaces.msg import ShapeControlStatus
 from snake_shape_ros import params as P  # noqa: N812
-from snake_shape_ros.ros_conversions import joint_state, pose_stamped
+from snake_shape_ros.ros_conversions import LATCHED_QOS, joint_state, pose_stamped
 
 FIG5_PHI0 = [0.63, -0.44, -1.57, -0.36, -0.57, -0.34, -1.00, -0.91]
 FIG5_TARGET = [0.29, 0.30, -1.02, 1.36, -1.39, -0.94, 0.025, 0.81]
@@ -85,6 +86,12 @@ class KinematicStandin(Node):
         self.head_pub = self.create_publisher(PoseStamped, 'head_pose', qos_profile_sensor_data)
         self.joint_pub = self.create_publisher(JointState, 'joint_states', qos_profile_sensor_data)
         self.clock_pub = self.create_publisher(Clock, clock_topic, 10) if sim_time else None
+        # The controller's status tells lockstep that a tick happened when it sends no command
+        # (idle: the safe state once, then quiet).
+        self.statuses = []
+        self.create_subscription(
+            ShapeControlStatus, 'shape_control/status', self.statuses.append, LATCHED_QOS
+        )
 
     # ---------------------------------------------------------------- commands
     def _on_yaw(self, msg):
@@ -159,7 +166,9 @@ class KinematicStandin(Node):
         Each step: publish the state at sim time t, wait ``state_lead_s`` of wall time, then
         /clock = t (the state first, so the controller's tick at t sees it); wait for the command
         of that tick (yaw and pitch); integrate one period with it; t += period.  The first tick
-        is at t = one period.  Returns the number of steps taken.
+        is at t = one period.  Returns the number of steps taken.  An idle controller sends no
+        command: a tick whose status (stamped t) says it is not active ends the wait after 30 ms
+        more without one.
 
         With ``statuses`` (the list the controller's status messages are appended to), each step
         also waits for the status of its tick.  ``stale_ticks`` then lists, for this call,
@@ -176,6 +185,7 @@ class KinematicStandin(Node):
         period_ns = round(period_s * 1e9)
         steps = 0
         self.stale_ticks = []
+        watched = self.statuses if statuses is None else statuses
         while not until() and steps < max_steps:
             self.sim_time_ns += period_ns
             yaw, pitch = self.yaw_count, self.pitch_count
@@ -185,14 +195,19 @@ class KinematicStandin(Node):
             deadline = time.monotonic() + wait_s
             resend = time.monotonic() + 0.5
             status_deadline = None  # the status follows the commands; allow it 0.5 s
+            idle_deadline = None  # an idle tick may still send the safe state: allow it 30 ms
             tick_status = None
             while True:
                 commanded = self.yaw_count != yaw and self.pitch_count != pitch
-                if statuses is not None and tick_status is None:
-                    tick_status = self._status_at(statuses, self.sim_time_ns)
+                if tick_status is None:
+                    tick_status = self._status_at(watched, self.sim_time_ns)
                 if commanded:
                     status_deadline = status_deadline or time.monotonic() + 0.5
                     if statuses is None or tick_status is not None or time.monotonic() > status_deadline:
+                        break
+                elif tick_status is not None and tick_status.state != ShapeControlStatus.STATE_ACTIVE:
+                    idle_deadline = idle_deadline or time.monotonic() + 0.03
+                    if time.monotonic() > idle_deadline:
                         break
                 executor.spin_once(timeout_sec=0.01)
                 if until():

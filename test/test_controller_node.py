@@ -9,6 +9,7 @@ import pytest
 from action_msgs.msg import GoalStatus
 from controller_harness import Harness, unique_namespace
 from kinematic_standin import FIG5_PHI0, FIG5_TARGET
+from rclpy.parameter import Parameter
 
 from snake_shape_interfaces.action import ChangeShape
 from snake_shape_interfaces.msg import ShapeControlStatus
@@ -24,7 +25,7 @@ N = ROBOT.n_joints
 
 def _all_zero_and_down(h, since):
     yaw = h.yaw_since(since)
-    pitch = np.array(h.standin.pitch_log[-3:])
+    pitch = np.array(h.standin.pitch_log[-1:])
     return len(yaw) > 0 and np.all(yaw == 0.0) and np.all(pitch == ROBOT.pitch_grounded_rad)
 
 
@@ -66,6 +67,25 @@ def test_goal_feedback_status_and_cancel(harness):
     assert first_zero - sent < 0.18, 'cancel zeroes the velocity at once, not at the next tick'
     assert _all_zero_and_down(h, next(i for i, (t, _) in enumerate(h.standin.yaw_log) if t >= first_zero))
     assert result.elapsed_s > 0.5 and result.head_position_error_max < 0.02
+
+
+def test_quiet_before_joint_states_and_when_idle(harness):
+    """Nothing before joint_states; the safe state for one period; then quiet unless idle_hold."""
+    h = harness.start(realtime=False)
+    h.standin.publish_joints = False
+    h.standin.start_realtime()
+    h.spin(1.0)
+    assert h.standin.yaw_log == [] and h.standin.pitch_log == [], 'nothing before joint_states'
+    h.standin.publish_joints = True
+    assert h.spin(2.0, lambda: h.standin.yaw_log), 'the safe state once joint_states were heard'
+    h.spin(1.0)  # five periods of 0.2 s
+    assert len(h.standin.yaw_log) == 1 and len(h.standin.pitch_log) == 1, 'then quiet'
+    assert _all_zero_and_down(h, 0)
+    assert h.statuses[-1].state == ShapeControlStatus.STATE_IDLE, 'the status still goes out'
+    h.node.set_parameters([Parameter('idle_hold', value=True)])
+    h.spin(1.0)
+    assert 3 <= len(h.standin.yaw_log) - 1 <= 7, 'idle_hold: the safe state every period'
+    assert _all_zero_and_down(h, 0)
 
 
 def _self_colliding_shape():
@@ -138,7 +158,7 @@ def test_stale_sensor_aborts_with_sensor_timeout(harness, silence, sensor):
     assert result.error_code == R.SENSOR_TIMEOUT and sensor in result.message
     assert 0.45 < took < 0.5 + 0.2 + 0.4, 'abort within one period of the staleness (+ load slack)'
     h.spin(0.3)
-    assert np.all(h.yaw_since(len(h.standin.yaw_log) - 2) == 0.0)
+    assert np.all(h.yaw_since(len(h.standin.yaw_log) - 1) == 0.0)
     assert h.statuses[-1].state == ShapeControlStatus.STATE_ERROR
 
 

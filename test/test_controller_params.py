@@ -95,6 +95,7 @@ def test_gains_locked_during_a_goal(harness):
     h.result(handle)
     assert node.set_parameters([Parameter('profile', value='simulation')])[0].successful
     assert node._timer.timer_period_ns == 20_000_000
+    assert node.set_parameters([Parameter('idle_hold', value=True)])[0].successful  # count the ticks
     mark = len(h.standin.yaw_log)
     h.spin(1.0)
     rate = len(h.standin.yaw_log) - mark

@@ -43,18 +43,19 @@ def test_5hz_rate_and_zeros_at_shutdown(harness, processes, tmp_path):
     node = _start_node(processes, harness.namespace, tmp_path / 'node.log')
     h = harness.start(controller=False)
     assert h.spin(5.0, h.sensors_fresh), 'the node hears the stand-in'
-    mark = len(h.standin.yaw_log)
-    h.spin(4.0)
-    stamps = [t for t, _ in h.standin.yaw_log[mark:]]
-    periods = np.diff(stamps)
-    assert 16 <= len(stamps) <= 22 and abs(periods.mean() - 0.2) < 0.02, periods
-    assert np.all(h.yaw_since(mark) == 0.0), 'idle: zero velocity, always published'
-    assert np.all(np.array(h.standin.pitch_log[mark:]) == ROBOT.pitch_grounded_rad), 'idle: wheels down'
+    h.spin(1.0)
+    assert len(h.standin.yaw_log) == 1 and np.all(h.yaw_since(0) == 0.0), 'idle: the safe state once'
+    assert np.all(np.array(h.standin.pitch_log) == ROBOT.pitch_grounded_rad), 'idle: wheels down'
 
     h.send(FIG5_TARGET)
     moving = lambda: np.any(h.yaw_since(len(h.standin.yaw_log) - 1) != 0.0)  # noqa: E731
     lifting = lambda: np.any(np.array(h.standin.pitch_log[-1]) != ROBOT.pitch_grounded_rad)  # noqa: E731
     assert h.spin(2.0, lambda: moving() and lifting()), 'a goal moves the joints and lifts wheels'
+    mark = len(h.standin.yaw_log)
+    h.spin(4.0)
+    stamps = [t for t, _ in h.standin.yaw_log[mark:]]
+    periods = np.diff(stamps)
+    assert 16 <= len(stamps) <= 22 and abs(periods.mean() - 0.2) < 0.02, periods
     os.killpg(node.pid, signal.SIGINT)
     assert node.wait(timeout=10) == 0, (tmp_path / 'node.log').read_text()
     h.spin(0.5)

@@ -38,6 +38,10 @@ def test_static_stability_deadlock_is_recovered():
     reliefs = [(main, scp) for main, scp in controller.scps if scp != main]
     assert reliefs, 'the stall must have been resolved by a relief phase'
     assert (1, 2) in reliefs, 'joint 2 relieved while phase 1 waited'
+    # counted: one per relief phase pushed (each starts where the SCP changes to a rear joint)
+    pairs = zip(controller.scps, controller.scps[1:], strict=False)
+    starts = sum(1 for a, b in pairs if b[1] != a[1] and b[1] != b[0])
+    assert result.relief_phases == starts >= 1
     # The recovery keeps the method's guarantees.
     assert result.head_pos_err_max_m <= 2e-3 and result.head_yaw_err_max_rad <= 5e-3
     assert result.joint_limit_violations == 0 and result.d_min_m >= ROBOT.self_collision_distance_m

@@ -12,6 +12,14 @@ uint32 num_phases
 uint32 mode
 # Wheel pair i (1..n) lifted off the ground.
 bool[] lifted
+# While active: the last mode selection had a feasible candidate (22)-(23); holding (no feasible
+# candidate, infeasible_policy hold); the running phase is a relief phase; and the goal's counts
+# of infeasible selections and relief phases so far (true, false, false, 0, 0 when idle).
+bool mode_feasible
+bool holding
+bool relief
+uint32 infeasible_selections
+uint32 relief_phases
 # ChangeShape result code of the last finished goal (see ChangeShape.action), and why.
 uint8 last_error_code
 string message

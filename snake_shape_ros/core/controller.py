@@ -34,6 +34,11 @@ Beyond the paper (which names deadlock avoidance as future work):
   body moves, so the constraints it was computed for drift; the input is evaluated at the state
   predicted for the middle of the hold interval from the previous input (one Euler half step of
   (13) and ``phi_dot = u``), which turns the per-sample head drift from O(dt^2) into O(dt^3).
+- **Infeasible selections are never silent.**  When no candidate meets (22)-(23) the step says
+  so (``mode_feasible`` False, ``infeasible_selections`` counted per goal) and
+  ``gains.infeasible_policy`` decides: ``least_violating`` applies the candidate with the
+  smallest violation (as the paper's selection would), ``hold`` applies zero input with every
+  wheel down until the selection of a later switching time finds a feasible candidate.
 - Progress is watched: with no phase shift and no new best SCP error for
   ``deadlock_timeout_s`` the goal ends DEADLOCK, and ``time_limit_s`` ends it TIMEOUT.
 """
@@ -84,6 +89,14 @@ class ControlOutput:
         Time since ``start`` [s].
     selection : Selection or None
         The mode selection made in this step, if any.
+    mode_feasible : bool
+        The last mode selection found a candidate that meets (22)-(23).
+    holding : bool
+        No feasible candidate and ``infeasible_policy`` is ``hold``: zero input, wheels down.
+    relief : bool
+        The running phase is a relief phase (deadlock recovery), not a main phase.
+    infeasible_selections, relief_phases : int
+        Selections without a feasible candidate, and relief phases pushed, in this goal.
     """
 
     u: np.ndarray
@@ -101,6 +114,11 @@ class ControlOutput:
     joint_limit_margin: float = 0.0
     elapsed_s: float = 0.0
     selection: Selection | None = None
+    mode_feasible: bool = True
+    holding: bool = False
+    relief: bool = False
+    infeasible_selections: int = 0
+    relief_phases: int = 0
 
     @property
     def selection_time_s(self) -> float:
@@ -134,6 +152,10 @@ class _Goal:
     last_progress_t: float = 0.0
     result: ResultCode | None = None
     message: str = ''
+    mode_feasible: bool = True
+    holding: bool = False
+    infeasible_selections: int = 0
+    relief_phases: int = 0
 
 
 class ShapeController:
@@ -317,8 +339,11 @@ class ShapeController:
             selection = self.selector.select(
                 self.inputs[self.scp], self.candidates[self.scp], w, phi, goal.w_d, goal.cam
             )
-            goal.lifted = selection.lifted
             goal.mode_index = selection.index
+            goal.mode_feasible = selection.any_feasible
+            goal.infeasible_selections += int(not goal.mode_feasible)
+            goal.holding = not goal.mode_feasible and g.infeasible_policy == 'hold'
+            goal.lifted = np.zeros(self.n, dtype=bool) if goal.holding else selection.lifted
 
         error = abs(phi[self.scp - 1] - goal.scp_target)
         if error < goal.best_error - PROGRESS_STEP_RAD:
@@ -338,6 +363,11 @@ class ShapeController:
         timeout = self._time_limit_output(t_s, w, phi, elapsed)
         if timeout is not None:
             return timeout
+        if goal.holding:  # the cam waits; the next switching time selects again
+            goal.last_u, goal.last_head_rate = np.zeros(self.n), np.zeros(3)
+            out = self._output(w, phi, np.zeros(self.n), elapsed)
+            out.selection = selection
+            return out
 
         t_k = goal.t0 + period * g.switching_period_s
         k_eta = null_space_gain(t_s - t_k, g.switching_period_s, g.k_eta)
@@ -403,6 +433,7 @@ class ShapeController:
         desired = float(np.clip(swing, -bound, bound))
         goal.reliefs.append((blocking + 1, desired))
         goal.reliefs_in_phase += 1
+        goal.relief_phases += 1
         self._enter(blocking + 1, desired, phi, t_s)
 
     def _finish(self, code: ResultCode, message: str, t_s: float, w, phi) -> ControlOutput:
@@ -432,4 +463,9 @@ class ShapeController:
             min_self_distance=float(geometry.min_self_distance(centres)),
             joint_limit_margin=float((self.robot.phi_limit_rad - np.abs(phi)).min()),
             elapsed_s=float(elapsed),
+            mode_feasible=goal.mode_feasible,
+            holding=goal.holding,
+            relief=bool(goal.reliefs),
+            infeasible_selections=goal.infeasible_selections,
+            relief_phases=goal.relief_phases,
         )

@@ -46,6 +46,10 @@ class SimulationResult:
         The same, only at mode switches and phase shifts.
     max_lateral_slip_m_s : float
         Largest lateral velocity of a grounded wheel over the hold intervals (every RK4 stage).
+    infeasible_selections : int
+        Mode selections in which no candidate met (22)-(23).
+    relief_phases : int
+        Relief phases pushed (deadlock recovery).
     control_step_s, selection_s : list of float
         Wall times of the control steps and of the mode selections (with the phase).
     log : RunLog or None
@@ -64,6 +68,8 @@ class SimulationResult:
     max_input_step_rad_s: float
     max_switch_step_rad_s: float
     max_lateral_slip_m_s: float
+    infeasible_selections: int = 0
+    relief_phases: int = 0
     control_step_s: list = field(default_factory=list)
     selection_s: list = field(default_factory=list)
     log: RunLog | None = None
@@ -163,6 +169,8 @@ def simulate(
         max_input_step_rad_s=step_max,
         max_switch_step_rad_s=switch_max,
         max_lateral_slip_m_s=slip,
+        infeasible_selections=out.infeasible_selections,
+        relief_phases=out.relief_phases,
         control_step_s=step_times,
         selection_s=selection_times,
         log=log,
