@@ -10,8 +10,10 @@ is the goal's time limit [s] (the controller stops the robot and ends with TIMEO
 it the node's ``default_time_limit_s`` applies.  Ctrl-C cancels the goal and waits for the
 CANCELED result.
 
-Exit status: 0 SUCCESS; 1 any other result; 2 bad arguments; 3 no action server, the goal
-was rejected or no result arrived; 130 interrupted (the goal was canceled).
+Exit status: 0 when the goal ended SUCCEEDED with code SUCCESS; 1 any other end (an ABORTED
+status that carries a default result, code 0 and no message, is a failure too); 2 bad
+arguments; 3 no action server, the goal was rejected or no result arrived; 130 interrupted
+(the goal was canceled).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import sys
 import time
 
 import rclpy
+from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -31,6 +34,11 @@ from rclpy.utilities import remove_ros_args
 from snake_shape_interfaces.action import ChangeShape
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_NO_SERVER, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+STATUS_NAMES = {
+    GoalStatus.STATUS_SUCCEEDED: 'SUCCEEDED',
+    GoalStatus.STATUS_CANCELED: 'CANCELED',
+    GoalStatus.STATUS_ABORTED: 'ABORTED',
+}
 CODE_NAMES = {
     getattr(ChangeShape.Result, name): name
     for name in (
@@ -170,6 +178,20 @@ class _Progress:
             self.open_line = False
 
 
+def exit_status(status: int, result) -> int:
+    """EXIT_OK only for a goal that ended SUCCEEDED with code SUCCESS; else EXIT_FAILED.
+
+    A server that fails inside its execute callback answers ABORTED with a default result
+    (code 0 = SUCCESS, no message): that is a failure, and it is said so.
+    """
+    if status == GoalStatus.STATUS_SUCCEEDED and result.error_code == ChangeShape.Result.SUCCESS:
+        return EXIT_OK
+    if result.error_code == ChangeShape.Result.SUCCESS:
+        name = STATUS_NAMES.get(status, f'status {status}')
+        print(f'change_shape: the goal ended {name} without a result from the controller', file=sys.stderr)
+    return EXIT_FAILED
+
+
 def _spin_until_done(node, future, timeout_s=None):
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
     while not future.done():
@@ -209,9 +231,9 @@ def run(argv: list[str]) -> int:
         result_future = handle.get_result_async()
         _spin_until_done(node, result_future)
         progress.end_line()
-        result = result_future.result().result
-        print(format_result(result))
-        return EXIT_OK if result.error_code == ChangeShape.Result.SUCCESS else EXIT_FAILED
+        response = result_future.result()
+        print(format_result(response.result))
+        return exit_status(response.status, response.result)
     except KeyboardInterrupt:
         progress.end_line()
         if handle is None or not handle.accepted:

@@ -299,17 +299,17 @@ def test_closed_loop_controller_drives_the_emulated_servos(harness, emulator):
 
 
 # ---------------------------------------------------------------------- as a process (main)
+def driver_command(port, *params):
+    """The driver as a process: the package's dynamixel.yaml, ``port`` and ``name:=value`` params."""
+    cmd = [sys.executable, '-m', 'snake_shape_ros.dynamixel_driver_node', '--ros-args']
+    cmd += ['--params-file', str(REPO / 'config' / 'dynamixel.yaml'), '-p', f'port:={port}']
+    for param in params:
+        cmd += ['-p', param]
+    return cmd
+
+
 def test_main_as_a_process(ros_domain, emulator, processes):
-    cmd = [
-        sys.executable,
-        '-m',
-        'snake_shape_ros.dynamixel_driver_node',
-        '--ros-args',
-        '--params-file',
-        str(REPO / 'config' / 'dynamixel.yaml'),
-        '-p',
-        f'port:={emulator.port}',
-    ]
+    cmd = driver_command(emulator.port)
     proc = processes.start(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     context = rclpy.Context()
     rclpy.init(context=context)

@@ -1,0 +1,251 @@
+"""One live controller node through many goals of every kind (issue 10): what each client hears is true.
+
+A single node, in lockstep sim time against the kinematic stand-in, runs a seeded random order of
+goals that end with every result code that can occur in simulation.  For every goal the action
+status, the code, the message and the figures the client receives must match what the node's own
+status topic, its feedback and the stand-in say, and the commands must be zero between goals.
+One goal ending another way than the last used to make rclpy raise inside the execute callback
+(a logging call site changing its severity), which answered the client with an empty result.
+"""
+
+import collections
+import math
+import random
+
+import numpy as np
+import pytest
+from action_msgs.msg import GoalStatus
+from controller_harness import Harness, unique_namespace
+
+from snake_shape_interfaces.action import ChangeShape
+from snake_shape_interfaces.msg import ShapeControlStatus
+from snake_shape_ros import params as P  # noqa: N812
+from snake_shape_ros.core import geometry
+from snake_shape_ros.core.model import SnakeModel
+
+R = ChangeShape.Result
+ROBOT = P.load_robot()
+N = ROBOT.n_joints
+PERIOD_S = 0.2  # the experiment profile's sampling time
+# Short goals: a mode every 0.4 s, short cams, a stiff SCP gain and a coarse convergence test,
+# a 2 s deadlock watch, no relief phases.
+FAST_GAINS = {
+    'experiment.switching_period_s': 0.4,
+    'experiment.k_gains': [1.0, 1.0, 0.5, 2.0],
+    'experiment.eps_p_rad': 0.02,
+    'experiment.cam_min_duration_s': 0.2,
+    'experiment.cam_peak_rate_rad_s': 0.5,
+    'experiment.deadlock_timeout_s': 2.0,
+    'experiment.max_reliefs_per_phase': 0,
+}
+BASE_SHAPE = [0.3, -0.3, 0.4, -0.4, 0.3, -0.3, 0.2, -0.2]
+# goal kind -> how many; a PREEMPT is a pair: the preempted goal and the small goal that wins
+PLAN = {
+    'success': 8,
+    'invalid': 5,
+    'deadlock': 3,
+    'timeout': 3,
+    'sensor_at_start': 2,
+    'sensor_during': 2,
+    'cancel': 4,
+    'preempt': 4,
+}
+EXPECTED = {
+    'success': (GoalStatus.STATUS_SUCCEEDED, R.SUCCESS),
+    'invalid': (GoalStatus.STATUS_ABORTED, R.INVALID_GOAL),
+    'deadlock': (GoalStatus.STATUS_ABORTED, R.DEADLOCK),
+    'timeout': (GoalStatus.STATUS_ABORTED, R.TIMEOUT),
+    'sensor_at_start': (GoalStatus.STATUS_ABORTED, R.SENSOR_TIMEOUT),
+    'sensor_during': (GoalStatus.STATUS_ABORTED, R.SENSOR_TIMEOUT),
+    'cancel': (GoalStatus.STATUS_CANCELED, R.CANCELED),
+    'preempt': (GoalStatus.STATUS_ABORTED, R.PREEMPTED),
+}
+ERROR_STATE_CODES = (R.DEADLOCK, R.TIMEOUT, R.SENSOR_TIMEOUT)
+R_NAMES = {getattr(R, name): name for name in dir(R) if name.isupper() and isinstance(getattr(R, name), int)}
+MODEL = SnakeModel.from_params(ROBOT)
+
+
+def _valid(target) -> bool:
+    phi = np.asarray(target)
+    if np.abs(phi).max() > ROBOT.phi_limit_rad - 0.2:
+        return False
+    d_min = geometry.min_self_distance(MODEL.link_centres(np.zeros(3), phi))
+    return d_min >= ROBOT.self_collision_distance_m + 0.02
+
+
+class Session:
+    """Sends goals to the one node and steps sim time until each one's result has come."""
+
+    def __init__(self, h, rng):
+        self.h, self.s, self.rng = h, h.standin, rng
+        self.records = []
+
+    def ticks(self, count, until=None):
+        return self.s.lockstep(self.h.executor, PERIOD_S, until or (lambda: False), count, wait_s=10.0)
+
+    def small_target(self):
+        """The present shape with a rear joint 0.05 rad off: a goal that ends SUCCESS in a few periods."""
+        target = np.round(self.s.phi, 3)
+        joint = self.rng.randrange(N - 2, N)
+        target[joint] -= math.copysign(0.05, target[joint])
+        return target if _valid(target) else np.array(BASE_SHAPE)
+
+    def far_target(self):
+        """A target 0.4 rad away on joints 1 and 2, toward straight: a goal that moves for a while."""
+        target = np.round(self.s.phi, 3)
+        target[:2] -= np.copysign(0.4, target[:2])
+        return target if _valid(target) else np.array(BASE_SHAPE) * -1.0
+
+    def send(self, target, time_limit_s=0.0):
+        feedback = []
+        goal = ChangeShape.Goal(target_joint_angles=[float(v) for v in target], time_limit_s=time_limit_s)
+        future = self.h.client.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback))
+        assert self.h.spin(5.0, future.done), 'no goal response'
+        handle = future.result()
+        assert handle.accepted
+        return handle, handle.get_result_async(), feedback
+
+    def finish(self, kind, target, handle, result, feedback, max_ticks=400):
+        """Step until the result came; check it against the status, feedback and stand-in."""
+        self.ticks(max_ticks, result.done)
+        assert result.done(), f'{kind}: no result within {max_ticks} periods'
+        mark_yaw, mark_pitch = len(self.s.yaw_log), len(self.s.pitch_log)
+        self.ticks(2)  # the node's status of the end, and two idle periods
+        self.check(kind, target, result.result(), feedback, mark_yaw, mark_pitch)
+
+    def check(self, kind, target, response, feedback, mark_yaw, mark_pitch):
+        status_code, res = response.status, response.result
+        want_status, want_code = EXPECTED[kind]
+        self.records.append((kind, res.error_code))
+        assert (status_code, res.error_code) == (want_status, want_code), (kind, status_code, res)
+        assert res.message, f'{kind}: an empty message is a default result'
+        node_status = self.h.statuses[-1]
+        assert node_status.last_error_code == res.error_code, (kind, node_status)
+        assert node_status.message.startswith(res.message), (kind, node_status.message, res.message)
+        error_state = res.error_code in ERROR_STATE_CODES
+        want_state = ShapeControlStatus.STATE_ERROR if error_state else ShapeControlStatus.STATE_IDLE
+        if kind == 'preempt':
+            want_state = ShapeControlStatus.STATE_ACTIVE  # its successor runs
+        assert node_status.state == want_state, (kind, node_status)
+        # figures: from the feedback of every step, and the stand-in's final shape
+        if feedback:
+            assert res.head_position_error_max == pytest.approx(max(f.head_position_error for f in feedback))
+            assert res.head_yaw_error_max == pytest.approx(max(f.head_yaw_error for f in feedback))
+            assert abs(res.elapsed_s - feedback[-1].elapsed_s) <= PERIOD_S + 1e-6, kind
+            measured = np.asarray(feedback[-1].joint_angles)  # the node's last reading
+            off = float(np.max(np.abs(measured - target)))
+            assert res.final_joint_error_max == pytest.approx(off, abs=1e-9), kind
+            if kind in ('success', 'deadlock', 'timeout'):  # ended in a tick: the body stands there
+                assert np.allclose(self.s.phi, measured, atol=1e-9), kind
+        else:  # refused before it started
+            assert res.elapsed_s == 0.0 and res.head_position_error_max == 0.0, kind
+        if kind == 'success':
+            assert res.final_joint_error_max < 0.1
+        if kind != 'preempt':  # a preempted goal's successor moves on at once
+            assert np.all(np.array([d for _, d in self.s.yaw_log[mark_yaw:]]) == 0.0), f'{kind}: not zero'
+            assert np.all(np.array(self.s.pitch_log[mark_pitch:]) == ROBOT.pitch_grounded_rad), kind
+            assert not self.s.u.any() and not self.s.lifted.any(), f'{kind}: the robot holds a command'
+
+    # ------------------------------------------------------------------ the goal kinds
+    def success(self):
+        target = self.small_target()
+        self.finish('success', target, *self.send(target))
+
+    def invalid(self):
+        target = [0.1] * (N - 1) if self.rng.random() < 0.5 else [2.0] + [0.0] * (N - 1)
+        handle, result, feedback = self.send(target)
+        mark = len(self.s.yaw_log), len(self.s.pitch_log)
+        assert self.h.spin(5.0, result.done)
+        self.ticks(2)
+        self.check('invalid', np.zeros(N), result.result(), feedback, *mark)
+
+    def _frozen(self, kind, time_limit_s):
+        self.s.frozen = True
+        try:
+            target = self.far_target()
+            self.finish(kind, target, *self.send(target, time_limit_s=time_limit_s))
+        finally:
+            self.s.frozen = False
+
+    def deadlock(self):
+        self._frozen('deadlock', 0.0)
+
+    def timeout(self):
+        self._frozen('timeout', 1.0)
+
+    def sensor_at_start(self):
+        self.s.publish_head = False
+        self.ticks(4)  # 0.8 s of sim time: the pose is older than sensor_timeout_s (0.5 s)
+        target = self.small_target()
+        handle, result, feedback = self.send(target)
+        mark = len(self.s.yaw_log), len(self.s.pitch_log)
+        assert self.h.spin(5.0, result.done)
+        self.s.publish_head = True
+        self.ticks(2)
+        self.check('sensor_at_start', target, result.result(), feedback, *mark)
+
+    def sensor_during(self):
+        target = self.far_target()
+        handle, result, feedback = self.send(target)
+        self.ticks(3)
+        self.s.publish_joints = False
+        try:
+            self.finish('sensor_during', target, handle, result, feedback, max_ticks=10)
+        finally:
+            self.s.publish_joints = True
+        self.ticks(2)
+
+    def cancel(self):
+        target = self.far_target()
+        handle, result, feedback = self.send(target)
+        self.ticks(3)
+        future = handle.cancel_goal_async()
+        assert self.h.spin(5.0, future.done)
+        self.finish('cancel', target, handle, result, feedback, max_ticks=5)
+
+    def preempt(self):
+        target = self.far_target()
+        first = self.send(target)
+        self.ticks(3)
+        follow_up = self.small_target()
+        second = self.send(follow_up)
+        # B's execute callback ends A; no state before that, so A ends on the reading it had
+        assert self.h.spin(5.0, first[1].done), 'the preempted goal ends without a tick'
+        self.finish('preempt', target, *first, max_ticks=5)
+        self.finish('success', follow_up, *second)
+
+
+def test_one_node_many_goals_every_code(ros_domain):
+    namespace = unique_namespace()
+    h = Harness(args=['--ros-args', '-r', f'/clock:={namespace}/clock'], namespace=namespace)
+    rng = random.Random(10)
+    kinds = [kind for kind, count in PLAN.items() for _ in range(count)]
+    rng.shuffle(kinds)
+    try:
+        h.start(
+            {'use_sim_time': True, 'sensor_timeout_s': 0.5, **FAST_GAINS},
+            realtime=False,
+            sim_time=True,
+            clock_topic='clock',
+            phi0=BASE_SHAPE,
+            w0=[0.0, 0.0, math.pi],
+        )
+        session = Session(h, rng)
+        session.ticks(3)  # the node hears the stand-in
+        for kind in kinds:
+            getattr(session, kind)()
+    finally:
+        h.close()
+    codes = {code for _, code in session.records}
+    counts = collections.Counter(R_NAMES[code] for _, code in session.records)
+    print(f'\nlong session: {len(session.records)} goals on one node: {dict(sorted(counts.items()))}')
+    assert len(session.records) >= 30
+    assert codes == {
+        R.SUCCESS,
+        R.INVALID_GOAL,
+        R.DEADLOCK,
+        R.TIMEOUT,
+        R.SENSOR_TIMEOUT,
+        R.CANCELED,
+        R.PREEMPTED,
+    }
