@@ -275,6 +275,7 @@ class DynamixelDriver(Node):
                 ('failed_ids', ' '.join(str(i) for i in hw.failed_ids)),
                 ('bus_watchdog_expiries', hw.watchdog_expiries),
                 ('yaw_command_timed_out', hw.watchdog_tripped),
+                ('yaw_limit_stops', hw.limit_stops),
             )
         ]
         array.status.append(bus)

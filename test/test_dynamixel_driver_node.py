@@ -346,3 +346,24 @@ def test_main_fails_clearly_without_the_port(ros_domain, processes, tmp_path):
     assert proc.returncode == 1
     assert 'start-up failed: cannot open serial port' in output and 'ttyUSB7' in output
     assert 'Traceback' not in output
+
+
+def test_the_loop_stops_a_yaw_joint_at_its_limit(harness, emulator):
+    """The 100 Hz loop, not the command, stops a joint at pi/2 (commands stop 0.1 rad before it)."""
+    emulator.place(1, 2048 + 912)  # 1.4 rad
+    assert wait_until(
+        lambda: harness.probe.joint_states and harness.probe.joint_states[-1].position[0] > 1.39
+    )
+    harness.probe.yaw([1.0] + [0.0] * 7)  # one command, 0.17 rad before the limit
+    assert wait_until(lambda: emulator.get(1, ct.GOAL_VELOCITY) == 42)
+    assert wait_until(lambda: emulator.get(1, ct.GOAL_VELOCITY) == 0, timeout=0.45), 'before the timeout'
+    time.sleep(0.1)
+    angle = (emulator.get(1, ct.PRESENT_POSITION) - 2048) * ct.POSITION_UNIT_RAD
+    assert abs(angle - ROBOT.phi_limit_rad) <= 0.02, angle
+    harness.driver._publish_diagnostics()
+    assert wait_until(
+        lambda: (
+            (s := harness.probe.status('bus')) is not None
+            and int({v.key: v.value for v in s.values}['yaw_limit_stops']) >= 1
+        )
+    )
