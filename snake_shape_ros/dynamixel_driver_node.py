@@ -125,6 +125,7 @@ class DynamixelDriver(Node):
             comm_failure_limit=p['comm_failure_limit'],
             keep_torque_on=p['keep_torque_on_shutdown'],
             usb_latency_ms=p['usb_latency_ms'],
+            cycle_period_s=1.0 / p['publish_rate_hz'],
             log=self._log,
         )
         for warning in self.hw.start():
@@ -208,8 +209,11 @@ class DynamixelDriver(Node):
 
     def _on_reboot(self, request, response):
         response.success, response.message = self.hw.reboot_faulted()
-        log = self.get_logger().info if response.success else self.get_logger().error
-        log(f'reboot_faulted: {response.message}')
+        # One severity per call site: rclpy raises when one site changes its severity.
+        if response.success:
+            self.get_logger().info(f'reboot_faulted: {response.message}')
+        else:
+            self.get_logger().error(f'reboot_faulted: {response.message}')
         self._publish_diagnostics()
         return response
 
@@ -271,6 +275,7 @@ class DynamixelDriver(Node):
                 ('failed_ids', ' '.join(str(i) for i in hw.failed_ids)),
                 ('bus_watchdog_expiries', hw.watchdog_expiries),
                 ('yaw_command_timed_out', hw.watchdog_tripped),
+                ('yaw_limit_stops', hw.limit_stops),
             )
         ]
         array.status.append(bus)
