@@ -299,17 +299,17 @@ def test_closed_loop_controller_drives_the_emulated_servos(harness, emulator):
 
 
 # ---------------------------------------------------------------------- as a process (main)
+def driver_command(port, *params):
+    """The driver as a process: the package's dynamixel.yaml, ``port`` and ``name:=value`` params."""
+    cmd = [sys.executable, '-m', 'snake_shape_ros.dynamixel_driver_node', '--ros-args']
+    cmd += ['--params-file', str(REPO / 'config' / 'dynamixel.yaml'), '-p', f'port:={port}']
+    for param in params:
+        cmd += ['-p', param]
+    return cmd
+
+
 def test_main_as_a_process(ros_domain, emulator, processes):
-    cmd = [
-        sys.executable,
-        '-m',
-        'snake_shape_ros.dynamixel_driver_node',
-        '--ros-args',
-        '--params-file',
-        str(REPO / 'config' / 'dynamixel.yaml'),
-        '-p',
-        f'port:={emulator.port}',
-    ]
+    cmd = driver_command(emulator.port)
     proc = processes.start(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -346,3 +346,24 @@ def test_main_fails_clearly_without_the_port(ros_domain, processes, tmp_path):
     assert proc.returncode == 1
     assert 'start-up failed: cannot open serial port' in output and 'ttyUSB7' in output
     assert 'Traceback' not in output
+
+
+def test_the_loop_stops_a_yaw_joint_at_its_limit(harness, emulator):
+    """The 100 Hz loop, not the command, stops a joint at pi/2 (commands stop 0.1 rad before it)."""
+    emulator.place(1, 2048 + 912)  # 1.4 rad
+    assert wait_until(
+        lambda: harness.probe.joint_states and harness.probe.joint_states[-1].position[0] > 1.39
+    )
+    harness.probe.yaw([1.0] + [0.0] * 7)  # one command, 0.17 rad before the limit
+    assert wait_until(lambda: emulator.get(1, ct.GOAL_VELOCITY) == 42)
+    assert wait_until(lambda: emulator.get(1, ct.GOAL_VELOCITY) == 0, timeout=0.45), 'before the timeout'
+    time.sleep(0.1)
+    angle = (emulator.get(1, ct.PRESENT_POSITION) - 2048) * ct.POSITION_UNIT_RAD
+    assert abs(angle - ROBOT.phi_limit_rad) <= 0.02, angle
+    harness.driver._publish_diagnostics()
+    assert wait_until(
+        lambda: (
+            (s := harness.probe.status('bus')) is not None
+            and int({v.key: v.value for v in s.values}['yaw_limit_stops']) >= 1
+        )
+    )
