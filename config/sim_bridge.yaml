@@ -22,5 +22,12 @@ sim_bridge:
     mocap_latency_s: 0.0           # publication delay; stamps stay the capture times (reset)
     mocap_dropout_probability: 0.0 # share of frames lost (reset)
     mocap_seed: 0                  # seed of noise and dropouts (reset)
+    # Realism of the simulated hardware: a profile of config/realism.yaml (ideal | hardware;
+    # every figure and its source are there).  A profile's non-zero mocap, joint-state and
+    # friction figures replace the parameters above.  Read at start.
+    realism: ideal
+    realism_config: ""             # profiles file; empty = the package's config/realism.yaml
+    realism_overrides: ""          # "field=value,..." replacing profile fields (robustness matrix)
+    wheel_slip_rate_hz: 20.0       # sim/wheel_slip rate in sim time: lateral slip of grounded pairs
     initial_head_pose: [0.0, 0.0, 3.141592653589793]   # [x0, y0, theta0] at start and reset (Table I w_d)
     # initial_joint_angles: n yaw angles [rad] at start and reset; default all zeros (straight).

@@ -55,6 +55,12 @@ class SimGeometry:
         takes the rest, so every link weighs ``link_mass_kg`` [-].  Heavy wheel assemblies
         condition Bullet's contact solver: with 0.1 / 0.05 a curled robot resting on three
         wheel pairs crept 0.3 mm/s, with 0.2 / 0.15 0.02 mm/s.
+    compliant_units : bool
+        Give every yaw joint unit a passive pitch hinge (``hinge_joint_name``) right behind the
+        yaw axis, which the plant holds with a torsional spring: a lifted link then tilts and
+        hangs on its neighbours (the ``hardware`` realism profile).  False: rigid in pitch.
+    unit_mass_kg : float
+        Mass of the small body between the yaw joint and the hinge [m], taken from the box.
     """
 
     body_height_m: float = 0.04
@@ -66,6 +72,8 @@ class SimGeometry:
     wheel_width_m: float = 0.015
     carrier_mass_ratio: float = 0.2
     wheel_mass_ratio: float = 0.15
+    compliant_units: bool = False
+    unit_mass_kg: float = 0.02
 
     def pivot_drop_m(self) -> float:
         """Depth of the pitch pivot below the link centre: the box's bottom face [m]."""
@@ -89,6 +97,16 @@ def link_name(k: int) -> str:
 def carrier_name(i: int) -> str:
     """Name of the wheel carrier of wheel pair ``i`` (on link i + 1)."""
     return f'carrier_{i}'
+
+
+def unit_name(i: int) -> str:
+    """Name of the body between yaw joint ``i`` and its pitch hinge (compliant units only)."""
+    return f'unit_{i}'
+
+
+def hinge_joint_name(i: int) -> str:
+    """Name of the passive pitch hinge of yaw joint unit ``i`` (compliant units only)."""
+    return f'unit_{i}_pitch_hinge'
 
 
 def wheel_joint_name(i: int, side: str) -> str:
@@ -145,12 +163,14 @@ def build_urdf(robot: RobotParams, geometry: SimGeometry | None = None) -> str:
     box = (g.body_length_ratio * 2.0 * l_half, g.body_width_m, g.body_height_m)
     m_carrier = g.carrier_mass_ratio * mass
     m_wheel = g.wheel_mass_ratio * mass
-    m_body = mass - m_carrier - 2.0 * m_wheel
+    m_unit = g.unit_mass_kg if g.compliant_units else 0.0
+    m_body = mass - m_carrier - 2.0 * m_wheel - m_unit
     s_beta, c_beta = math.sin(g.arm_angle_rad), math.cos(g.arm_angle_rad)
     a = g.arm_length_m
     # The carrier's centre is a s_beta / 2 ahead of the link centre: shift the box's mass back
     # so that the whole link's centre of mass is at the link centre, as the core assumes.
-    body_shift = -m_carrier * 0.5 * a * s_beta / m_body
+    # A compliant unit's mass sits on the yaw axis, l ahead of the centre: balance it too.
+    body_shift = -(m_carrier * 0.5 * a * s_beta + m_unit * l_half) / m_body
     parts = [
         f'<?xml version="1.0"?><robot name="snake_{n}">',
         '<material name="body"><color rgba="0.2 0.4 0.8 1"/></material>',
@@ -166,14 +186,26 @@ def build_urdf(robot: RobotParams, geometry: SimGeometry | None = None) -> str:
     for i in range(1, n + 1):
         parent_origin = (-l_half, 0.0, 0.0) if i == 1 else (-2.0 * l_half, 0.0, 0.0)
         centre = (-l_half, 0.0, 0.0)
+        yaw_child = unit_name(i) if g.compliant_units else link_name(i + 1)
         parts.append(
             f'<joint name="{robot.yaw_joint_names[i - 1]}" type="revolute">'
-            f'<parent link="{link_name(i)}"/><child link="{link_name(i + 1)}"/>'
+            f'<parent link="{link_name(i)}"/><child link="{yaw_child}"/>'
             f'<origin xyz="{_xyz(parent_origin)}" rpy="0 0 0"/><axis xyz="0 0 1"/>'
             f'<limit lower="{-robot.phi_limit_rad:.9g}" upper="{robot.phi_limit_rad:.9g}" '
             f'effort="{robot.servo_stall_torque_nm:.9g}" velocity="{robot.servo_max_speed_rad_s:.9g}"/>'
             '</joint>'
         )
+        if g.compliant_units:
+            # The unit's small mass sits on the yaw axis; the hinge is coaxial with it in
+            # position, about the lateral axis, so the planar geometry is unchanged.
+            inertia = (1e-5, 1e-5, 1e-5)
+            parts.append(f'<link name="{unit_name(i)}">{_inertial(m_unit, (0, 0, 0), inertia)}</link>')
+            parts.append(
+                f'<joint name="{hinge_joint_name(i)}" type="revolute">'
+                f'<parent link="{unit_name(i)}"/><child link="{link_name(i + 1)}"/>'
+                '<origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/>'
+                '<limit lower="-0.3" upper="0.3" effort="100" velocity="10"/></joint>'
+            )
         body_com = (centre[0] + body_shift, 0.0, 0.0)
         parts.append(
             f'<link name="{link_name(i + 1)}">{_inertial(m_body, body_com, _box_inertia(m_body, *box))}'

@@ -41,6 +41,8 @@ from std_srvs.srv import Trigger
 
 from sim_bridge.mocap import MocapEmulator, MocapSettings, RateGrid
 from sim_bridge.plant import PhysicsSettings, PybulletPlant
+from sim_bridge.realism import load_realism
+from sim_bridge.servo_model import JointStateChannel
 from snake_shape_ros.params import ParameterError, load_robot
 from snake_shape_ros.robot_interface import CommandRejected, check_command
 
@@ -89,6 +91,22 @@ PARAMETERS = {
         False,
     ),
     'mocap_seed': (0, 'seed of mocap noise and dropouts; next sim/reset', 0, 2**31 - 1, False),
+    'realism': ('ideal', 'realism profile of config/realism.yaml: ideal | hardware', None, None, True),
+    'realism_config': (
+        '',
+        'realism profiles file; empty = the package config/realism.yaml',
+        None,
+        None,
+        True,
+    ),
+    'realism_overrides': (
+        '',
+        'profile fields to replace, "name=value,..." (the robustness matrix uses it)',
+        None,
+        None,
+        True,
+    ),
+    'wheel_slip_rate_hz': (20.0, 'sim/wheel_slip rate in sim time [1/s]', 1.0, 240.0, True),
 }
 _ROBOT_SIZED = ('initial_joint_angles', 'initial_head_pose')
 
@@ -141,6 +159,10 @@ class SimBridgeNode(Node):
         if gui and not os.environ.get('DISPLAY'):
             self.get_logger().warning('gui: true but no DISPLAY: running headless (DIRECT)')
             gui = False
+        try:
+            self.realism = load_realism(p['realism'], p['realism_config'] or None, p['realism_overrides'])
+        except (ParameterError, ValueError) as exc:
+            raise SystemExit(f'sim_bridge: realism: {exc}') from exc
         physics = PhysicsSettings(rate_hz=self.rate_hz, wheel_friction=p['wheel_friction'])
         self.plant = PybulletPlant(
             self.robot,
@@ -149,10 +171,13 @@ class SimBridgeNode(Node):
             gui=gui,
             initial_head_pose=p['initial_head_pose'],
             initial_joint_angles=p['initial_joint_angles'],
+            realism=self.realism,
         )
         self.mocap = MocapEmulator(self._mocap_settings())
-        self._truth_grid = RateGrid(p['mocap_rate_hz'])
-        self._joint_grid = RateGrid(p['joint_state_rate_hz'])
+        self._truth_grid = RateGrid(self.mocap.settings.rate_hz)
+        self._joint_channel = JointStateChannel(self.realism, p['joint_state_rate_hz'])
+        self._slip_grid = RateGrid(p['wheel_slip_rate_hz'])
+        self._slip = WheelSlipMeter()
         self._joint_names = list(self.robot.yaw_joint_names) + list(self.robot.pitch_joint_names)
 
         self.joint_pub = self.create_publisher(JointState, 'joint_states', qos_profile_sensor_data)
@@ -160,6 +185,7 @@ class SimBridgeNode(Node):
         self.truth_pub = self.create_publisher(PoseStamped, 'sim/head_pose_truth', QoSProfile(depth=50))
         self.clock_pub = self.create_publisher(Clock, '/clock', QoSProfile(depth=10))
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', QoSProfile(depth=10))
+        self.slip_pub = self.create_publisher(Float64MultiArray, 'sim/wheel_slip', QoSProfile(depth=10))
         self.create_subscription(
             Float64MultiArray, 'yaw_velocity_controller/commands', self._on_yaw, QoSProfile(depth=10)
         )
@@ -182,7 +208,7 @@ class SimBridgeNode(Node):
         mode = 'lockstep' if self.lockstep else f'real time x{p["real_time_factor"]:g}'
         self.get_logger().info(
             f'sim_bridge up: {self.robot.n_joints} joints, {self.rate_hz} Hz physics, {mode}, '
-            f'{"GUI" if gui else "DIRECT"}'
+            f'{"GUI" if gui else "DIRECT"}; realism {p["realism"]}: {self.realism.summary()}'
         )
 
     # ------------------------------------------------------------------ parameters
@@ -244,13 +270,20 @@ class SimBridgeNode(Node):
         return None
 
     def _mocap_settings(self) -> MocapSettings:
+        """Return the node's mocap parameters, a realism profile's non-zero figures replacing them."""
         g = self.get_parameter
+        r = self.realism
+
+        def pick(profile_value, name):
+            return profile_value if profile_value > 0.0 else g(name).value
+
         return MocapSettings(
-            rate_hz=g('mocap_rate_hz').value,
-            position_noise_m=g('mocap_position_noise_m').value,
-            yaw_noise_rad=g('mocap_yaw_noise_rad').value,
-            latency_s=g('mocap_latency_s').value,
-            dropout_probability=g('mocap_dropout_probability').value,
+            rate_hz=pick(r.mocap_rate_hz, 'mocap_rate_hz'),
+            position_noise_m=pick(r.mocap_position_noise_m, 'mocap_position_noise_m'),
+            yaw_noise_rad=pick(r.mocap_yaw_noise_rad, 'mocap_yaw_noise_rad'),
+            latency_s=pick(r.mocap_latency_s, 'mocap_latency_s'),
+            latency_jitter_s=r.mocap_latency_jitter_s,
+            dropout_probability=pick(r.mocap_dropout_probability, 'mocap_dropout_probability'),
             seed=g('mocap_seed').value,
         )
 
@@ -327,6 +360,7 @@ class SimBridgeNode(Node):
             self.plant.reset(reset['head_pose'], reset['joint_angles'])
             self.mocap = MocapEmulator(reset['mocap'])
             self._truth_grid = RateGrid(reset['mocap'].rate_hz)
+            self._slip = WheelSlipMeter()
             self.get_logger().info(f'reset to head pose {reset["head_pose"]} at sim time {now:.3f} s')
             reset['time_s'] = now
             reset['done'].set()
@@ -347,9 +381,12 @@ class SimBridgeNode(Node):
             )
         now_ns = self.plant.time_ns
         published = False
-        if self._joint_grid.due(now_ns):
-            self._publish_joint_state(now_ns)
+        for state in self._joint_channel.due(now_ns, self.plant.read_state):
+            self._publish_joint_state(now_ns, state)
             published = True
+        if self._slip_grid.due(now_ns):
+            self._slip.sample(self.plant, 1.0 / self.get_parameter('wheel_slip_rate_hz').value)
+            self.slip_pub.publish(Float64MultiArray(data=self._slip.values()))
         for frame in self.mocap.due(now_ns, self.plant.head_pose_3d):
             self._publish_pose(self.pose_pub, frame.stamp_ns, frame.position, frame.quaternion)
         if self._truth_grid.due(now_ns):
@@ -361,9 +398,9 @@ class SimBridgeNode(Node):
 
     def _publish_initial(self) -> None:
         now_ns = self.plant.time_ns
-        self._joint_grid.due(now_ns)
+        self._joint_channel.prime(now_ns)
         self._truth_grid.due(now_ns)
-        self._publish_joint_state(now_ns)
+        self._publish_joint_state(now_ns, self._joint_channel.read(self.plant.read_state()))
         for frame in self.mocap.due(now_ns, self.plant.head_pose_3d):
             self._publish_pose(self.pose_pub, frame.stamp_ns, frame.position, frame.quaternion)
         self._publish_pose(self.truth_pub, now_ns, *self.plant.head_pose_3d())
@@ -434,8 +471,9 @@ class SimBridgeNode(Node):
                 )
 
     # ------------------------------------------------------------------ messages
-    def _publish_joint_state(self, stamp_ns: int) -> None:
-        state = self.plant.read_state()
+    def _publish_joint_state(self, stamp_ns: int, state) -> None:
+        # Stamped when published, as the Dynamixel driver does; the data are older by the
+        # joint-state latency of the realism profile.
         yaw_effort, pitch_effort = self.plant.joint_efforts()
         msg = JointState()
         msg.header.stamp = _stamp(stamp_ns)
@@ -471,6 +509,7 @@ class SimBridgeNode(Node):
             KeyValue(key='wheel_contacts', value=stats['contacts']),
             KeyValue(key='refused_commands', value=str(stats['rejected'])),
             KeyValue(key='lockstep_timeouts', value=str(stats['lockstep_timeouts'])),
+            KeyValue(key='realism', value=self.get_parameter('realism').value),
         ]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
@@ -485,6 +524,31 @@ class SimBridgeNode(Node):
         self._thread.join(timeout=5.0)
         self.plant.close()
         return super().destroy_node()
+
+
+class WheelSlipMeter:
+    """Lateral slip of the grounded wheel pairs, sampled: the peak and the distance slid.
+
+    ``values()`` is what ``sim/wheel_slip`` carries: ``[now_max_m_s, peak_m_s, distance_m]``,
+    the largest lateral speed of a grounded pair now and since the start or the last reset,
+    and the lateral distance slid summed over the grounded pairs.
+    """
+
+    def __init__(self):
+        self.now = 0.0
+        self.peak = 0.0
+        self.distance = 0.0
+
+    def sample(self, plant: PybulletPlant, period_s: float) -> None:
+        """Take one sample from ``plant``; ``period_s`` is the time it stands for [s]."""
+        slip = np.abs(plant.lateral_slip())[plant.contacts()]
+        self.now = float(slip.max()) if slip.size else 0.0
+        self.peak = max(self.peak, self.now)
+        self.distance += float(slip.sum()) * period_s
+
+    def values(self) -> list[float]:
+        """``[now_max_m_s, peak_m_s, distance_m]``."""
+        return [self.now, self.peak, self.distance]
 
 
 def main(args=None):

@@ -26,6 +26,9 @@ class MocapSettings:
         Standard deviation of white Gaussian noise on the yaw [rad].
     latency_s : float
         Delay from capture to publication [s]; the stamp is the capture time.
+    latency_jitter_s : float
+        Extra delay per frame, uniform in ``[0, latency_jitter_s]`` [s]; frames stay in order
+        (a frame never leaves before the one captured ahead of it), as a mocap stream does.
     dropout_probability : float
         Probability that a frame is lost, independently per frame [-].
     seed : int
@@ -36,13 +39,14 @@ class MocapSettings:
     position_noise_m: float = 0.0
     yaw_noise_rad: float = 0.0
     latency_s: float = 0.0
+    latency_jitter_s: float = 0.0
     dropout_probability: float = 0.0
     seed: int = 0
 
     def __post_init__(self):
         if not self.rate_hz > 0.0:
             raise ValueError('mocap rate must be positive')
-        for name in ('position_noise_m', 'yaw_noise_rad', 'latency_s'):
+        for name in ('position_noise_m', 'yaw_noise_rad', 'latency_s', 'latency_jitter_s'):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f'{name} must not be negative')
         if not 0.0 <= self.dropout_probability <= 1.0:
@@ -155,8 +159,7 @@ class MocapEmulator:
         if self._grid.due(now_ns):
             self._capture(now_ns, *read_pose())
         out = []
-        latency_ns = round(self.settings.latency_s * 1e9)
-        while self._queue and self._queue[0][0] + latency_ns <= now_ns:
+        while self._queue and self._queue[0][0] <= now_ns:
             out.append(self._queue.popleft()[1])
         return out
 
@@ -168,6 +171,8 @@ class MocapEmulator:
         noise_p = self._rng.normal(0.0, 1.0, 3) * s.position_noise_m
         noise_yaw = self._rng.normal(0.0, 1.0) * s.yaw_noise_rad
         lost = self._rng.random() < s.dropout_probability
+        # Drawn only with jitter, so that the noise of a run without it stays as it was.
+        jitter = self._rng.uniform(0.0, s.latency_jitter_s) if s.latency_jitter_s > 0.0 else 0.0
         if lost:
             self.dropped += 1
             return
@@ -175,4 +180,7 @@ class MocapEmulator:
         dq = np.array([0.0, 0.0, math.sin(half), math.cos(half)])
         quat = _quaternion_multiply(dq, np.asarray(quaternion, dtype=float))
         frame = MocapFrame(now_ns, np.asarray(position, dtype=float) + noise_p, quat / np.linalg.norm(quat))
-        self._queue.append((now_ns, frame))
+        release_ns = now_ns + round((s.latency_s + jitter) * 1e9)
+        if self._queue:
+            release_ns = max(release_ns, self._queue[-1][0])
+        self._queue.append((release_ns, frame))

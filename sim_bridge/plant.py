@@ -8,11 +8,20 @@
 - wheels: passive (only a small bearing friction) and with high lateral friction, so the
   nonholonomic wheel constraint comes from the contacts, not from code.
 
+A :class:`~sim_bridge.realism.RealismSettings` profile adds the hardware's imperfections, each
+from a model of its own: :class:`~sim_bridge.servo_model.YawServoModel` (goal velocity unit,
+command latency, velocity-loop lag, torque-speed limit) and
+:class:`~sim_bridge.servo_model.PitchServoModel` between the commands and the motors; compliant
+yaw joint units (``SimGeometry.compliant_units``, a torsional spring per unit applied here);
+floor friction and rolling resistance in :class:`PhysicsSettings`.  The ``ideal`` profile (the
+default) leaves every one of them out.
+
 No ROS here: the node in :mod:`sim_bridge.bridge_node` and the tests drive this class.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import tempfile
@@ -25,10 +34,13 @@ from sim_bridge.body_builder import (
     SimGeometry,
     build_urdf,
     carrier_name,
+    hinge_joint_name,
     link_name,
     wheel_joint_name,
     wheel_link_name,
 )
+from sim_bridge.realism import RealismSettings
+from sim_bridge.servo_model import PitchServoModel, YawServoModel
 from snake_shape_ros.params import RobotParams
 from snake_shape_ros.robot_interface import JointStateSI, RobotInterface
 
@@ -63,6 +75,9 @@ class PhysicsSettings:
     cone_friction : bool
         Bullet's friction cone (on) or pyramid; the pyramid made a straight body on three
         wheel pairs drift unstably (7 mm in 12 s, against 0.3 mm with the cone) [-].
+    wheel_rolling_friction_m : float
+        Bullet's rolling friction at a wheel contact, torque = this x normal force [m]: the
+        rolling resistance coefficient c_rr times the wheel radius.
     """
 
     rate_hz: int = 240
@@ -75,6 +90,7 @@ class PhysicsSettings:
     yaw_position_gain: float = 1.0
     cone_friction: bool = True
     yaw_max_lag_rad: float = 0.05
+    wheel_rolling_friction_m: float = 0.0
 
 
 def yaw_from_quaternion(q) -> float:
@@ -102,6 +118,10 @@ class PybulletPlant(RobotInterface):
         ``[x0, y0, theta0]`` of the head link's centre [m, m, rad].
     initial_joint_angles : sequence of n float, optional
         Yaw-joint angles [rad] at the start (default zeros).
+    realism : RealismSettings, optional
+        The hardware models to compose (default: ``ideal``, none).  Its ``wheel_friction`` and
+        ``wheel_rolling_resistance`` replace those of ``physics`` when non-zero, and a
+        non-zero ``joint_pitch_compliance_rad_per_nm`` makes the yaw joint units compliant.
     """
 
     def __init__(
@@ -113,20 +133,33 @@ class PybulletPlant(RobotInterface):
         gui: bool = False,
         initial_head_pose=(0.0, 0.0, math.pi),
         initial_joint_angles=None,
+        realism: RealismSettings | None = None,
     ):
         super().__init__(robot, command_timeout_s)
-        self.physics = physics or PhysicsSettings()
-        self.geometry = geometry or SimGeometry()
+        self.realism = realism or RealismSettings()
+        physics = physics or PhysicsSettings()
+        if self.realism.wheel_friction > 0.0:
+            physics = dataclasses.replace(physics, wheel_friction=self.realism.wheel_friction)
+        if self.realism.wheel_rolling_resistance > 0.0:
+            physics = dataclasses.replace(
+                physics, wheel_rolling_friction_m=self.realism.wheel_rolling_resistance * robot.wheel_radius_m
+            )
+        self.physics = physics
+        geometry = geometry or SimGeometry()
+        if self.realism.joint_pitch_compliance_rad_per_nm > 0.0:
+            geometry = dataclasses.replace(geometry, compliant_units=True)
+        self.geometry = geometry
         self.time_step_s = 1.0 / self.physics.rate_hz
         self.step_count = 0
         self._yaw_target = np.zeros(self.n)
-        self._yaw_rate = np.zeros(self.n)
+        self._make_servos()
         self._urdf = build_urdf(robot, self.geometry)
         self.client = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT)
         if self.client < 0:
             raise RuntimeError('cannot connect to pybullet')
         self.body = -1
         self.ground = -1
+        self.hinge_joints: list[int] = []
         self.reset(initial_head_pose, initial_joint_angles)
 
     # ------------------------------------------------------------------ world
@@ -185,7 +218,7 @@ class PybulletPlant(RobotInterface):
                 k,
                 lateralFriction=self.physics.wheel_friction,
                 spinningFriction=self.physics.wheel_spinning_friction,
-                rollingFriction=0.0,
+                rollingFriction=self.physics.wheel_rolling_friction_m,
                 restitution=0.0,
                 physicsClientId=c,
             )
@@ -199,6 +232,17 @@ class PybulletPlant(RobotInterface):
         self._yaw_target = angles.copy()
         for j in self.pitch_joints:
             pybullet.resetJointState(self.body, j, self.robot.pitch_grounded_rad, 0.0, physicsClientId=c)
+        if self.hinge_joints:
+            # The hinges are driven by torque (the springs): switch their default motors off.
+            pybullet.setJointMotorControlArray(
+                self.body,
+                self.hinge_joints,
+                pybullet.VELOCITY_CONTROL,
+                targetVelocities=[0.0] * self.n,
+                forces=[0.0] * self.n,
+                physicsClientId=c,
+            )
+        self._make_servos()
         # Passive wheels: pybullet's default velocity motor, limited to the bearing friction.
         pybullet.setJointMotorControlArray(
             self.body,
@@ -213,7 +257,19 @@ class PybulletPlant(RobotInterface):
         self.watchdog_tripped = True
         for _ in range(round(self.physics.settle_s * self.physics.rate_hz)):
             self._drive_yaw()
+            self._drive_pitch()
             pybullet.stepSimulation(physicsClientId=c)
+
+    def _make_servos(self) -> None:
+        r = self.robot
+        self.yaw_servo = YawServoModel(self.n, self.realism, r.servo_stall_torque_nm, r.servo_max_speed_rad_s)
+        self.pitch_servo = PitchServoModel(
+            np.full(self.n, r.pitch_grounded_rad),
+            self.realism,
+            r.servo_stall_torque_nm,
+            r.servo_max_speed_rad_s,
+        )
+        self._pitch_sent = None
 
     def _load_body(self) -> int:
         # loadURDF reads files only; the text is generated and never kept on disk.
@@ -240,6 +296,9 @@ class PybulletPlant(RobotInterface):
         self.wheel_links = [links[wheel_link_name(i, s)] for i in pairs for s in ('left', 'right')]
         self.link_indices = [links[link_name(k)] for k in range(1, self.n + 2)]
         self.carrier_links = [links[carrier_name(i)] for i in pairs]
+        self.hinge_joints = (
+            [joints[hinge_joint_name(i)] for i in pairs] if self.geometry.compliant_units else []
+        )
 
     def step_once(self) -> bool:
         """Run the watchdog and advance the physics by one step.
@@ -251,6 +310,7 @@ class PybulletPlant(RobotInterface):
         """
         tripped = self.update(self.time_s)
         self._drive_yaw()
+        self._drive_pitch()
         pybullet.stepSimulation(physicsClientId=self.client)
         self.step_count += 1
         return tripped
@@ -388,14 +448,15 @@ class PybulletPlant(RobotInterface):
 
     # ------------------------------------------------------------------ actuator hooks
     def _write_yaw_velocities(self, velocities: np.ndarray) -> None:
-        self._yaw_rate = np.array(velocities, dtype=float)
+        self.yaw_servo.command(velocities, self.time_s)
 
     def _drive_yaw(self) -> None:
         """Advance the yaw servos' integrated-rate targets by one step and send them."""
         states = pybullet.getJointStates(self.body, self.yaw_joints, physicsClientId=self.client)
         angle = np.array([s[0] for s in states])
+        rate, torque = self.yaw_servo.step(self.time_s, self.time_step_s, np.array([s[1] for s in states]))
         lag, limit = self.physics.yaw_max_lag_rad, self.robot.phi_limit_rad
-        target = self._yaw_target + self._yaw_rate * self.time_step_s
+        target = self._yaw_target + rate * self.time_step_s
         target = np.clip(np.clip(target, angle - lag, angle + lag), -limit, limit)
         self._yaw_target = target
         gain = self.physics.yaw_position_gain
@@ -404,24 +465,60 @@ class PybulletPlant(RobotInterface):
             self.yaw_joints,
             pybullet.POSITION_CONTROL,
             targetPositions=target.tolist(),
-            targetVelocities=self._yaw_rate.tolist(),
-            forces=[self.robot.servo_stall_torque_nm] * self.n,
+            targetVelocities=rate.tolist(),
+            forces=torque.tolist(),
             positionGains=[gain] * self.n,
             velocityGains=[1.0] * self.n,
             physicsClientId=self.client,
         )
 
     def _write_pitch_positions(self, positions: np.ndarray) -> None:
-        for j, target in zip(self.pitch_joints, positions, strict=True):
-            pybullet.setJointMotorControl2(
+        self.pitch_servo.command(positions, self.time_s)
+        self._drive_pitch()
+
+    def _drive_pitch(self) -> None:
+        """Send the pitch goals in effect now (after the bus latency); run the unit springs."""
+        goal = self.pitch_servo.goal.current(self.time_s)
+        varying = self.realism.torque_speed_limit
+        if self.body >= 0 and (
+            varying or self._pitch_sent is None or not np.array_equal(goal, self._pitch_sent)
+        ):
+            if varying:
+                states = pybullet.getJointStates(self.body, self.pitch_joints, physicsClientId=self.client)
+                torque = self.pitch_servo.torque(np.array([s[1] for s in states]))
+            else:
+                torque = np.full(self.n, self.robot.servo_stall_torque_nm)
+            for j, target, force in zip(self.pitch_joints, goal, torque, strict=True):
+                pybullet.setJointMotorControl2(
+                    self.body,
+                    j,
+                    pybullet.POSITION_CONTROL,
+                    targetPosition=float(target),
+                    force=float(force),
+                    maxVelocity=self.robot.servo_max_speed_rad_s,
+                    physicsClientId=self.client,
+                )
+            self._pitch_sent = goal.copy()
+        if self.body >= 0 and self.hinge_joints:
+            states = pybullet.getJointStates(self.body, self.hinge_joints, physicsClientId=self.client)
+            bend = np.array([s[0] for s in states])
+            bend_rate = np.array([s[1] for s in states])
+            torque = -bend / self.realism.joint_pitch_compliance_rad_per_nm
+            torque -= self.realism.joint_pitch_damping_nms * bend_rate
+            pybullet.setJointMotorControlArray(
                 self.body,
-                j,
-                pybullet.POSITION_CONTROL,
-                targetPosition=float(target),
-                force=self.robot.servo_stall_torque_nm,
-                maxVelocity=self.robot.servo_max_speed_rad_s,
+                self.hinge_joints,
+                pybullet.TORQUE_CONTROL,
+                forces=torque.tolist(),
                 physicsClientId=self.client,
             )
+
+    def hinge_angles(self) -> np.ndarray:
+        """Pitch bend [rad] of each compliant yaw joint unit (zeros when rigid)."""
+        if not self.hinge_joints:
+            return np.zeros(self.n)
+        states = pybullet.getJointStates(self.body, self.hinge_joints, physicsClientId=self.client)
+        return np.array([s[0] for s in states])
 
     def _shutdown(self) -> None:
         if self.client >= 0:

@@ -55,8 +55,14 @@ def _list_arg(values) -> str:
     return '[' + ','.join(f'{float(v):.6f}' for v in values) + ']'
 
 
-def run_method(method: str, initial, target, robot, options, domain_id: int) -> tuple[dict, object]:
-    """Run one shape change in a fresh bridge and controller; returns its summary and RunLog."""
+def run_method(
+    method: str, initial, target, robot, options, domain_id: int, lockstep: bool = True, bridge_params=()
+) -> tuple[dict, object]:
+    """Run one shape change in a fresh bridge and controller; returns its summary and RunLog.
+
+    ``lockstep`` False runs the bridge in real time; ``bridge_params`` are more ``name:=value``
+    parameters of the bridge (the robustness matrix's conditions).
+    """
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
@@ -76,9 +82,11 @@ def run_method(method: str, initial, target, robot, options, domain_id: int) -> 
     started = time.monotonic()
     try:
         bridge_args = [
-            'lockstep:=true',
+            f'lockstep:={str(lockstep).lower()}',
             f'initial_joint_angles:={_list_arg(initial)}',
             f'initial_head_pose:={_list_arg(HEAD_POSE)}',
+            f'realism:={options.realism}',
+            *bridge_params,
         ]
         controller_args = ['use_sim_time:=true', f'method:={method}', f'profile:={options.profile}']
         for module, name, ros_params in (
@@ -197,6 +205,8 @@ def summarise(method: str, result, monitor, robot, target, wall_s: float) -> dic
         if len(phis)
         else 0,
         'd_min_m': float(np.min(d_min)),
+        'wheel_slip_peak_m_s': float(monitor.wheel_slip[1]) if monitor.wheel_slip else float('nan'),
+        'wheel_slip_m': float(monitor.wheel_slip[2]) if monitor.wheel_slip else float('nan'),
         'wall_s': wall_s,
     }
 
@@ -216,6 +226,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         '--profile', default='experiment', choices=params.PROFILES, help='controller gain profile'
+    )
+    parser.add_argument(
+        '--realism',
+        default='ideal',
+        help='realism profile of the simulated hardware (config/realism.yaml): ideal | hardware',
     )
     parser.add_argument('--summary', default='out/demo/summary.json', help='JSON summary')
     parser.add_argument('--plots', default='out/demo', help='folder for the plots and process logs')

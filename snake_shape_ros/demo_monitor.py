@@ -61,6 +61,9 @@ class DemoMonitor(Node):
         self.create_subscription(JointState, 'joint_states', self._on_joints, qos_profile_sensor_data)
         self.create_subscription(Float64MultiArray, 'yaw_velocity_controller/commands', self._on_yaw, 10)
         self.create_subscription(Float64MultiArray, 'pitch_position_controller/commands', self._on_pitch, 10)
+        self.wheel_slip: list[float] | None = None  # sim/wheel_slip of the goal: [now, peak, distance]
+        self._slip_start: float | None = None
+        self.create_subscription(Float64MultiArray, 'sim/wheel_slip', self._on_slip, 10)
         self.status: ShapeControlStatus | None = None
         self.create_subscription(ShapeControlStatus, 'shape_control/status', self._on_status, LATCHED_QOS)
 
@@ -110,6 +113,17 @@ class DemoMonitor(Node):
                 feedback.mode if feedback else 0,
             )
 
+    def _on_slip(self, msg: Float64MultiArray) -> None:
+        with self.lock:
+            if not self.recording or len(msg.data) != 3:
+                return
+            now, _, distance = msg.data
+            if self._slip_start is None:
+                self._slip_start = distance
+            # The bridge counts the distance from its start: keep the goal's share.
+            peak = max(now, self.wheel_slip[1]) if self.wheel_slip else now
+            self.wheel_slip = [now, peak, distance - self._slip_start]
+
     def _on_status(self, msg: ShapeControlStatus) -> None:
         with self.lock:
             self.status = msg
@@ -136,6 +150,7 @@ class DemoMonitor(Node):
         with self.lock:
             self.log = RunLog(target=np.asarray(target, dtype=float), w_d=self.truth.copy())
             self.phi_samples, self.truth_samples = [], []
+            self.wheel_slip, self._slip_start = None, None
             self.recording = True
 
     def stop_recording(self) -> None:

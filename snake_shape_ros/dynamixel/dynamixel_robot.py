@@ -23,6 +23,7 @@ import numpy as np
 from snake_shape_ros.dynamixel import control_table as ct
 from snake_shape_ros.dynamixel.bus import BusError, CommError, DynamixelBus, latency_timer_warning
 from snake_shape_ros.params import ParameterError, RobotParams, _read_yaml, config_dir
+from snake_shape_ros.quantization import RateQuantizer
 from snake_shape_ros.robot_interface import CommandRejected, JointStateSI, RobotInterface
 
 SUPPORTED_BAUD_RATES = (57600, 115200, 1000000, 2000000, 3000000, 4000000)
@@ -227,6 +228,11 @@ class DynamixelRobot(RobotInterface):
         USB-serial latency [ms] the reply timeouts allow for (timeout = 2 x this + 2 ms + transfer).
     log : callable, optional
         ``log(level, text)`` with level 'info', 'warn' or 'error'.
+    velocity_rounding : {'carry', 'nearest'}
+        How a joint rate becomes Goal Velocity counts (0.229 rpm each): ``carry`` adds the
+        remainder of the last rounding to the next command, so that the integrated rate is the
+        one asked for (:class:`~snake_shape_ros.quantization.RateQuantizer`); ``nearest``
+        rounds each command on its own, and rates below half a unit (0.012 rad/s) never move.
     """
 
     def __init__(
@@ -239,8 +245,14 @@ class DynamixelRobot(RobotInterface):
         keep_torque_on: bool = False,
         usb_latency_ms: float = 16.0,
         log=None,
+        velocity_rounding: str = 'carry',
     ):
         super().__init__(robot, command_timeout_s)
+        if velocity_rounding not in ('carry', 'nearest'):
+            raise ParameterError(f'velocity_rounding {velocity_rounding!r} is not carry or nearest')
+        self._rate_quantizer = RateQuantizer(
+            ct.VELOCITY_UNIT_RAD_S, robot.n_joints, velocity_rounding == 'carry'
+        )
         self.config = config
         self.bus = DynamixelBus(config.port, config.baud_rate, usb_latency_ms)
         self.yaw_servos = config.yaw
@@ -475,12 +487,15 @@ class DynamixelRobot(RobotInterface):
     def _write_yaw_velocities(self, velocities: np.ndarray) -> None:
         if not self.commanding and np.any(velocities):
             raise CommandRejected(f'driver in {self.state} state: yaw command refused')
-        values = {}
-        for servo, rate, angle in zip(self.yaw_servos, velocities, self._state.yaw_position, strict=True):
+        rates = np.array(velocities, dtype=float)
+        for k, (servo, angle) in enumerate(zip(self.yaw_servos, self._state.yaw_position, strict=True)):
             # Velocity mode ignores the position limits: keep the joint from driving past them.
-            if (angle >= servo.max_rad and rate > 0.0) or (angle <= servo.min_rad and rate < 0.0):
-                rate = 0.0
-            counts = servo.rate_to_counts(rate)
+            if (angle >= servo.max_rad and rates[k] > 0.0) or (angle <= servo.min_rad and rates[k] < 0.0):
+                rates[k] = 0.0
+        joint_counts = self._rate_quantizer.counts(rates)
+        values = {}
+        for servo, counts in zip(self.yaw_servos, joint_counts, strict=True):
+            counts = servo.direction * int(counts)
             values[servo.servo_id] = max(-self.velocity_limit_counts, min(self.velocity_limit_counts, counts))
         self._sync_write(ct.GOAL_VELOCITY, values)
 

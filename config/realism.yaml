@@ -1,0 +1,67 @@
+# Realism profiles of the pybullet bridge (sim_bridge parameter `realism`, default ideal).
+# A profile lists only what differs from `ideal`, where every model is off: dead-beat yaw
+# servos up to the stall torque, no latency, exact joint states, a rigid body, exact mocap.
+# Every figure names its source; "estimate" marks a figure no datasheet gives.
+# Fields and units: sim_bridge/realism.py (RealismSettings).  The robustness matrix
+# (python -m snake_shape_ros.robustness) doubles each group under `factors` one at a time.
+profiles:
+  ideal: {}
+  hardware:
+    # --- yaw servos (MX-106 2.0 in velocity mode, driven by the Dynamixel driver) ---------
+    # Goal/Present Velocity unit 0.229 rpm = 0.023981 rad/s (ROBOTIS e-manual MX-106 2.0,
+    # control table addr 104 and 128).
+    velocity_unit_rad_s: 0.0239808239
+    # The driver rounds to the nearest unit (dynamixel_robot.py); `carry` adds the remainder
+    # to the next command (snake_shape_ros/quantization.py).  Both the driver and this
+    # profile use the same setting (dynamixel.yaml velocity_rounding).
+    velocity_rounding: carry
+    # Present Position: 4096 counts per turn = 1.534 mrad (e-manual, addr 132).
+    position_unit_rad: 0.0015339808
+    # Velocity loop: the e-manual gives a PI loop (Velocity P 100, I 1920, addr 78/76) and no
+    # time constant; 30 ms is an estimate of the loaded response (first-order lag).
+    velocity_time_constant_s: 0.03
+    # Torque-speed limit: linear from the stall torque (robot.yaml servo_stall_torque_nm, 8 N m;
+    # e-manual 8.0 N m at 11.1 V) to zero at the no-load speed (servo_max_speed_rad_s, 45 rpm).
+    torque_speed_limit: true
+    # Command to motion: ROS hand-over ~0.5 ms + USB latency timer 1 ms (set by the udev rule
+    # of the README) + SYNC_WRITE of 16 goal velocities at 1 Mbit/s: 14 + 16 x 5 = 94 bytes
+    # = 0.94 ms + a read cycle in progress (mean ~1.5 ms of its 4.3 ms) + one servo control
+    # cycle ~1 ms: about 5 ms.
+    command_latency_s: 0.005
+    # joint_states as the driver delivers them: 100 Hz (driver publish_rate_hz); each is
+    # ~5 ms old: SYNC_READ request 30 bytes 0.3 ms + 16 replies x 19 bytes = 3.0 ms at
+    # 1 Mbit/s + USB latency timer 1 ms + hand-over.
+    joint_state_rate_hz: 100.0
+    joint_state_latency_s: 0.005
+    # --- lifting --------------------------------------------------------------------------
+    # The pitch servo lifts through the same bus: the command latency above and the
+    # torque-speed limit; the lift then takes ~0.1 s (0.35 rad at <= 4.7 rad/s, slower under
+    # load).  Each yaw joint unit bends in pitch under load (bracket and bearing play): a
+    # lifted link hangs on its neighbours and tilts, and they carry its weight.  0.02 rad per
+    # N m (about 1 degree under 1 N m) is an estimate; the paper does not give it.
+    joint_pitch_compliance_rad_per_nm: 0.02
+    joint_pitch_damping_nms: 0.05
+    # --- motion capture (typical optical system, e.g. OptiTrack Prime at 120 Hz) -----------
+    mocap_rate_hz: 120.0
+    mocap_position_noise_m: 0.0005     # rigid-body jitter ~0.5 mm (issue 11; vendor: < 0.3 mm)
+    mocap_yaw_noise_rad: 0.002         # ~0.1 degree for a head-sized marker set
+    mocap_latency_s: 0.010             # 10-20 ms from capture to the ROS message:
+    mocap_latency_jitter_s: 0.010      #   10 ms plus uniform 0-10 ms per frame
+    mocap_dropout_probability: 0.02    # occluded frames
+    # --- ground ---------------------------------------------------------------------------
+    # Coulomb friction wheel-floor: rubber or urethane on vinyl / laminate / concrete
+    # 0.5-1.0 (engineering tables); 0.8 here, 0.5 in the matrix's low-friction condition.
+    wheel_friction: 0.8
+    # Rolling resistance coefficient of small rubber wheels on a hard floor 0.01-0.03
+    # (engineering tables); Bullet applies c_rr x wheel radius as rolling friction.
+    wheel_rolling_resistance: 0.02
+
+# The robustness matrix's "doubled" conditions: each group's fields multiplied by its
+# factor (2 = twice as bad; a time constant, a latency, a noise, a compliance).
+factors:
+  quantization: {velocity_unit_rad_s: 2, position_unit_rad: 2}
+  velocity_loop: {velocity_time_constant_s: 2}
+  latency: {command_latency_s: 2, joint_state_latency_s: 2}
+  lift: {joint_pitch_compliance_rad_per_nm: 2}
+  mocap: {mocap_position_noise_m: 2, mocap_yaw_noise_rad: 2, mocap_latency_s: 2, mocap_latency_jitter_s: 2, mocap_dropout_probability: 2}
+  rolling_resistance: {wheel_rolling_resistance: 2}
