@@ -14,7 +14,7 @@ REQUIREMENTS := requirements/ros.txt requirements/runtime.txt requirements/dev.t
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 17
 
-.PHONY: setup test lint demo benchmark clean
+.PHONY: setup test lint demo benchmark robustness clean
 
 setup: $(STAMPS)/editable
 
@@ -53,6 +53,10 @@ demo: setup
 
 benchmark: setup
 	$(VPY) -m snake_shape_ros.benchmark --trials 500 --seed 0 --jobs 2 --out results/benchmark.json
+
+# The robustness matrix (issue 11): the nodes under ideal, hardware and harsher conditions.
+robustness: setup
+	$(VPY) -m snake_shape_ros.robustness --jobs 2 --out results/robustness.json
 
 clean:
 	rm -rf $(VENV) build install log results

@@ -11,10 +11,14 @@ profiles:
     # Goal/Present Velocity unit 0.229 rpm = 0.023981 rad/s (ROBOTIS e-manual MX-106 2.0,
     # control table addr 104 and 128).
     velocity_unit_rad_s: 0.0239808239
-    # The driver rounds to the nearest unit (dynamixel_robot.py); `carry` adds the remainder
-    # to the next command (snake_shape_ros/quantization.py).  Both the driver and this
-    # profile use the same setting (dynamixel.yaml velocity_rounding).
+    # The Dynamixel driver adds the rounding remainder to the next write (`carry`,
+    # snake_shape_ros/quantization.py) and re-sends the held rate every read cycle (100 Hz),
+    # so the goal alternates between the two units around the asked rate within a few
+    # cycles.  Measured (short pair, hardware, in-process): nearest rounding final joint
+    # error 0.527 rad; carry per command 0.009 rad, slip 0.21 m; carry at 100 Hz 0.002 rad,
+    # slip 0.09 m.
     velocity_rounding: carry
+    velocity_rewrite_hz: 100.0
     # Present Position: 4096 counts per turn = 1.534 mrad (e-manual, addr 132).
     position_unit_rad: 0.0015339808
     # Velocity loop: the e-manual gives a PI loop (Velocity P 100, I 1920, addr 78/76) and no
@@ -35,12 +39,14 @@ profiles:
     joint_state_latency_s: 0.005
     # --- lifting --------------------------------------------------------------------------
     # The pitch servo lifts through the same bus: the command latency above and the
-    # torque-speed limit; the lift then takes ~0.1 s (0.35 rad at <= 4.7 rad/s, slower under
-    # load).  Each yaw joint unit bends in pitch under load (bracket and bearing play): a
-    # lifted link hangs on its neighbours and tilts, and they carry its weight.  0.02 rad per
-    # N m (about 1 degree under 1 N m) is an estimate; the paper does not give it.
-    joint_pitch_compliance_rad_per_nm: 0.02
-    joint_pitch_damping_nms: 0.05
+    # torque-speed limit, at most the no-load speed (4.71 rad/s, MX-106 45 rpm): the lift
+    # takes ~0.1 s (0.35 rad), slower under load.
+    pitch_max_speed_rad_s: 4.71
+    # Compliant yaw joint units (joint_pitch_compliance_rad_per_nm > 0: a lifted link hangs
+    # on its neighbours and tilts) are off: the spring is applied explicitly per physics
+    # step and is not stable at 240 Hz (0.01 rad/(N m) diverges, 0.02 chatters and makes
+    # the wheels slip 0.67 m in the Fig. 5 run); see the README.
+    joint_pitch_compliance_rad_per_nm: 0.0
     # --- motion capture (typical optical system, e.g. OptiTrack Prime at 120 Hz) -----------
     mocap_rate_hz: 120.0
     mocap_position_noise_m: 0.0005     # rigid-body jitter ~0.5 mm (issue 11; vendor: < 0.3 mm)
@@ -57,11 +63,11 @@ profiles:
     wheel_rolling_resistance: 0.02
 
 # The robustness matrix's "doubled" conditions: each group's fields multiplied by its
-# factor (2 = twice as bad; a time constant, a latency, a noise, a compliance).
+# factor (2 = twice as bad: a time constant, a latency, a noise; 0.5 for a speed).
 factors:
   quantization: {velocity_unit_rad_s: 2, position_unit_rad: 2}
   velocity_loop: {velocity_time_constant_s: 2}
   latency: {command_latency_s: 2, joint_state_latency_s: 2}
-  lift: {joint_pitch_compliance_rad_per_nm: 2}
+  lift: {pitch_max_speed_rad_s: 0.5}            # a lift takes twice as long
   mocap: {mocap_position_noise_m: 2, mocap_yaw_noise_rad: 2, mocap_latency_s: 2, mocap_latency_jitter_s: 2, mocap_dropout_probability: 2}
   rolling_resistance: {wheel_rolling_resistance: 2}

@@ -495,7 +495,7 @@ class PybulletPlant(RobotInterface):
                     pybullet.POSITION_CONTROL,
                     targetPosition=float(target),
                     force=float(force),
-                    maxVelocity=self.robot.servo_max_speed_rad_s,
+                    maxVelocity=self.realism.pitch_max_speed_rad_s or self.robot.servo_max_speed_rad_s,
                     physicsClientId=self.client,
                 )
             self._pitch_sent = goal.copy()

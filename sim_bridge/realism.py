@@ -34,6 +34,12 @@ class RealismSettings:
 
     velocity_unit_rad_s: float = _field(0.0, 'yaw Goal Velocity quantum, 0 = continuous [rad/s]', 0.0, 1.0)
     velocity_rounding: str = _field('nearest', 'rounding of the goal velocity', choices=ROUNDING)
+    velocity_rewrite_hz: float = _field(
+        0.0,
+        'the driver re-sends the held rate, rounded with the carry, this often; 0 = per command [1/s]',
+        0.0,
+        1000.0,
+    )
     position_unit_rad: float = _field(0.0, 'encoder position quantum, 0 = exact [rad]', 0.0, 0.1)
     velocity_time_constant_s: float = _field(
         0.0, 'first-order lag of the yaw velocity loop, 0 = dead-beat [s]', 0.0, 1.0
@@ -48,6 +54,9 @@ class RealismSettings:
         0.0, 'pitch compliance of each yaw joint unit, 0 = rigid [rad/(N m)]', 0.0, 1.0
     )
     joint_pitch_damping_nms: float = _field(0.05, 'damping of that compliance [N m s/rad]', 0.0, 10.0)
+    pitch_max_speed_rad_s: float = _field(
+        0.0, 'pitch servo speed while lifting, 0 = robot.yaml servo_max_speed_rad_s [rad/s]', 0.0, 50.0
+    )
     mocap_rate_hz: float = _field(0.0, 'mocap rate, 0 = the node parameter [1/s]', 0.0, 1000.0)
     mocap_position_noise_m: float = _field(0.0, 'mocap position noise std [m]', 0.0, 1.0)
     mocap_yaw_noise_rad: float = _field(0.0, 'mocap yaw noise std [rad]', 0.0, 1.0)

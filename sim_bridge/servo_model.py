@@ -91,10 +91,13 @@ class YawServoModel:
         self.quantizer = RateQuantizer(settings.velocity_unit_rad_s, n, settings.velocity_rounding == 'carry')
         self.goal = DelayLine(np.zeros(n), settings.command_latency_s)
         self.rate = np.zeros(n)
+        self._asked = np.zeros(n)
+        self._rewrite = RateGrid(settings.velocity_rewrite_hz) if settings.velocity_rewrite_hz > 0.0 else None
 
     def command(self, rates, now_s: float) -> np.ndarray:
         """Send commanded rates [rad/s] at ``now_s``; returns the goal velocities the servos get."""
-        goal = self.quantizer.quantize(rates)
+        self._asked = np.array(rates, dtype=float)
+        goal = self.quantizer.quantize(self._asked)
         self.goal.send(goal, now_s)
         return goal
 
@@ -113,6 +116,10 @@ class YawServoModel:
         torque : numpy.ndarray
             The torque available [N m].
         """
+        if self._rewrite is not None and self._rewrite.due(round(now_s * 1e9)):
+            # The driver's loop re-sends the held rate: with the carry, the goal alternates
+            # between the two units around it within a few cycles, not a few commands.
+            self.goal.send(self.quantizer.quantize(self._asked), now_s)
         goal = self.goal.current(now_s)
         tau = self.settings.velocity_time_constant_s
         if tau > 0.0:

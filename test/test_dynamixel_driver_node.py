@@ -161,7 +161,8 @@ def test_commands_land_and_the_timeout_stops_yaw(harness, emulator):
     assert goals(emulator, PITCH_IDS, ct.GOAL_POSITION) == [2048 + 228, 2048] * 4
     time.sleep(0.2)
     msg = harness.probe.joint_states[-1]
-    assert msg.velocity[0] == pytest.approx(21 * ct.VELOCITY_UNIT_RAD_S)
+    # 0.5 rad/s is 20.85 units: the driver re-sends it with the carry, 21 or 20 counts.
+    assert msg.velocity[0] / ct.VELOCITY_UNIT_RAD_S in (pytest.approx(20), pytest.approx(21))
     assert msg.position[8] == pytest.approx(228 * 2 * math.pi / 4096, abs=2e-3)  # pitch reached 0.35 rad
     # no new command: after command_timeout_s = 0.5 s the yaw joints stop
     assert wait_until(lambda: emulator.get(1, ct.GOAL_VELOCITY) == 0)

@@ -100,7 +100,7 @@ def test_torque_falls_linearly_to_zero_at_the_no_load_speed():
 
 
 def test_the_velocity_loop_is_a_first_order_lag_behind_the_latency():
-    servo = YawServoModel(1, HARDWARE, 8.0, 4.71)
+    servo = YawServoModel(1, HARDWARE.with_overrides({'velocity_rewrite_hz': 0.0}), 8.0, 4.71)
     goal = servo.command([0.1], 0.0)[0]
     assert goal == pytest.approx(4 * ct.VELOCITY_UNIT_RAD_S)  # 0.1 rad/s is 4.17 units
     t, rates = 0.0, []
@@ -191,14 +191,27 @@ def test_command_to_motion_latency_and_quantized_rate_in_the_simulation(plant_wi
     latency = steps * STEP
     report(f'command to motion: ideal 1 step, hardware {steps} steps = {1e3 * latency:.1f} ms')
     assert latency >= HARDWARE.command_latency_s
-    hardware.step(0.5)
-    rate = hardware.read_state().yaw_velocity[4]
-    assert rate == pytest.approx(4 * ct.VELOCITY_UNIT_RAD_S, abs=0.004)  # not 0.1: the servo got 4 units
+    u = np.zeros(N)
+    u[4] = 0.1
+    rates = []
+    for k in range(240):
+        if k % 48 == 0:  # one command per control period, as the controller sends them
+            hardware.command_yaw_velocities(u, hardware.time_s)
+        hardware.step_once()
+        if k < 120:
+            continue  # past the velocity loop's rise
+        rates.append(hardware.read_state().yaw_velocity[4])
+    # 0.1 rad/s is 4.17 units: the servo runs 4 or 5, and 4.17 on average (the carry).
+    low, high = np.percentile(rates, [10, 90])
+    assert 4 * ct.VELOCITY_UNIT_RAD_S - 0.005 <= low and high <= 5 * ct.VELOCITY_UNIT_RAD_S + 0.005
+    assert np.mean(rates) == pytest.approx(0.1, abs=0.006)
 
 
 def test_a_lift_takes_time_tilts_the_links_and_loads_the_neighbours(plant_with):
     results = {}
-    for name, realism in (('ideal', None), ('hardware', HARDWARE)):
+    # The compliant units, measured with the figure the profile keeps off (see realism.yaml).
+    compliant = HARDWARE.with_overrides({'joint_pitch_compliance_rad_per_nm': 0.02})
+    for name, realism in (('ideal', None), ('hardware', compliant)):
         plant = plant_with(realism)
         plant.command_yaw_velocities(np.zeros(N), plant.time_s)
         plant.step(0.5)

@@ -1,0 +1,107 @@
+"""The robustness matrix: its plan and tables, and the ``--quick`` subset through the real nodes (CI)."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from snake_shape_ros import robustness
+from snake_shape_ros.params import load_robot
+
+ROBOT = load_robot()
+
+
+def test_the_conditions_cover_the_issue_and_double_one_factor_each():
+    conditions = robustness.conditions()
+    assert {'ideal', 'hardware', 'low_friction', 'real_time'} <= set(conditions)
+    doubled = [c for c in conditions if c.startswith('x2_')]
+    assert len(doubled) >= 5
+    for name in doubled:
+        assert conditions[name]['realism'] == 'hardware' and conditions[name]['overrides']
+    assert conditions['low_friction']['overrides'] == {'wheel_friction': robustness.LOW_FRICTION}
+    assert conditions['real_time']['lockstep'] is False and conditions['hardware']['lockstep'] is True
+
+
+def test_the_pairs_are_fig5_and_section_v_draws():
+    pairs = robustness.shape_pairs(ROBOT)
+    assert len([p for p in pairs if p.startswith('sec5_')]) >= 5
+    for initial, target in pairs.values():
+        assert len(initial) == len(target) == ROBOT.n_joints
+        assert (
+            np.max(np.abs(initial)) <= ROBOT.phi_limit_rad and np.max(np.abs(target)) <= ROBOT.phi_limit_rad
+        )
+
+
+def test_the_default_plan_runs_every_condition_on_fig5_and_the_pairs_under_hardware():
+    conditions = list(robustness.conditions())
+    pairs = list(robustness.shape_pairs(ROBOT))
+    runs = robustness.plan('default', conditions, pairs)
+    assert {c for c, p in runs if p == robustness.FIG5} == set(conditions)
+    assert {p for c, p in runs if c == 'hardware'} == {robustness.FIG5} | {
+        p for p in pairs if p.startswith('sec5_')
+    }
+    full = robustness.plan('full', conditions, pairs)
+    assert len(full) == len(conditions) * (1 + len([p for p in pairs if p.startswith('sec5_')]))
+
+
+def test_targets_summary_and_table():
+    good = {'condition': 'hardware', 'pair': 'fig5', 'repeat': 0, 'success': True, 'result': 'SUCCESS'}
+    good.update(
+        head_pos_err_max_m=0.01, head_yaw_err_max_rad=0.03, final_joint_err_max_rad=0.015, d_min_m=0.26
+    )
+    good['wheel_slip_m'] = 0.05
+    off = dict(good, final_joint_err_max_rad=0.3)
+    failed = dict(good, success=False, result='DEADLOCK')
+    assert robustness.meets_targets(good) and not robustness.meets_targets(off)
+    assert not robustness.meets_targets(failed)
+    summary = robustness.summarise([good, off, failed])['hardware']
+    assert summary['runs'] == 3 and summary['successes'] == 2 and summary['meets_targets'] == 1
+    assert summary['final_joint_err_max_rad']['max'] == 0.3
+    table = robustness.markdown_table([good, failed])
+    assert '| hardware | fig5 | SUCCESS | yes |' in table and 'DEADLOCK | no' in table
+
+
+def test_bad_options_exit_2():
+    assert robustness.main(['--conditions', 'no_such']) == 2
+    assert robustness.main(['--repeat', '0']) == 2
+
+
+def test_quick_matrix_through_the_bridge_and_the_controller(ros_domain, tmp_path):
+    out = tmp_path / 'quick.json'
+    proc = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'snake_shape_ros.robustness',
+            '--quick',
+            '--out',
+            str(out),
+            '--domain-id',
+            str(ros_domain),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert out.exists(), proc.stderr[-3000:]
+    data = json.loads(out.read_text())
+    rows = {r['condition']: r for r in data['rows']}
+    assert set(rows) == {'ideal', 'hardware'}
+    for row in rows.values():
+        assert row['result'] not in ('ERROR', None), row.get('message')
+        assert not row['runaway']
+        for key in robustness.METRICS:
+            assert np.isfinite(row[key]), key
+    assert rows['ideal']['success'] and robustness.meets_targets(rows['ideal'])
+    assert rows['hardware']['success'], rows['hardware']['message']
+    assert rows['hardware']['wheel_slip_m'] > rows['ideal']['wheel_slip_m']  # the hardware is less kind
+    assert out.with_suffix('.png').stat().st_size > 10_000
+    assert '| ideal | short |' in proc.stdout
+    assert proc.returncode == (0 if robustness.meets_targets(rows['hardware']) else 1)
+
+
+@pytest.mark.parametrize('name', ['quick', 'full'])
+def test_plan_kinds_exist(name):
+    assert robustness.plan(name, list(robustness.conditions()), list(robustness.shape_pairs(ROBOT)))
