@@ -23,9 +23,11 @@ Pairs: ``fig5`` (the paper's Fig. 5 goal) and ``sec5_k``, trial k of the Section
 (:func:`snake_shape_ros.benchmark.draw_shapes`, seed 0: uniform in +-phi_limit, no self-collision);
 ``short`` is a small change for the ``--quick`` CI subset.
 
-The default plan fits 15 min on 2 cores (idle): every condition on ``fig5``, and ``ideal``,
-``hardware`` and ``low_friction`` on every pair.  ``--full`` runs every condition on every pair
-(about 3x longer).  ``--quick``: ``ideal`` and ``hardware`` on ``short``.
+The default plan: every condition on ``fig5``, and ``ideal``, ``hardware`` and ``low_friction``
+on every ``sec5_k`` pair (25 runs, about 3500 s of sim time; lockstep runs at about 3x real time
+alone on an idle core).  ``--full`` runs every condition on every pair (60 runs).  ``--quick``:
+``ideal`` and ``hardware`` on ``short`` (the CI subset).  ``--pairs`` / ``--conditions`` run the
+product of the ones named.
 
 Writes the JSON table (one row per run; the summary per condition with the spread over pairs
 and repeats) and a plot beside it, and prints a Markdown table.  Progress: one line per run.
@@ -284,6 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         '--out', default='out/robustness/robustness.json', help='JSON table; the plot goes beside'
     )
+    parser.add_argument('--logs', default='out/robustness/logs', help="folder for every run's node logs")
     parser.add_argument('--time-limit', type=float, default=400.0, help='goal time limit [s of sim time]')
     parser.add_argument('--wall-limit', type=float, default=600.0, help='wall time limit of one run [s]')
     parser.add_argument(
@@ -321,7 +324,7 @@ def main(args=None) -> int:
         print('robustness: --repeat and --jobs must be >= 1', file=sys.stderr)
         return 2
     out = Path(options.out)
-    logs = out.parent / 'logs'
+    logs = Path(options.logs)
     jobs = []
     for c, p in runs:
         for rep in range(options.repeat):
