@@ -63,6 +63,8 @@ TARGET_YAW_RAD = 0.05
 TARGET_FINAL_RAD = 0.02
 # A head that left by more than this is a runaway, whatever the result code says [m].
 RUNAWAY_HEAD_M = 0.2
+# Result of a run that the matrix stopped at --wall-limit (a slow machine, not the controller).
+WALL_LIMIT = 'WALL_LIMIT'
 METRICS = ('head_pos_err_max_m', 'head_yaw_err_max_rad', 'final_joint_err_max_rad', 'd_min_m', 'wheel_slip_m')
 
 
@@ -152,6 +154,7 @@ def run_one(job: dict) -> dict:
     if job['overrides']:
         bridge_params.append(f'realism_overrides:={format_overrides(job["overrides"])}')
     row = {k: job[k] for k in ('condition', 'pair', 'repeat', 'realism', 'overrides', 'lockstep')}
+    row['load_average_start'] = os.getloadavg()[0]
     started = time.monotonic()
     stderr = sys.stderr
     sys.stderr = io.StringIO()  # the demo's progress line: not from workers
@@ -172,6 +175,9 @@ def run_one(job: dict) -> dict:
     finally:
         sys.stderr = stderr
     row['wall_s'] = time.monotonic() - started
+    row['load_average_end'] = os.getloadavg()[0]
+    if str(row.get('message', '')).startswith('demo: no result within'):
+        row['result'] = WALL_LIMIT  # the matrix stopped it, not the controller
     row['runaway'] = bool(row.get('head_pos_err_max_m', 0.0) > RUNAWAY_HEAD_M)
     return row
 
@@ -288,7 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument('--logs', default='out/robustness/logs', help="folder for every run's node logs")
     parser.add_argument('--time-limit', type=float, default=400.0, help='goal time limit [s of sim time]')
-    parser.add_argument('--wall-limit', type=float, default=600.0, help='wall time limit of one run [s]')
+    parser.add_argument('--wall-limit', type=float, default=1800.0, help='wall time limit of one run [s]')
     parser.add_argument(
         '--realism-config', default='', help='realism profiles file (default: the package one)'
     )
