@@ -14,9 +14,9 @@ profiles:
     # The Dynamixel driver adds the rounding remainder to the next write (`carry`,
     # snake_shape_ros/quantization.py) and re-sends the held rate every read cycle (100 Hz),
     # so the goal alternates between the two units around the asked rate within a few
-    # cycles.  Measured (short pair, hardware, in-process): nearest rounding final joint
-    # error 0.527 rad; carry per command 0.009 rad, slip 0.21 m; carry at 100 Hz 0.002 rad,
-    # slip 0.09 m.
+    # cycles.  Measured in diagnostic runs (core controller on the plant in one process, the
+    # robustness matrix's `short` pair, hardware): nearest rounding ended 0.527 rad off;
+    # carry per command 0.009 rad, wheel slip 0.21 m; carry re-sent at 100 Hz 0.002 rad, 0.09 m.
     velocity_rounding: carry
     velocity_rewrite_hz: 100.0
     # Present Position: 4096 counts per turn = 1.534 mrad (e-manual, addr 132).
