@@ -39,9 +39,10 @@ profiles:
     joint_state_latency_s: 0.005
     # --- lifting --------------------------------------------------------------------------
     # The pitch servo lifts through the same bus: the command latency above and the
-    # torque-speed limit, at most the no-load speed (4.71 rad/s, MX-106 45 rpm): the lift
-    # takes ~0.1 s (0.35 rad), slower under load.
-    pitch_max_speed_rad_s: 4.71
+    # torque-speed limit, at the Profile Velocity the Dynamixel driver sets (robot.yaml
+    # pitch_profile_velocity_rad_s, 2.0 rad/s; its 20 rad/s^2 acceleration is not modelled):
+    # a lift of 0.35 rad takes ~0.2 s.
+    pitch_max_speed_rad_s: 2.0
     # Compliant yaw joint units (joint_pitch_compliance_rad_per_nm > 0: a lifted link hangs
     # on its neighbours and tilts) are off: the spring is applied explicitly per physics
     # step and is not stable at 240 Hz (0.01 rad/(N m) diverges, 0.02 chatters and makes

@@ -36,15 +36,19 @@ class RateQuantizer:
         self.carry = bool(carry)
         self._remainder = np.zeros(size)
 
-    def counts(self, rates) -> np.ndarray:
-        """Return the whole units (int array) for ``rates`` [rad/s]; updates the carry."""
+    def counts(self, rates, sent=None) -> np.ndarray:
+        """Return the whole units (int array) for ``rates`` [rad/s]; updates the carry.
+
+        ``sent`` (bool array) names the joints whose counts go out; only their carry moves.
+        """
         rates = np.asarray(rates, dtype=float)
         if self.unit == 0.0:
             raise ValueError('counts() needs a positive unit')
         wanted = rates + self._remainder if self.carry else rates
         counts = np.rint(wanted / self.unit).astype(np.int64)
         if self.carry:
-            self._remainder = np.where(rates == 0.0, 0.0, wanted - counts * self.unit)
+            remainder = np.where(rates == 0.0, 0.0, wanted - counts * self.unit)
+            self._remainder = remainder if sent is None else np.where(sent, remainder, self._remainder)
         return counts
 
     def quantize(self, rates) -> np.ndarray:
