@@ -71,6 +71,9 @@ class DemoMonitor(Node):
             QoSProfile(depth=SAMPLE_QUEUE, reliability=qos_profile_sensor_data.reliability),
         )
         self.create_subscription(Float64MultiArray, 'yaw_velocity_controller/commands', self._on_yaw, 10)
+        self.wheel_slip: list[float] | None = None  # sim/wheel_slip of the goal: [now, peak, distance]
+        self._slip_start: float | None = None
+        self.create_subscription(Float64MultiArray, 'sim/wheel_slip', self._on_slip, 10)
         self.status: ShapeControlStatus | None = None
         # Every period's status (not only the newest) while recording: a deeper queue.
         status_qos = QoSProfile(
@@ -106,6 +109,17 @@ class DemoMonitor(Node):
             if self.recording and len(msg.data) == self.robot.n_joints:
                 now = self.get_clock().now().nanoseconds * 1e-9
                 self._stamped['yaw'].append((now, np.array(msg.data), info['source_timestamp'] * 1e-9))
+
+    def _on_slip(self, msg: Float64MultiArray) -> None:
+        with self.lock:
+            if not self.recording or len(msg.data) != 3:
+                return
+            now, _, distance = msg.data
+            if self._slip_start is None:
+                self._slip_start = distance
+            # The bridge counts the distance from its start: keep the goal's share.
+            peak = max(now, self.wheel_slip[1]) if self.wheel_slip else now
+            self.wheel_slip = [now, peak, distance - self._slip_start]
 
     def _on_status(self, msg: ShapeControlStatus, info) -> None:
         with self.lock:
@@ -150,6 +164,7 @@ class DemoMonitor(Node):
                 'yaw': [],
                 'status': [],
             }
+            self.wheel_slip, self._slip_start = None, None
             self.recording = True
 
     def stop_recording(self) -> None:

@@ -157,11 +157,15 @@ def test_commands_land_and_the_timeout_stops_yaw(harness, emulator):
     harness.probe.yaw([0.5, -0.5, 0, 0, 0, 0, 0, 1.0])
     harness.probe.pitch(ROBOT.pitch_commands([True, False] * 4))
     assert wait_until(lambda: emulator.get(1, ct.GOAL_VELOCITY) == 21)
-    assert goals(emulator, YAW_IDS, ct.GOAL_VELOCITY) == [21, -21, 0, 0, 0, 0, 0, 42]
+    # With the carry re-sent every cycle the goals alternate around 20.85 and 41.7 units.
+    observed = goals(emulator, YAW_IDS, ct.GOAL_VELOCITY)
+    assert observed[1:7] == [-21, 0, 0, 0, 0, 0] or observed[1:7] == [-20, 0, 0, 0, 0, 0]
+    assert observed[7] in (41, 42)
     assert goals(emulator, PITCH_IDS, ct.GOAL_POSITION) == [2048 + 228, 2048] * 4
     time.sleep(0.2)
     msg = harness.probe.joint_states[-1]
-    assert msg.velocity[0] == pytest.approx(21 * ct.VELOCITY_UNIT_RAD_S)
+    # 0.5 rad/s is 20.85 units: the driver re-sends it with the carry, 21 or 20 counts.
+    assert msg.velocity[0] / ct.VELOCITY_UNIT_RAD_S in (pytest.approx(20), pytest.approx(21))
     assert msg.position[8] == pytest.approx(228 * 2 * math.pi / 4096, abs=2e-3)  # pitch reached 0.35 rad
     # no new command: after command_timeout_s = 0.5 s the yaw joints stop
     assert wait_until(lambda: emulator.get(1, ct.GOAL_VELOCITY) == 0)
