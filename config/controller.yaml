@@ -3,30 +3,33 @@
 # kinematic simulator, the benchmark and the node share every number.
 controller:
   ros__parameters:
-    profile: experiment          # active gain profile: simulation | experiment
+    profile: experiment          # active gain profile: simulation | experiment | paper
     robot_config: ""             # robot.yaml path; empty = the package's config/robot.yaml
     head_frame_id: world         # frame_id expected on head_pose (mocap frame)
     sensor_timeout_s: 0.5        # head pose / joint states older than this abort a goal
     default_time_limit_s: 0.0    # goal time limit when the goal gives none; 0 = none
 
-    # Paper Table I (Section V simulation), sampling 0.02 s.
+    # Paper Table I (Section V simulation), sampling 0.02 s, with the project's additions and
+    # speed-ups (each marked; `paper` below is Table I without them).
     simulation:
       sampling_time_s: 0.02
-      switching_period_s: 3.0      # Delta T, mode switching period
+      switching_period_s: 2.0      # Delta T, mode switching period (Table I: 3 s; 2 s halves the wait for a shift)
       c_phi_rad: 0.7853981633974483   # pi/4, activation angle of V_L
       d0_m: 0.27                   # activation distance of V_c
       a_l: 2.1
       a_c: 670.0
       a_s: 0.002
-      a_scp: 0.0001
+      a_scp: 0.001                 # Table I: 1e-4; more reward for SCP progress in (25)
       k0_rad: 0.7853981633974483   # pi/4, activation margin of k_t (28)
       k_eta: 2.0                   # k'_eta of (16)
       null_space_rate_limit_rad_s: 1.0   # |u_ker| bound near singular shapes (not in the paper)
-      k_gains: [1.0, 1.0, 0.5, 2.0]   # K'_sigma = diag(x0, y0, theta0, SCP)
+      k_gains: [4.0, 4.0, 4.0, 2.0]   # K'_sigma = diag(x0, y0, theta0, SCP); Table I diag(1, 1, 0.5, 2)
       u_limit_rad_s: 0.7853981633974483   # pi/4
       eps_p_rad: 0.005             # convergence test (18); not in the paper
-      cam_min_duration_s: 3.0      # cam curve of the next SCP's reference; not in the paper
-      cam_peak_rate_rad_s: 0.2
+      cam_min_duration_s: 1.5      # cam curve of the next SCP's reference; not in the paper
+      cam_peak_rate_rad_s: 0.4
+      cam_waits_for_input_limit: true   # the cam slows while (30) scales u down (not in the paper)
+      shift_on_cam_tail: true      # shift once (18) holds and the cam tail is slow (not in the paper)
       prediction_step_s: 0.3       # Euler step of the mode-selection prediction (21)-(25)
       stability_margin_m: 0.005    # COG must be this far inside the support polygon (22)
       min_grounded_wheels: 3
@@ -52,15 +55,17 @@ controller:
       a_l: 2.1
       a_c: 67.0
       a_s: 0.002
-      a_scp: 0.0001
+      a_scp: 0.001                 # Section VI does not say; Table I 1e-4; more reward for progress
       k0_rad: 0.7853981633974483
       k_eta: 1.0
       null_space_rate_limit_rad_s: 0.0   # off: in pybullet at 0.2 s it made the final shape worse
       k_gains: [1.0, 1.0, 0.5, 0.5]
       u_limit_rad_s: 0.7853981633974483
       eps_p_rad: 0.005
-      cam_min_duration_s: 3.0
-      cam_peak_rate_rad_s: 0.2
+      cam_min_duration_s: 2.0
+      cam_peak_rate_rad_s: 0.3
+      cam_waits_for_input_limit: true
+      shift_on_cam_tail: false
       prediction_step_s: 0.3
       stability_margin_m: 0.005
       min_grounded_wheels: 3
@@ -74,6 +79,45 @@ controller:
       relief_min_progress_rad: 0.05
       relief_swing_rad: 1.5707963267948966
       max_reliefs_per_phase: 20
+      deadlock_timeout_s: 60.0
+      time_limit_s: 600.0
+      head_pose: [0.0, 0.0, 3.141592653589793]
+    # Paper Table I exactly, none of the project's additions: no hold compensation, no head dead
+    # zone, no bound on the null-space rate, no relief phases, no refinement sweep, no cam waiting
+    # for the input limit, no phase shift on a cam tail.  The paper gives no cam length and no
+    # epsilon_p; these are the simulation profile's.  For the reproduction-vs-improvement table.
+    paper:
+      sampling_time_s: 0.02
+      switching_period_s: 3.0
+      c_phi_rad: 0.7853981633974483
+      d0_m: 0.27
+      a_l: 2.1
+      a_c: 670.0
+      a_s: 0.002
+      a_scp: 0.0001
+      k0_rad: 0.7853981633974483
+      k_eta: 2.0
+      null_space_rate_limit_rad_s: 0.0
+      k_gains: [1.0, 1.0, 0.5, 2.0]
+      u_limit_rad_s: 0.7853981633974483
+      eps_p_rad: 0.005
+      cam_min_duration_s: 1.5
+      cam_peak_rate_rad_s: 0.4
+      cam_waits_for_input_limit: false
+      shift_on_cam_tail: false
+      prediction_step_s: 0.3
+      stability_margin_m: 0.005
+      min_grounded_wheels: 3
+      mode_table: all
+      head_deadband_m: 0.0
+      head_deadband_rad: 0.0
+      final_tolerance_rad: 0.01
+      max_sweeps: 1
+      hold_compensation: false
+      relief_margin_rad: 0.15
+      relief_min_progress_rad: 0.05
+      relief_swing_rad: 1.5707963267948966
+      max_reliefs_per_phase: 0
       deadlock_timeout_s: 60.0
       time_limit_s: 600.0
       head_pose: [0.0, 0.0, 3.141592653589793]

@@ -207,6 +207,12 @@ class ShapeControlParams:
     eps_p_rad: float = _field(0.005, 'epsilon_p, SCP convergence threshold (18) [rad]', 1e-5, 0.5)
     cam_min_duration_s: float = _field(3.0, 'shortest cam curve for the next SCP reference [s]', 0.0, 60.0)
     cam_peak_rate_rad_s: float = _field(0.2, 'peak rate of the SCP reference cam curve [rad/s]', 0.01, 10.0)
+    cam_waits_for_input_limit: bool = _field(
+        False, 'the cam advances at k_t k_u: it slows while (30) scales the input down (not in the paper)'
+    )
+    shift_on_cam_tail: bool = _field(
+        False, "phase shift once (18) holds and the cam's rate is below K'_scp epsilon_p (not in the paper)"
+    )
     prediction_step_s: float = _field(0.1, 'Euler step of the mode-selection prediction [s]', 1e-3, 5.0)
     stability_margin_m: float = _field(0.005, 'COG distance inside the support polygon (22) [m]', 0.0, 0.5)
     min_grounded_wheels: int = _field(3, 'fewest grounded wheels of a candidate mode', 3, 32)
@@ -261,7 +267,7 @@ class ShapeControlParams:
             raise ParameterError('switching_period_s must be a whole number of sampling periods')
 
 
-PROFILES = ('simulation', 'experiment')
+PROFILES = ('simulation', 'experiment', 'paper')
 
 
 def _read_yaml(path: Path) -> dict:
@@ -297,7 +303,7 @@ def controller_parameters(path: str | Path | None = None) -> dict:
 
 
 def load_profile(name: str = 'simulation', path: str | Path | None = None) -> ShapeControlParams:
-    """Load one gain profile (``simulation`` or ``experiment``) of ``controller.yaml``."""
+    """Load one gain profile (``simulation``, ``experiment`` or ``paper``) of ``controller.yaml``."""
     if name not in PROFILES:
         raise ParameterError(f'unknown profile {name!r}: use one of {", ".join(PROFILES)}')
     section = controller_parameters(path)

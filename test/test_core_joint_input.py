@@ -14,7 +14,8 @@ from snake_shape_ros.core.joint_input import JointInput, null_space_gain, tracki
 from snake_shape_ros.core.model import SnakeModel
 
 ROBOT = params.load_robot()
-GAINS = params.load_profile('simulation')
+# Table I's K' (the head offsets below are sized for it), with the simulation profile's additions.
+GAINS = dataclasses.replace(params.load_profile('simulation'), k_gains=params.load_profile('paper').k_gains)
 # The paper's (11) without the bound on |u_ker| that this package adds.
 UNBOUNDED = dataclasses.replace(GAINS, null_space_rate_limit_rad_s=0.0)
 N = ROBOT.n_joints
@@ -213,6 +214,10 @@ def test_input_limit_scales_without_breaking_the_constraints():
     raw = call(4, phi, lifted, 2.0, w=far, gains=loose).u[0]
     assert np.abs(raw).max() > GAINS.u_limit_rad_s
     np.testing.assert_allclose(u, raw * GAINS.u_limit_rad_s / np.abs(raw).max(), atol=1e-12)
+    # k_u reports the factor of (30), and 1 where the input was within the limit.
+    unlimited = call(4, phi, lifted, 2.0, w=far, gains=dataclasses.replace(GAINS, u_limit_rad_s=1e3))
+    assert unlimited.k_u[0] == 1.0
+    assert terms.k_u[0] == pytest.approx(GAINS.u_limit_rad_s / np.abs(unlimited.u[0]).max(), rel=1e-12)
 
 
 def test_tracking_stops_at_the_joint_limit():

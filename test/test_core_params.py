@@ -20,8 +20,8 @@ def test_robot_table_i():
     assert robot.pitch_commands([True, False] * 4) == [robot.pitch_lifted_rad, robot.pitch_grounded_rad] * 4
 
 
-def test_simulation_profile_table_i():
-    g = params.load_profile('simulation')
+def test_paper_profile_table_i():
+    g = params.load_profile('paper')
     assert g.sampling_time_s == pytest.approx(0.02)
     assert g.switching_period_s == pytest.approx(3.0)
     assert g.c_phi_rad == pytest.approx(math.pi / 4)
@@ -37,6 +37,36 @@ def test_simulation_profile_table_i():
     assert g.head_pose == pytest.approx([0.0, 0.0, math.pi])
 
 
+def test_paper_profile_has_none_of_the_additions():
+    g = params.load_profile('paper')
+    assert not g.hold_compensation
+    assert g.head_deadband_m == 0.0 and g.head_deadband_rad == 0.0
+    assert g.null_space_rate_limit_rad_s == 0.0
+    assert g.max_reliefs_per_phase == 0
+    assert g.max_sweeps == 1
+    assert not g.cam_waits_for_input_limit
+    assert not g.shift_on_cam_tail
+
+
+# The simulation profile departs from the paper profile only in these keys (each marked in the YAML).
+SIMULATION_CHANGES = {
+    'switching_period_s',
+    'a_scp',
+    'k_gains',
+    'null_space_rate_limit_rad_s',
+    'hold_compensation',
+    'max_reliefs_per_phase',
+    'cam_waits_for_input_limit',
+    'shift_on_cam_tail',
+}
+
+
+def test_simulation_profile_is_paper_plus_named_changes():
+    sim, paper = params.load_profile('simulation'), params.load_profile('paper')
+    differ = {f.name for f in dataclasses.fields(sim) if getattr(sim, f.name) != getattr(paper, f.name)}
+    assert differ == SIMULATION_CHANGES
+
+
 def test_experiment_profile_section_vi():
     g = params.load_profile('experiment')
     assert g.sampling_time_s == pytest.approx(0.2)
@@ -44,9 +74,9 @@ def test_experiment_profile_section_vi():
     assert g.k_gains == pytest.approx([1.0, 1.0, 0.5, 0.5])
     assert g.k_eta == pytest.approx(1.0)
     # The rest as Table I.
-    sim = params.load_profile('simulation')
-    for name in ('switching_period_s', 'c_phi_rad', 'd0_m', 'a_l', 'a_s', 'a_scp', 'k0_rad', 'u_limit_rad_s'):
-        assert getattr(g, name) == pytest.approx(getattr(sim, name)), name
+    paper = params.load_profile('paper')
+    for name in ('switching_period_s', 'c_phi_rad', 'd0_m', 'a_l', 'a_s', 'k0_rad', 'u_limit_rad_s'):
+        assert getattr(g, name) == pytest.approx(getattr(paper, name)), name
 
 
 def test_unknown_profile():

@@ -10,7 +10,12 @@ moves faster than ``cam_peak_rate_rad_s`` (the cycloid peaks at ``2 Delta / T``)
 room under ``u_limit`` for the null-space input.
 
 The cam's progress ``tau`` advances at ``k_t(Phi) / T``: when (28) weakens tracking near a
-joint limit, the reference waits instead of running away from the SCP.
+joint limit, the reference waits instead of running away from the SCP.  With
+``cam_waits_for_input_limit`` it advances at ``k_t k_u / T``, ``k_u`` the scaling of (30): when the
+joints behind the SCP would need more than ``u_limit``, (30) slows the whole input and the
+reference slows with it, so the cam's time follows the input margin the shape actually has
+(the SCP's feedforward ``k_t d phi_d / dt`` scaled by ``k_u`` is then the reference's own rate,
+and no tracking error piles up while the input saturates).  Not in the paper.
 """
 
 from __future__ import annotations
@@ -60,3 +65,18 @@ class CamCurve:
     def advance(self, dt: float, speed: float = 1.0) -> None:
         """Move ``tau`` on by ``speed * dt / T`` (``speed`` = k_t in [0, 1])."""
         self.progress = min(1.0, self.progress + max(speed, 0.0) * dt / self.duration)
+
+
+def cam_speed(terms, gains) -> np.ndarray:
+    """Rate factor of the cam's progress per state: ``k_t``, times ``k_u`` (30) if enabled.
+
+    Parameters
+    ----------
+    terms : InputTerms
+        The input evaluated for the states (``k_t`` and ``k_u``, shape (M,)).
+    gains : ShapeControlParams
+        ``cam_waits_for_input_limit`` switches the ``k_u`` factor.
+    """
+    if gains.cam_waits_for_input_limit:
+        return terms.k_t * terms.k_u
+    return terms.k_t

@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from snake_shape_ros.core import geometry, modes
-from snake_shape_ros.core.cam import CamCurve
+from snake_shape_ros.core.cam import CamCurve, cam_speed
 from snake_shape_ros.core.joint_input import JointInput, null_space_gain
 from snake_shape_ros.core.model import SnakeModel
 from snake_shape_ros.core.selection import ModeSelector, Selection
@@ -68,6 +68,9 @@ class ControlOutput:
         Lift pattern of the mode (wheel pair i lifted).
     phase, num_phases : int
         SCP joint (1..n) and n; 0 when idle.
+    main_phase : int
+        The phase of the head-to-tail sweep (1..n): ``phase`` but for a relief phase, whose
+        time counts to the phase it relieves; 0 when idle.
     mode_index : int
         Row of the phase's candidate table.
     finished : bool
@@ -84,12 +87,15 @@ class ControlOutput:
         Time since ``start`` [s].
     selection : Selection or None
         The mode selection made in this step, if any.
+    relief_phases : int
+        Relief phases pushed in this goal.
     """
 
     u: np.ndarray
     lifted: np.ndarray
     phase: int = 0
     num_phases: int = 0
+    main_phase: int = 0
     mode_index: int = 0
     finished: bool = False
     result: ResultCode | None = None
@@ -101,6 +107,7 @@ class ControlOutput:
     joint_limit_margin: float = 0.0
     elapsed_s: float = 0.0
     selection: Selection | None = None
+    relief_phases: int = 0
 
     @property
     def selection_time_s(self) -> float:
@@ -134,6 +141,7 @@ class _Goal:
     last_progress_t: float = 0.0
     result: ResultCode | None = None
     message: str = ''
+    relief_phases: int = 0
 
 
 class ShapeController:
@@ -352,7 +360,7 @@ class ShapeController:
         )
         goal.last_u = terms.u[0]
         goal.last_head_rate = terms.head_rate[0]
-        goal.cam.advance(g.sampling_time_s if dt == 0.0 else dt, float(terms.k_t[0]))
+        goal.cam.advance(g.sampling_time_s if dt == 0.0 else dt, float(cam_speed(terms, g)[0]))
         out = self._output(w, phi, terms.u[0], elapsed)
         out.selection = selection
         return out
@@ -360,7 +368,7 @@ class ShapeController:
     def _convergence_test(self, t_s: float, phi) -> bool:
         """(18) at a switching time; shifts the phase, returns True when the last one converged."""
         goal = self._goal
-        while goal.cam.finished and abs(phi[self.scp - 1] - goal.scp_target) < self.gains.eps_p_rad:
+        while self._cam_settled() and abs(phi[self.scp - 1] - goal.scp_target) < self.gains.eps_p_rad:
             if goal.reliefs:
                 goal.reliefs.pop()
                 scp = self.scp
@@ -379,6 +387,22 @@ class ShapeController:
                 scp, desired = goal.phase, float(goal.target[goal.phase - 1])
             self._enter(scp, desired, phi, t_s)
         return False
+
+    def _cam_settled(self) -> bool:
+        """Return True once the cam has ended or its tail moves slower than (18) lets the feedback move.
+
+        With ``|phi_i - phi_id| < epsilon_p`` the SCP feedback of (10) asks at most
+        ``K'_scp epsilon_p``; a cam rate below that adds no more to ``u_t``, so the phase may shift
+        without waiting a whole switching period for the last of the cycloid's tail
+        (``shift_on_cam_tail``; not in the paper, whose cam has no stated length).
+        """
+        cam = self._goal.cam
+        if cam.finished:
+            return True
+        if not self.gains.shift_on_cam_tail:
+            return False
+        _, rate = cam.reference()
+        return abs(float(rate)) <= self.gains.k_gains[3] * self.gains.eps_p_rad
 
     def _recover_from_stall(self, t_s: float, phi) -> None:
         """Push a relief phase when a rear joint at its limit has stalled the SCP (docstring)."""
@@ -403,6 +427,7 @@ class ShapeController:
         desired = float(np.clip(swing, -bound, bound))
         goal.reliefs.append((blocking + 1, desired))
         goal.reliefs_in_phase += 1
+        goal.relief_phases += 1
         self._enter(blocking + 1, desired, phi, t_s)
 
     def _finish(self, code: ResultCode, message: str, t_s: float, w, phi) -> ControlOutput:
@@ -425,6 +450,7 @@ class ShapeController:
             lifted=goal.lifted.copy() if goal.lifted is not None else np.zeros(self.n, dtype=bool),
             phase=self.scp,
             num_phases=self.n,
+            main_phase=goal.phase,
             mode_index=goal.mode_index,
             scp_error=float(phi[self.scp - 1] - goal.target[self.scp - 1]),
             head_position_error=float(np.hypot(head_error[0], head_error[1])),
@@ -432,4 +458,5 @@ class ShapeController:
             min_self_distance=float(geometry.min_self_distance(centres)),
             joint_limit_margin=float((self.robot.phi_limit_rad - np.abs(phi)).min()),
             elapsed_s=float(elapsed),
+            relief_phases=goal.relief_phases,
         )

@@ -57,6 +57,8 @@ class InputTerms:
         Phi (26) [rad] (``inf`` in the last phase, which has no rear joints).
     k_t : numpy.ndarray, shape (M,)
         Tracking weight (28).
+    k_u : numpy.ndarray, shape (M,)
+        Input scaling factor (30), 1 when ``max |u| <= u_limit`` without it.
     centres : numpy.ndarray, shape (M, n + 1, 2)
         Link centres [m].
     theta : numpy.ndarray, shape (M, n + 1)
@@ -68,6 +70,7 @@ class InputTerms:
     value: np.ndarray
     margin: np.ndarray
     k_t: np.ndarray
+    k_u: np.ndarray
     centres: np.ndarray
     theta: np.ndarray
 
@@ -135,6 +138,7 @@ def joint_input_batch(
     value,
     margin,
     k_t,
+    k_u_out,
     centres,
     theta,
 ):
@@ -157,8 +161,8 @@ def joint_input_batch(
         u_limit, k'_eta, r_max``.
     weights, pair_i, pair_j, half_link_length
         The cost (see :func:`cost_and_gradient`).
-    u, head_rate, value, margin, k_t, centres, theta : numpy.ndarray
-        Outputs, shapes (M, n), (M, 3), (M,), (M,), (M,), (M, n + 1, 2), (M, n + 1).
+    u, head_rate, value, margin, k_t, k_u_out, centres, theta : numpy.ndarray
+        Outputs, shapes (M, n), (M, 3), (M,), (M,), (M,), (M,), (M, n + 1, 2), (M, n + 1).
     """
     count, n = phi.shape
     phi_limit, k0 = settings[0], settings[1]
@@ -271,6 +275,7 @@ def joint_input_batch(
         for j in range(n):
             peak = max(peak, abs(u[s, j]))
         k_u = u_limit / max(peak, 1e-12) if peak > u_limit else 1.0
+        k_u_out[s] = k_u
         for j in range(n):
             u[s, j] *= k_u
         for p in range(3):
@@ -357,6 +362,7 @@ class JointInput:
             value=np.empty(count),
             margin=np.empty(count),
             k_t=np.empty(count),
+            k_u=np.empty(count),
             centres=np.empty((count, n + 1, 2)),
             theta=np.empty((count, n + 1)),
         )
@@ -379,6 +385,7 @@ class JointInput:
             terms.value,
             terms.margin,
             terms.k_t,
+            terms.k_u,
             terms.centres,
             terms.theta,
         )

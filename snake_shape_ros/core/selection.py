@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from snake_shape_ros.core import stability
+from snake_shape_ros.core.cam import cam_speed
 from snake_shape_ros.core.joint_input import null_space_gain
 
 
@@ -135,7 +136,7 @@ class ModeSelector:
                 break
             phi_hat = phi_hat + self.h * terms.u
             w_hat = w_hat + self.h * terms.head_rate
-            progress = np.minimum(1.0, progress + terms.k_t * self.h / cam.duration)
+            progress = np.minimum(1.0, progress + cam_speed(terms, gains) * self.h / cam.duration)
 
         rotation = np.abs(phi_hat[:, scp] - scp_start)
         cost = gains.a_scp / np.maximum(rotation, 1e-9) + integral

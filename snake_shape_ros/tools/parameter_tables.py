@@ -70,18 +70,19 @@ def robot_table() -> list[str]:
 
 
 def profile_table() -> list[str]:
-    """Rows of the profile table: field, type, both profiles' values, range, description."""
-    profiles = {name: params.load_profile(name) for name in ('simulation', 'experiment')}
+    """Rows of the profile table: field, type, every profile's value, range, description."""
+    profiles = {name: params.load_profile(name) for name in params.PROFILES}
+    under = ', '.join(f'`{name}.`' for name in profiles)
+    columns = ' | '.join(f'`{name}`' for name in profiles)
     rows = [
-        '| Field (under `simulation.` and `experiment.`) | Type | `simulation` | `experiment` '
-        '| Range | Description |',
-        '|---|---|---|---|---|---|',
+        f'| Field (under {under}) | Type | {columns} | Range | Description |',
+        '|---|---|' + '---|' * len(profiles) + '---|---|',
     ]
     for f in dataclasses.fields(params.ShapeControlParams):
-        sim = getattr(profiles['simulation'], f.name)
-        exp = getattr(profiles['experiment'], f.name)
+        values = [getattr(profile, f.name) for profile in profiles.values()]
+        shown = ' | '.join(_value(value) for value in values)
         rows.append(
-            f'| `{f.name}` | {_type(sim)} | {_value(sim)} | {_value(exp)} | {_range(f, sim)} | '
+            f'| `{f.name}` | {_type(values[0])} | {shown} | {_range(f, values[0])} | '
             f'{_text(f.metadata["description"])} |'
         )
     return rows
