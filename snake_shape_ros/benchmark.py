@@ -68,6 +68,8 @@ def run_trial(job: tuple[int, int]) -> dict:
         'max_input_step_rad_s': result.max_input_step_rad_s,
         'max_switch_step_rad_s': result.max_switch_step_rad_s,
         'max_lateral_slip_m_s': result.max_lateral_slip_m_s,
+        'relief_phases': result.relief_phases,
+        'phase_elapsed_s': result.phase_elapsed_s,
         'phase1_selection_s': [s for phase, s in result.selection_s if phase == 1],
         'control_step_median_s': float(np.median(result.control_step_s)),
         'control_step_max_s': float(np.max(result.control_step_s)),
@@ -81,6 +83,14 @@ def _spread(values) -> dict:
     if values.size == 0:
         return {'min': None, 'median': None, 'max': None}
     return {'min': float(values.min()), 'median': float(np.median(values)), 'max': float(values.max())}
+
+
+def phase_spread(trials: list[dict]) -> list[dict]:
+    """Min / median / max of the time spent in each phase over ``trials`` (index 0 = phase 1)."""
+    times = [t['phase_elapsed_s'] for t in trials if t.get('phase_elapsed_s')]
+    if not times:
+        return []
+    return [{'phase': i + 1, **_spread(column)} for i, column in enumerate(np.asarray(times).T)]
 
 
 def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int) -> dict:
@@ -97,6 +107,8 @@ def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int) -> dict:
         'd_min_m': float(min(t['d_min_m'] for t in trials)),
         'phi_max_rad': float(max(t['phi_max_rad'] for t in trials)),
         'elapsed_s': _spread([t['elapsed_s'] for t in ok]),
+        'phase_elapsed_s': phase_spread(ok),
+        'trials_with_relief': sum(t.get('relief_phases', 0) > 0 for t in trials),
         'head_pos_err_max_m': float(max(t['head_pos_err_max_m'] for t in trials)),
         'head_yaw_err_max_rad': float(max(t['head_yaw_err_max_rad'] for t in trials)),
         'final_joint_err_max_rad': float(
@@ -129,6 +141,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--profile', default='simulation', choices=params.PROFILES)
     parser.add_argument('--params', default=None, help='controller.yaml with the profiles')
     parser.add_argument('--only', type=int, default=None, help='run trial K alone')
+    parser.add_argument(
+        '--summarise',
+        default=None,
+        metavar='TRIALS.jsonl',
+        help='run nothing: summarise the trials file of an earlier run (one stopped early, too)',
+    )
     return parser
 
 
@@ -150,6 +168,10 @@ def main(args=None) -> int:
     precompile()
     out = Path(options.out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    if options.summarise:
+        with open(options.summarise, encoding='utf-8') as stream:
+            trials = [json.loads(line) for line in stream if line.strip()]
+        return _report(trials, None, n_modes, out, options.plot)
     partial = out.with_suffix('.trials.jsonl')  # one line per finished trial, kept on a crash
     started = time.perf_counter()
     trials = []
@@ -172,14 +194,19 @@ def main(args=None) -> int:
                 flush=True,
             )
     print(file=sys.stderr)
+    return _report(trials, time.perf_counter() - started, n_modes, out, options.plot)
+
+
+def _report(trials: list[dict], wall_s: float | None, n_modes: int, out: Path, plot: str | None) -> int:
+    """Write the JSON and the plot of ``trials``, print the summary; the exit status of main."""
     trials.sort(key=lambda t: t['trial'])
-    summary = summarise(trials, time.perf_counter() - started, n_modes)
+    summary = summarise(trials, wall_s, n_modes)
     out.write_text(json.dumps({**summary, 'per_trial': trials}, indent=1), encoding='utf-8')
     print(json.dumps(summary, indent=1))
     for t in trials:
         if not t['success']:
             print(f'trial {t["trial"]}: {t["result"]}: {t["message"]}', file=sys.stderr)
-    plot = options.plot or str(out.with_suffix('.png'))
+    plot = plot or str(out.with_suffix('.png'))
     try:
         from snake_shape_ros import plots
     except ImportError as exc:  # matplotlib missing: the figures are still in the JSON

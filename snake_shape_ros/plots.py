@@ -349,6 +349,8 @@ def plot_benchmark(
 ) -> Path:
     """Summary of the random-trial benchmark (like Fig. 4): phi_max, d_min, elapsed time, head error.
 
+    When the trials have ``phase_elapsed_s``, a third row shows the time spent in each phase.
+
     Parameters
     ----------
     trials : list of dict
@@ -378,8 +380,10 @@ def plot_benchmark(
     head = _trial_column(trials, 'head_pos_err_max_m')
     fail = ~success
 
-    fig = _new_figure(13.0, 9.0)
-    axes = fig.subplots(2, 2)
+    phase_times = [t['phase_elapsed_s'] for t in trials if t.get('success') and t.get('phase_elapsed_s')]
+    fig = _new_figure(13.0, 13.0 if phase_times else 9.0)
+    grid = fig.add_gridspec(3 if phase_times else 2, 2)
+    axes = np.array([[fig.add_subplot(grid[r, c]) for c in range(2)] for r in range(2)])
 
     def scatter(ax, values, ylabel, line, line_label):
         ax.plot(index[success], values[success], '.', color='tab:blue', markersize=4, label='success')
@@ -452,11 +456,24 @@ def plot_benchmark(
     ax.set_ylabel('trials')
     ax.grid(True, linewidth=0.3)
 
+    if phase_times:
+        ax = fig.add_subplot(grid[2, :])
+        columns = np.asarray(phase_times, dtype=float).T
+        ax.boxplot(list(columns), whis=(0, 100))
+        ax.set_xticks(range(1, len(columns) + 1), [str(i) for i in range(1, len(columns) + 1)])
+        ax.set_xlabel('phase (SCP joint; relief phases count to the phase they relieve)')
+        ax.set_ylabel('time in phase [s]')
+        medians = ', '.join(f'{np.median(c):.0f}' for c in columns)
+        ax.set_title(
+            f'time per phase, successful trials (whiskers min..max; medians {medians} s)', fontsize=10
+        )
+        ax.grid(True, linewidth=0.3)
+
     rate = 100.0 * success.mean()
     fig.suptitle(
         title or f'benchmark: {success.sum()} of {len(trials)} trials succeeded ({rate:.1f} %)', fontsize=13
     )
-    fig.subplots_adjust(left=0.07, right=0.98, top=0.91, bottom=0.08, wspace=0.22, hspace=0.32)
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.93, bottom=0.06, wspace=0.22, hspace=0.36)
     return _save(fig, path)
 
 

@@ -53,11 +53,28 @@ def test_summary_has_the_issue_keys():
         'phase1_selection_s': [0.02, 0.03],
         'control_step_median_s': 3e-4,
         'control_step_max_s': 1e-3,
+        'relief_phases': 0,
+        'phase_elapsed_s': [2.0, 4.0, 24.0],
     }
-    failed = {**trial, 'trial': 1, 'success': False, 'result': 'DEADLOCK', 'd_min_m': 0.19}
+    failed = {
+        **trial,
+        'trial': 1,
+        'success': False,
+        'result': 'DEADLOCK',
+        'd_min_m': 0.19,
+        'relief_phases': 3,
+        'phase_elapsed_s': [60.0, 0.0, 0.0],
+    }
     summary = benchmark.summarise([trial, failed], wall_s=5.0, n_modes_phase1=99)
     assert KEYS <= set(summary)
     assert summary['successes'] == 1 and summary['deadlocks'] == 1 and summary['failed_trials'] == [1]
     assert summary['d_min_m'] == 0.19
     assert summary['elapsed_s'] == {'min': 30.0, 'median': 30.0, 'max': 30.0}
+    # Per phase over the successful trials only; relief phases counted over every trial.
+    assert summary['phase_elapsed_s'] == [
+        {'phase': 1, 'min': 2.0, 'median': 2.0, 'max': 2.0},
+        {'phase': 2, 'min': 4.0, 'median': 4.0, 'max': 4.0},
+        {'phase': 3, 'min': 24.0, 'median': 24.0, 'max': 24.0},
+    ]
+    assert summary['trials_with_relief'] == 1
     assert summary['mode_selection_s'] == {'median': 0.025, 'max': 0.03, 'modes': 99}

@@ -46,6 +46,11 @@ class SimulationResult:
         The same, only at mode switches and phase shifts.
     max_lateral_slip_m_s : float
         Largest lateral velocity of a grounded wheel over the hold intervals (every RK4 stage).
+    relief_phases : int
+        Relief phases pushed (deadlock recovery).
+    phase_elapsed_s : list of float
+        Simulated time spent in each phase 1..n [s] (relief phases count to the phase they
+        relieve; a refinement sweep adds to the phases it repeats).
     control_step_s, selection_s : list of float
         Wall times of the control steps and of the mode selections (with the phase).
     log : RunLog or None
@@ -64,6 +69,8 @@ class SimulationResult:
     max_input_step_rad_s: float
     max_switch_step_rad_s: float
     max_lateral_slip_m_s: float
+    relief_phases: int = 0
+    phase_elapsed_s: list = field(default_factory=list)
     control_step_s: list = field(default_factory=list)
     selection_s: list = field(default_factory=list)
     log: RunLog | None = None
@@ -116,6 +123,7 @@ def simulate(
     violations = 0
     d_min = float(geometry.min_self_distance(model.link_centres(w, phi)))
     step_times, selection_times = [], []
+    phase_steps = np.zeros(controller.n, dtype=int)
     u_prev, lifted_prev, phase_prev = np.zeros(controller.n), None, None
     k = 0
     while True:
@@ -140,6 +148,7 @@ def simulate(
             progress(t, out)
         if out.finished:
             break
+        phase_steps[(out.main_phase or out.phase or 1) - 1] += 1
         grounded = ~out.lifted
         w, phi, interval_slip = model.integrate_with_slip(w, phi, out.u, grounded, dt, substeps)
         slip = max(slip, interval_slip)
@@ -163,6 +172,8 @@ def simulate(
         max_input_step_rad_s=step_max,
         max_switch_step_rad_s=switch_max,
         max_lateral_slip_m_s=slip,
+        relief_phases=out.relief_phases,
+        phase_elapsed_s=(phase_steps * dt).tolist(),
         control_step_s=step_times,
         selection_s=selection_times,
         log=log,
