@@ -76,5 +76,5 @@ def test_summary_has_the_issue_keys():
         {'phase': 2, 'min': 4.0, 'median': 4.0, 'max': 4.0},
         {'phase': 3, 'min': 24.0, 'median': 24.0, 'max': 24.0},
     ]
-    assert summary['trials_with_relief'] == 1
+    assert summary['relief_phases']['trials'] == 1
     assert summary['mode_selection_s'] == {'median': 0.025, 'max': 0.03, 'modes': 99}
