@@ -58,16 +58,16 @@ controller:
       a_l: 2.1
       a_c: 67.0
       a_s: 0.002
-      a_scp: 0.001                 # Section VI does not say; Table I 1e-4; more reward for progress
+      a_scp: 0.0001
       k0_rad: 0.7853981633974483
       k_eta: 1.0
       null_space_rate_limit_rad_s: 0.0   # off: in pybullet at 0.2 s it made the final shape worse
       k_gains: [1.0, 1.0, 0.5, 0.5]
       u_limit_rad_s: 0.7853981633974483
       eps_p_rad: 0.005
-      cam_min_duration_s: 2.0
-      cam_peak_rate_rad_s: 0.3
-      cam_waits_for_input_limit: true
+      cam_min_duration_s: 3.0      # the faster cams of issue 13 left 0.09-0.12 rad final joint error in pybullet
+      cam_peak_rate_rad_s: 0.2
+      cam_waits_for_input_limit: false
       shift_on_cam_tail: false
       prediction_step_s: 0.3
       stability_margin_m: 0.005
