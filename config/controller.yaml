@@ -31,6 +31,9 @@ controller:
       stability_margin_m: 0.005    # COG must be this far inside the support polygon (22)
       min_grounded_wheels: 3
       mode_table: all              # all | paper_table_ii
+      selection: fast              # fast | exhaustive (the reference): see core/selection.py
+      selection_keep: 16           # fast: candidates predicted over the full horizon per round
+      selection_budget: 6000       # fast: coarse prediction budget, candidates x Euler steps
       head_deadband_m: 0.0         # no dead zone on the head feedback in the kinematic simulation
       head_deadband_rad: 0.0
       final_tolerance_rad: 0.01    # refinement sweep (not in the paper): see core/controller.py
@@ -65,6 +68,9 @@ controller:
       stability_margin_m: 0.005
       min_grounded_wheels: 3
       mode_table: all
+      selection: fast
+      selection_keep: 16
+      selection_budget: 6000
       head_deadband_m: 0.006       # mm-scale head errors from wheel-lift transients are left alone:
       head_deadband_rad: 0.02      # correcting them would move finished joints (not in the paper)
       final_tolerance_rad: 0.01

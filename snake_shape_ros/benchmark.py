@@ -3,18 +3,27 @@
 Usage::
 
     python -m snake_shape_ros.benchmark --trials 500 --seed 0 --jobs 2 --out results.json
+    python -m snake_shape_ros.benchmark --joints 12 --trials 100 --out results_n12.json
 
 Trial k draws its shapes from ``numpy.random.default_rng([seed, k])``: every joint uniform in
 ``[-phi_limit, phi_limit]``; a pair is drawn again while either shape has two link centres with
 ``|i - j| >= 3`` closer than ``self_collision_distance_m`` (0.18 m).  ``--only K`` re-runs one
 trial.  The JSON holds the summary (keys below) and every trial; a Fig. 4-style plot is written
-beside it.  ``mode_selection_s`` is the wall time of one full mode selection in phase 1 (all
-candidates); ``control_step_s`` is one computation of u without a selection.
+beside it.  ``mode_selection_s`` is the wall time of one mode selection in phase 1 (the
+selector of the profile, or ``--selection``); ``mode_selection_cpu_s`` is its CPU time (the
+wall time less what other processes took on a shared machine); ``selection_by_phase_s`` gives
+the wall time for every phase; ``control_step_s`` is one computation of u without a selection.
+
+``--robot FILE`` takes a robot file for another n, ``--joints N`` derives one from it (or from
+``config/robot.yaml``) as ``snake_shape_ros.tools.robot_variant`` does.  ``--compare`` also
+runs the exhaustive selector at every selection of the fast one and counts how often the fast
+one chose the exhaustive mode or one within 1 % of its cost (``selection_agreement``).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import multiprocessing
 import sys
@@ -28,7 +37,37 @@ from snake_shape_ros.core import geometry
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.model import SnakeModel
 from snake_shape_ros.core.precompile import precompile
+from snake_shape_ros.core.selection import ModeSelector
 from snake_shape_ros.core.simulator import simulate
+
+# The fast selection agrees with the exhaustive one when its cost is within this share.
+AGREEMENT_TOLERANCE = 0.01
+
+
+class ComparedSelector:
+    """Runs the controller's selector and the exhaustive one; returns the former's choice.
+
+    ``records`` collects, per selection, the phase, whether the choices agree (same mode, or a
+    cost within :data:`AGREEMENT_TOLERANCE` of the exhaustive one's) and both costs.
+    """
+
+    def __init__(self, selector, reference: ModeSelector):
+        self.selector = selector
+        self.reference = reference
+        self.records = []
+
+    def select(self, joint_input, candidates, w, phi, w_d, cam):
+        """Select with both; record the comparison."""
+        chosen = self.selector.select(joint_input, candidates, w, phi, w_d, cam)
+        best = self.reference.select(joint_input, candidates, w, phi, w_d, cam)
+        exact = best.cost[best.index]
+        # The fast one's cost of its choice, from the exhaustive prediction (same code).
+        cost = best.cost[chosen.index]
+        agree = chosen.index == best.index or (
+            np.isfinite(exact) and cost <= exact + AGREEMENT_TOLERANCE * abs(exact)
+        )
+        self.records.append((joint_input.phase, bool(agree), float(cost), float(exact)))
+        return chosen
 
 
 def draw_shapes(seed: int, trial: int, robot) -> tuple[np.ndarray, np.ndarray]:
@@ -51,9 +90,16 @@ def run_trial(job: tuple[int, int]) -> dict:
     """Simulate trial ``job = (seed, k)`` and return its figures (JSON-ready)."""
     seed, trial = job
     controller = _worker['controller']
+    compared = isinstance(controller.selector, ComparedSelector)
+    if compared:
+        controller.selector.records = []
     phi0, target = draw_shapes(seed, trial, _worker['robot'])
     result = simulate(controller, phi0, target, record=False)
-    return {
+    by_phase, cpu_by_phase = {}, {}
+    for phase, seconds, cpu in result.selection_s:
+        by_phase.setdefault(str(phase), []).append(seconds)
+        cpu_by_phase.setdefault(str(phase), []).append(cpu)
+    record = {
         'trial': trial,
         'success': result.success,
         'result': result.result.name,
@@ -68,12 +114,17 @@ def run_trial(job: tuple[int, int]) -> dict:
         'max_input_step_rad_s': result.max_input_step_rad_s,
         'max_switch_step_rad_s': result.max_switch_step_rad_s,
         'max_lateral_slip_m_s': result.max_lateral_slip_m_s,
-        'phase1_selection_s': [s for phase, s in result.selection_s if phase == 1],
+        'phase1_selection_s': by_phase.get('1', []),
+        'phase1_selection_cpu_s': cpu_by_phase.get('1', []),
+        'selection_s_by_phase': by_phase,
         'control_step_median_s': float(np.median(result.control_step_s)),
         'control_step_max_s': float(np.max(result.control_step_s)),
         'initial': phi0.tolist(),
         'target': target.tolist(),
     }
+    if compared:
+        record['selection_agreement'] = controller.selector.records
+    return record
 
 
 def _spread(values) -> dict:
@@ -83,39 +134,80 @@ def _spread(values) -> dict:
     return {'min': float(values.min()), 'median': float(np.median(values)), 'max': float(values.max())}
 
 
-def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int) -> dict:
+def _selection_figures(times) -> dict:
+    """Median, p99 and max [s] and the count of selection wall times."""
+    times = np.asarray(times, dtype=float)
+    if times.size == 0:
+        return {'median': None, 'p99': None, 'max': None, 'count': 0}
+    return {
+        'median': float(np.median(times)),
+        'p99': float(np.percentile(times, 99)),
+        'max': float(times.max()),
+        'count': int(times.size),
+    }
+
+
+def _agreement(trials: list[dict]) -> dict | None:
+    """Share of the selections in which the fast choice agreed with the exhaustive one."""
+    records = [r for t in trials for r in t.get('selection_agreement', [])]
+    if not records:
+        return None
+    agree = [r[1] for r in records]
+    phase1 = [r[1] for r in records if r[0] == 1]
+    return {
+        'selections': len(agree),
+        'agree': int(sum(agree)),
+        'share': float(np.mean(agree)),
+        'phase1_selections': len(phase1),
+        'phase1_share': float(np.mean(phase1)) if phase1 else None,
+        'tolerance': AGREEMENT_TOLERANCE,
+    }
+
+
+def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int, setup: dict | None = None) -> dict:
     """Compute the summary keys of the issue from the per-trial figures."""
     ok = [t for t in trials if t['success']]
     selections = [s for t in trials for s in t['phase1_selection_s']]
-    return {
-        'trials': len(trials),
-        'successes': len(ok),
-        'deadlocks': sum(t['result'] == 'DEADLOCK' for t in trials),
-        'timeouts': sum(t['result'] == 'TIMEOUT' for t in trials),
-        'failed_trials': [t['trial'] for t in trials if not t['success']],
-        'joint_limit_violations': int(sum(t['joint_limit_violations'] for t in trials)),
-        'd_min_m': float(min(t['d_min_m'] for t in trials)),
-        'phi_max_rad': float(max(t['phi_max_rad'] for t in trials)),
-        'elapsed_s': _spread([t['elapsed_s'] for t in ok]),
-        'head_pos_err_max_m': float(max(t['head_pos_err_max_m'] for t in trials)),
-        'head_yaw_err_max_rad': float(max(t['head_yaw_err_max_rad'] for t in trials)),
-        'final_joint_err_max_rad': float(
-            max((t['final_joint_err_max_rad'] for t in ok), default=float('nan'))
-        ),
-        'max_input_step_rad_s': float(max(t['max_input_step_rad_s'] for t in trials)),
-        'max_switch_step_rad_s': float(max(t['max_switch_step_rad_s'] for t in trials)),
-        'max_lateral_slip_m_s': float(max(t['max_lateral_slip_m_s'] for t in trials)),
-        'wall_s': wall_s,
-        'mode_selection_s': {
-            'median': float(np.median(selections)) if selections else None,
-            'max': float(np.max(selections)) if selections else None,
-            'modes': n_modes_phase1,
-        },
-        'control_step_s': {
-            'median': float(np.median([t['control_step_median_s'] for t in trials])),
-            'max': float(max(t['control_step_max_s'] for t in trials)),
-        },
+    cpu = [s for t in trials for s in t.get('phase1_selection_cpu_s', [])]
+    phases = sorted({int(p) for t in trials for p in t.get('selection_s_by_phase', {})})
+    by_phase = {
+        str(p): _selection_figures([s for t in trials for s in t['selection_s_by_phase'].get(str(p), [])])
+        for p in phases
     }
+    summary = {**(setup or {})}
+    summary.update(
+        {
+            'trials': len(trials),
+            'successes': len(ok),
+            'deadlocks': sum(t['result'] == 'DEADLOCK' for t in trials),
+            'timeouts': sum(t['result'] == 'TIMEOUT' for t in trials),
+            'failed_trials': [t['trial'] for t in trials if not t['success']],
+            'joint_limit_violations': int(sum(t['joint_limit_violations'] for t in trials)),
+            'd_min_m': float(min(t['d_min_m'] for t in trials)),
+            'phi_max_rad': float(max(t['phi_max_rad'] for t in trials)),
+            'elapsed_s': _spread([t['elapsed_s'] for t in ok]),
+            'head_pos_err_max_m': float(max(t['head_pos_err_max_m'] for t in trials)),
+            'head_yaw_err_max_rad': float(max(t['head_yaw_err_max_rad'] for t in trials)),
+            'final_joint_err_max_rad': float(
+                max((t['final_joint_err_max_rad'] for t in ok), default=float('nan'))
+            ),
+            'max_input_step_rad_s': float(max(t['max_input_step_rad_s'] for t in trials)),
+            'max_switch_step_rad_s': float(max(t['max_switch_step_rad_s'] for t in trials)),
+            'max_lateral_slip_m_s': float(max(t['max_lateral_slip_m_s'] for t in trials)),
+            'wall_s': wall_s,
+            'mode_selection_s': {**_selection_figures(selections), 'modes': n_modes_phase1},
+            'mode_selection_cpu_s': _selection_figures(cpu),
+            'selection_by_phase_s': by_phase,
+            'control_step_s': {
+                'median': float(np.median([t['control_step_median_s'] for t in trials])),
+                'max': float(max(t['control_step_max_s'] for t in trials)),
+            },
+        }
+    )
+    agreement = _agreement(trials)
+    if agreement is not None:
+        summary['selection_agreement'] = agreement
+    return summary
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -129,6 +221,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--profile', default='simulation', choices=params.PROFILES)
     parser.add_argument('--params', default=None, help='controller.yaml with the profiles')
     parser.add_argument('--only', type=int, default=None, help='run trial K alone')
+    parser.add_argument('--robot', default=None, help='robot.yaml (default: the package one, n = 8)')
+    parser.add_argument('--joints', type=int, default=None, help='derive a robot with N joints from --robot')
+    parser.add_argument(
+        '--selection', default=None, choices=('exhaustive', 'fast'), help='mode selector (default: profile)'
+    )
+    parser.add_argument(
+        '--compare', action='store_true', help='also run the exhaustive selector, count agreement'
+    )
     return parser
 
 
@@ -141,10 +241,18 @@ def main(args=None) -> int:
         else [(options.seed, k) for k in range(options.trials)]
     )
     # Read every parameter once, before the run: the files may change while it goes on.
-    robot = params.load_robot()
+    robot = params.load_robot(options.robot)
+    if options.joints is not None:
+        robot = params.robot_with_joints(robot, options.joints)
     gains = params.load_profile(options.profile, options.params)
+    if options.selection is not None:
+        gains = dataclasses.replace(gains, selection=options.selection)
     controller = ShapeController(robot, gains)
+    if options.compare:
+        reference = ModeSelector(controller.model, gains, robot)
+        controller.selector = ComparedSelector(controller.selector, reference)
     n_modes = len(controller.candidates[1])
+    setup = {'n_joints': robot.n_joints, 'profile': options.profile, 'selection': gains.selection}
     _worker.update(robot=robot, controller=controller)
     # Compiled once here, the kernels are inherited by the forked workers.
     precompile()
@@ -173,7 +281,7 @@ def main(args=None) -> int:
             )
     print(file=sys.stderr)
     trials.sort(key=lambda t: t['trial'])
-    summary = summarise(trials, time.perf_counter() - started, n_modes)
+    summary = summarise(trials, time.perf_counter() - started, n_modes, setup)
     out.write_text(json.dumps({**summary, 'per_trial': trials}, indent=1), encoding='utf-8')
     print(json.dumps(summary, indent=1))
     for t in trials:

@@ -213,6 +213,18 @@ class ShapeControlParams:
     mode_table: str = _field(
         'all', 'candidate modes: all, or the paper Table II', choices=('all', 'paper_table_ii')
     )
+    selection: str = _field(
+        'fast',
+        'mode selection: exhaustive (every candidate over the horizon, the reference) or fast '
+        '(screening, coarse prediction, full prediction of the best)',
+        choices=('exhaustive', 'fast'),
+    )
+    selection_keep: int = _field(
+        16, 'fast selection: candidates predicted over the full horizon per round', 1, 4096
+    )
+    selection_budget: int = _field(
+        6000, 'fast selection: coarse prediction budget, candidates x Euler steps', 100, 10**7
+    )
     head_deadband_m: float = _field(
         0.0, 'dead zone of the head position feedback: smaller errors are left alone [m]', 0.0, 0.1
     )
@@ -284,6 +296,28 @@ def load_robot(path: str | Path | None = None) -> RobotParams:
     if 'robot' not in data:
         raise ParameterError(f'{path}: no "robot" section')
     return from_mapping(RobotParams, data['robot'], str(path))
+
+
+def _numbered(names: list, count: int) -> list:
+    """``count`` names on the pattern of ``names`` (``yaw_joint_1`` -> ``yaw_joint_1 .. _count``)."""
+    stem = str(names[0]).rstrip('0123456789') if names else 'joint_'
+    return [f'{stem}{i}' for i in range(1, count + 1)]
+
+
+def robot_with_joints(robot: RobotParams, n_joints: int) -> RobotParams:
+    """Return the same robot with ``n_joints`` yaw joints: links as in ``robot``, names renumbered.
+
+    A longer or shorter snake of the same modules, so that robot files for other n are derived
+    from ``config/robot.yaml`` rather than copied (see ``snake_shape_ros.tools.robot_variant``).
+    """
+    variant = dataclasses.replace(
+        robot,
+        n_joints=int(n_joints),
+        yaw_joint_names=_numbered(robot.yaw_joint_names, n_joints),
+        pitch_joint_names=_numbered(robot.pitch_joint_names, n_joints),
+    )
+    validate(variant)
+    return variant
 
 
 def controller_parameters(path: str | Path | None = None) -> dict:

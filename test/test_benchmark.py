@@ -1,6 +1,7 @@
 """The Section V benchmark's trial draws and summary (the long run itself is `make benchmark`)."""
 
 import numpy as np
+import pytest
 
 from snake_shape_ros import benchmark, params
 from snake_shape_ros.core import geometry
@@ -19,6 +20,8 @@ KEYS = {
     'wall_s',
     'mode_selection_s',
     'control_step_s',
+    'selection_by_phase_s',
+    'mode_selection_cpu_s',
 }
 
 
@@ -51,6 +54,8 @@ def test_summary_has_the_issue_keys():
         'max_switch_step_rad_s': 0.01,
         'max_lateral_slip_m_s': 1e-4,
         'phase1_selection_s': [0.02, 0.03],
+        'phase1_selection_cpu_s': [0.01, 0.02],
+        'selection_s_by_phase': {'1': [0.02, 0.03], '2': [0.004]},
         'control_step_median_s': 3e-4,
         'control_step_max_s': 1e-3,
     }
@@ -60,4 +65,13 @@ def test_summary_has_the_issue_keys():
     assert summary['successes'] == 1 and summary['deadlocks'] == 1 and summary['failed_trials'] == [1]
     assert summary['d_min_m'] == 0.19
     assert summary['elapsed_s'] == {'min': 30.0, 'median': 30.0, 'max': 30.0}
-    assert summary['mode_selection_s'] == {'median': 0.025, 'max': 0.03, 'modes': 99}
+    assert summary['mode_selection_s'] == {
+        'median': 0.025,
+        'p99': pytest.approx(0.03),
+        'max': 0.03,
+        'count': 4,
+        'modes': 99,
+    }
+    assert summary['mode_selection_cpu_s']['median'] == pytest.approx(0.015)
+    assert summary['selection_by_phase_s']['2'] == {'median': 0.004, 'p99': 0.004, 'max': 0.004, 'count': 2}
+    assert 'selection_agreement' not in summary  # only with --compare

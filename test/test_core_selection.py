@@ -11,7 +11,7 @@ from snake_shape_ros.core import modes, stability
 from snake_shape_ros.core.cam import CamCurve
 from snake_shape_ros.core.joint_input import JointInput
 from snake_shape_ros.core.model import SnakeModel
-from snake_shape_ros.core.selection import ModeSelector
+from snake_shape_ros.core.selection import FastModeSelector, ModeSelector
 
 ROBOT = params.load_robot()
 GAINS = params.load_profile('simulation')
@@ -67,3 +67,93 @@ def test_unstable_modes_are_refused():
     assert not sel.feasible[index]
     assert sel.support_margin[index] < 0.0
     assert sel.index != index
+
+
+def _phase1(phi):
+    candidates = modes.candidate_modes(ROBOT.n_joints, 1)
+    law = JointInput(MODEL, GAINS, ROBOT.phi_limit_rad, 1)
+    cam = CamCurve.plan(phi[0], phi[0] + 0.5, GAINS.cam_min_duration_s, GAINS.cam_peak_rate_rad_s)
+    return candidates, law, cam
+
+
+def test_fast_selection_matches_exhaustive_when_it_predicts_every_survivor():
+    # keep >= the candidates: every candidate stable at t_k gets the full prediction, so the
+    # fast choice is exhaustive's exactly, with the same cost.
+    candidates, law, cam = _phase1(FIG5_PHI0)
+    exhaustive = ModeSelector(MODEL, GAINS, ROBOT).select(law, candidates, W, FIG5_PHI0, W, cam)
+    fast = FastModeSelector(MODEL, GAINS, ROBOT, keep=len(candidates)).select(
+        law, candidates, W, FIG5_PHI0, W, cam
+    )
+    assert fast.index == exhaustive.index
+    predicted = fast.predicted
+    np.testing.assert_allclose(fast.cost[predicted], exhaustive.cost[predicted], rtol=1e-12)
+    # Those not predicted were unstable at t_k, hence infeasible for the exhaustive one too.
+    assert not exhaustive.feasible[~predicted].any()
+    assert np.all(fast.support_margin[~predicted] < GAINS.stability_margin_m)
+
+
+@pytest.mark.parametrize('trial', range(6))
+def test_fast_selection_is_feasible_and_near_exhaustive(trial):
+    from snake_shape_ros.benchmark import draw_shapes
+
+    phi, _ = draw_shapes(0, trial, ROBOT)
+    candidates, law, cam = _phase1(phi)
+    exhaustive = ModeSelector(MODEL, GAINS, ROBOT).select(law, candidates, W, phi, W, cam)
+    fast = FastModeSelector(MODEL, GAINS, ROBOT).select(law, candidates, W, phi, W, cam)
+    assert fast.predicted.sum() < len(candidates)  # it did not predict everything fully
+    assert fast.feasible[fast.index] and exhaustive.feasible[fast.index]
+    # Its cost is the exhaustive prediction's (same code), and the exhaustive one is cheapest.
+    assert fast.cost[fast.index] == pytest.approx(exhaustive.cost[fast.index], rel=1e-12)
+    assert exhaustive.cost[fast.index] <= 1.25 * exhaustive.cost[exhaustive.index]
+
+
+def test_fast_selection_local_search_over_a_large_table():
+    # A budget below the survivors switches the coarse stage to the local search.
+    candidates, law, cam = _phase1(FIG5_PHI0)
+    fast = FastModeSelector(MODEL, GAINS, ROBOT, keep=4, coarse_budget=100).select(
+        law, candidates, W, FIG5_PHI0, W, cam
+    )
+    exhaustive = ModeSelector(MODEL, GAINS, ROBOT).select(law, candidates, W, FIG5_PHI0, W, cam)
+    assert 4 <= fast.predicted.sum() <= 12
+    assert fast.feasible[fast.index]
+    assert exhaustive.cost[fast.index] <= 1.5 * exhaustive.cost[exhaustive.index]
+
+
+def test_nothing_stable_now_takes_the_least_violation():
+    # Every wheel but the SCP's lifted except three at the very tail of a straight body.
+    phi = np.zeros(ROBOT.n_joints)
+    candidates = np.array([[True] * 5 + [False] * 3, [True] * 4 + [False, True, False, False]])
+    law = JointInput(MODEL, GAINS, ROBOT.phi_limit_rad, 1)
+    cam = CamCurve.plan(0.0, 0.2, GAINS.cam_min_duration_s, GAINS.cam_peak_rate_rad_s)
+    fast = FastModeSelector(MODEL, GAINS, ROBOT).select(law, candidates, W, phi, W, cam)
+    exhaustive = ModeSelector(MODEL, GAINS, ROBOT).select(law, candidates, W, phi, W, cam)
+    assert not fast.any_feasible and not exhaustive.any_feasible
+    assert fast.index == exhaustive.index
+
+
+def test_shared_screening_equals_the_batch_margins():
+    rng = np.random.default_rng(5)
+    phi = rng.uniform(-1.0, 1.0, ROBOT.n_joints)
+    candidates = modes.candidate_modes(ROBOT.n_joints, 1)
+    centres, theta = MODEL.link_centres(W, phi), MODEL.link_yaws(W, phi)
+    shared = stability.support_margins_shared(centres, theta, candidates, ROBOT.track_m)
+    m = len(candidates)
+    batch = stability.support_margins(
+        np.broadcast_to(centres, (m,) + centres.shape),
+        np.broadcast_to(theta, (m,) + theta.shape),
+        candidates,
+        ROBOT.track_m,
+    )
+    np.testing.assert_allclose(shared, batch, atol=1e-12)
+
+
+def test_make_selector_follows_the_parameter():
+    import dataclasses
+
+    from snake_shape_ros.core.selection import make_selector
+
+    assert (
+        type(make_selector(MODEL, dataclasses.replace(GAINS, selection='exhaustive'), ROBOT)) is ModeSelector
+    )
+    fast = make_selector(MODEL, dataclasses.replace(GAINS, selection='fast', selection_keep=7), ROBOT)
+    assert isinstance(fast, FastModeSelector) and fast.keep == 7

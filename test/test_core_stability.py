@@ -19,7 +19,7 @@ KNOWN = [
     ((1.0, 0.5), 0.0),
     ((0.3, 1.0), 0.0),
 ]
-BATCH = stability.BatchSupportMargin(4)
+BATCH = stability.batch_support_margin
 
 
 @pytest.mark.parametrize(('cog', 'margin'), KNOWN)
@@ -37,7 +37,7 @@ def test_batch_margin_unit_square(cog, margin):
 def test_extra_inner_points_do_not_change_the_margin():
     points = np.vstack([SQUARE, [[0.5, 0.5], [0.2, 0.8]]])
     assert stability.support_margin(points, (0.2, 0.6)) == pytest.approx(0.2, abs=1e-12)
-    batch = stability.BatchSupportMargin(6)
+    batch = stability.batch_support_margin
     assert batch(points[None], np.ones((1, 6), bool), np.array([[0.2, 0.6]]))[0] == pytest.approx(0.2)
 
 
@@ -47,7 +47,7 @@ def test_triangle_by_hand():
     tri = np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 2.0]])
     assert stability.support_margin(tri, (0.5, 0.5)) == pytest.approx(0.5)
     assert stability.support_margin(tri, (0.8, 0.8)) == pytest.approx(0.4 / math.sqrt(2))
-    batch = stability.BatchSupportMargin(3)
+    batch = stability.batch_support_margin
     got = batch(tri[None], np.ones((1, 3), bool), np.array([[0.8, 0.8]]))[0]
     assert got == pytest.approx(0.4 / math.sqrt(2))
 
@@ -56,7 +56,7 @@ def test_masks_of_invalid_points():
     # A far point that does not touch the ground must not widen the polygon.
     points = np.vstack([SQUARE, [[10.0, 10.0], [-5.0, 3.0]]])[None]
     valid = np.array([[True, True, True, True, False, False]])
-    batch = stability.BatchSupportMargin(6)
+    batch = stability.batch_support_margin
     assert batch(points, valid, np.array([[0.5, 0.5]]))[0] == pytest.approx(0.5)
     assert batch(points, valid, np.array([[1.5, 0.5]]))[0] == pytest.approx(-0.5)
     assert batch(points, valid, np.array([[2.0, 3.0]]))[0] < -1.0
@@ -66,7 +66,7 @@ def test_masks_of_invalid_points():
     # Invalid points listed first (the anchor is the first valid point, not index 0).
     shuffled = np.vstack([[[10.0, 10.0]], SQUARE])[None]
     mask = np.array([[False, True, True, True, True]])
-    assert stability.BatchSupportMargin(5)(shuffled, mask, np.array([[0.5, 0.5]]))[0] == pytest.approx(0.5)
+    assert stability.batch_support_margin(shuffled, mask, np.array([[0.5, 0.5]]))[0] == pytest.approx(0.5)
 
 
 def test_fewer_than_three_points():
@@ -89,7 +89,7 @@ def test_scipy_and_batch_agree_on_random_sets():
     points = rng.uniform(-1.0, 1.0, size=(m, p, 2))
     valid = rng.random((m, p)) < 0.8
     cog = rng.uniform(-0.8, 0.8, size=(m, 2))
-    batch = stability.BatchSupportMargin(p)(points, valid, cog)
+    batch = stability.batch_support_margin(points, valid, cog)
     inside = outside = 0
     for k in range(m):
         ref = stability.support_margin(points[k][valid[k]], cog[k])
@@ -97,10 +97,9 @@ def test_scipy_and_batch_agree_on_random_sets():
             inside += 1
             assert batch[k] == pytest.approx(ref, abs=1e-9)
         elif math.isfinite(ref):
-            # Outside, both are negative (they measure distance differently beyond a vertex).
+            # Outside, both give the largest distance beyond an edge line (scipy's equations).
             outside += 1
-            assert batch[k] <= 1e-12
-            assert batch[k] <= ref + 1e-12
+            assert batch[k] == pytest.approx(ref, abs=1e-9)
     assert inside > 50
     assert outside > 20
 

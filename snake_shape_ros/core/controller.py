@@ -49,7 +49,7 @@ from snake_shape_ros.core import geometry, modes
 from snake_shape_ros.core.cam import CamCurve
 from snake_shape_ros.core.joint_input import JointInput, null_space_gain
 from snake_shape_ros.core.model import SnakeModel
-from snake_shape_ros.core.selection import ModeSelector, Selection
+from snake_shape_ros.core.selection import Selection, make_selector
 from snake_shape_ros.core.status import GoalError, ResultCode
 
 # A new best SCP error must beat the old one by this much to count as progress [rad].
@@ -155,7 +155,7 @@ class ShapeController:
         self.gains = gains
         self.n = robot.n_joints
         self.model = SnakeModel.from_params(robot)
-        self.selector = ModeSelector(self.model, gains, robot)
+        self.selector = make_selector(self.model, gains, robot)
         if mode_table is None and gains.mode_table == 'paper_table_ii':
             from snake_shape_ros.params import load_mode_table
 

@@ -10,8 +10,6 @@ wraps them for batches of states.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
@@ -19,41 +17,50 @@ from snake_shape_ros.core import geometry
 
 
 @njit(cache=True)
+def _cos_sin(theta):
+    """``cos`` and ``sin`` of every link yaw: the kernels below need each O(n) times."""
+    return np.cos(theta), np.sin(theta)
+
+
+@njit(cache=True)
 def fill_constraint_matrices(theta, half_link_length, a, b):
     """Write ``A`` (n, 3) and ``B`` (n, n) of (1) for one state.
 
-    See :meth:`SnakeModel.constraint_matrices_from_yaws` for the formulas.
+    See :meth:`SnakeModel.constraint_matrices_from_yaws` for the formulas; ``cos(th_r - th_m)``
+    is formed from the yaws' cosines and sines, n trigonometric calls instead of n^2.
     """
     n = theta.shape[0] - 1
+    cos_t, sin_t = _cos_sin(theta)
     for r in range(1, n + 1):
-        th_r = theta[r]
-        a[r - 1, 0] = -math.sin(th_r)
-        a[r - 1, 1] = math.cos(th_r)
+        c_r = cos_t[r]
+        s_r = sin_t[r]
+        a[r - 1, 0] = -s_r
+        a[r - 1, 1] = c_r
         # tail = sum_{m=j}^{r-1} cos(th_r - th_m), built from j = r down to 1.
         tail = 0.0
         for j in range(r, 0, -1):
             if j < r:
-                tail += math.cos(th_r - theta[j])
+                tail += c_r * cos_t[j] + s_r * sin_t[j]
             b[r - 1, j - 1] = half_link_length * (2.0 * tail + 1.0)
         for j in range(r + 1, n + 1):
             b[r - 1, j - 1] = 0.0
-        a[r - 1, 2] = -half_link_length * (math.cos(th_r - theta[0]) + 2.0 * tail + 1.0)
+        a[r - 1, 2] = -half_link_length * (c_r * cos_t[0] + s_r * sin_t[0] + 2.0 * tail + 1.0)
 
 
 @njit(cache=True)
 def fill_constraint_jacobian_a(theta, half_link_length, jac):
     """Write ``dA / dphi`` (n, 3, n) of one state; see :meth:`SnakeModel.constraint_jacobian_a`."""
     n = theta.shape[0] - 1
+    cos_t, sin_t = _cos_sin(theta)
     jac[:] = 0.0
     for r in range(1, n + 1):
-        th_r = theta[r]
-        cos_r = math.cos(th_r)
-        sin_r = math.sin(th_r)
+        cos_r = cos_t[r]
+        sin_r = sin_t[r]
         # d_theta[k] = l (sin(th_r - th_0) + 2 sum_{m=1}^{k-1} sin(th_r - th_m)) for k <= r.
-        partial = math.sin(th_r - theta[0])
+        partial = sin_r * cos_t[0] - cos_r * sin_t[0]
         for k in range(1, r + 1):
             if k > 1:
-                partial += 2.0 * math.sin(th_r - theta[k - 1])
+                partial += 2.0 * (sin_r * cos_t[k - 1] - cos_r * sin_t[k - 1])
             jac[r - 1, 0, k - 1] = -cos_r
             jac[r - 1, 1, k - 1] = -sin_r
             jac[r - 1, 2, k - 1] = half_link_length * partial
@@ -63,17 +70,18 @@ def fill_constraint_jacobian_a(theta, half_link_length, jac):
 def fill_centre_jacobian(theta, half_link_length, jac):
     """Write ``dp_i / dphi_k`` (n + 1, 2, n) of one state; see :meth:`SnakeModel.centre_jacobian`."""
     links = theta.shape[0]
+    cos_t, sin_t = _cos_sin(theta)
     jac[:] = 0.0
     for i in range(1, links):
         # Walk k from i down to 1: span = sum_{m=k}^{i-1} n_m with n_m = (-sin th_m, cos th_m).
         span_x = 0.0
         span_y = 0.0
-        normal_x = -math.sin(theta[i])
-        normal_y = math.cos(theta[i])
+        normal_x = -sin_t[i]
+        normal_y = cos_t[i]
         for k in range(i, 0, -1):
             if k < i:
-                span_x -= math.sin(theta[k])
-                span_y += math.cos(theta[k])
+                span_x -= sin_t[k]
+                span_y += cos_t[k]
             jac[i, 0, k - 1] = -half_link_length * (2.0 * span_x + normal_x)
             jac[i, 1, k - 1] = -half_link_length * (2.0 * span_y + normal_y)
 

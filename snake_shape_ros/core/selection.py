@@ -12,6 +12,27 @@ with ``V_scp = 1 / |phi^_{n'}(t_{k+1}) - phi_{n'}(t_k)|`` (25), the deadlock ter
 candidates are one batch: a step of the prediction is one call of the input law for all of
 them.  When no candidate meets (22)-(23), the one with the smallest violation is taken and the
 selection says so (``feasible`` is False).
+
+Two selectors solve it behind the same ``select`` contract (``selection`` parameter):
+
+- :class:`ModeSelector` (``exhaustive``): the reference, every candidate over the full horizon.
+  The candidates grow as about ``2^(n - n')``: 99 in phase 1 for n = 8, 32,647 for n = 16.
+- :class:`FastModeSelector` (``fast``): the same prediction, spent where it matters.
+
+  1. *Exact screening at t_k*: (22) must already hold at ``t_k``, and the state at ``t_k`` is
+     the same for every candidate, so the support margins of all lift patterns come from one
+     sort of the contact points.  A candidate unstable now is infeasible; it is dropped.
+  2. *Coarse prediction*: the survivors are predicted with ``coarse_steps`` Euler steps over
+     ``Delta T`` instead of ``Delta T / prediction_step_s``.  When there are more survivors
+     than ``coarse_budget``, a local search over lift patterns replaces the full sweep: from the
+     best patterns found so far (a beam of ``keep``), every pattern one wheel away is predicted,
+     until no new pattern enters the beam or the budget is spent.
+  3. *Full prediction* of the ``keep`` best by the coarse cost; the cheapest feasible one is
+     taken.  When none of them is feasible, the next ``keep`` are predicted, twice at most;
+     then the smallest violation among those predicted is taken, as the exhaustive one does.
+
+  The prediction is the exhaustive one's code, so the fast selector picks the exhaustive
+  mode whenever it lies among the fully predicted candidates.
 """
 
 from __future__ import annotations
@@ -36,13 +57,19 @@ class Selection:
     lifted : numpy.ndarray of bool, shape (n,)
         Its lift pattern.
     cost : numpy.ndarray, shape (N_modes,)
-        J (24) of every candidate (``inf`` for an infeasible one).
+        J (24) of every candidate (``inf`` for an infeasible one, and for one that was not
+        predicted over the full horizon).
     feasible : numpy.ndarray of bool, shape (N_modes,)
-        Which candidates meet (22) and (23) over the horizon.
+        Which candidates meet (22) and (23) over the horizon (False when not predicted).
     support_margin : numpy.ndarray, shape (N_modes,)
-        Smallest predicted stability margin [m].
+        Smallest predicted stability margin [m] (at ``t_k`` only for a candidate that was
+        not predicted over the full horizon).
     wall_time_s : float
         Wall time of the selection [s].
+    cpu_time_s : float
+        CPU time of the selecting thread [s] (the wall time less what other processes took).
+    predicted : numpy.ndarray of bool, shape (N_modes,)
+        Which candidates were predicted over the full horizon (all, for the exhaustive one).
     """
 
     index: int
@@ -51,6 +78,8 @@ class Selection:
     feasible: np.ndarray
     support_margin: np.ndarray
     wall_time_s: float
+    cpu_time_s: float = 0.0
+    predicted: np.ndarray | None = None
 
     @property
     def any_feasible(self) -> bool:
@@ -58,8 +87,27 @@ class Selection:
         return bool(self.feasible.any())
 
 
+@dataclass
+class Prediction:
+    """J (24) and the constraint figures of a batch of candidates over one horizon.
+
+    Attributes
+    ----------
+    cost : numpy.ndarray, shape (M,)
+        J (24).
+    worst_margin : numpy.ndarray, shape (M,)
+        Smallest stability margin (22) over the horizon [m].
+    worst_limit : numpy.ndarray, shape (M,)
+        Largest ``|phi_i|`` over the horizon [rad].
+    """
+
+    cost: np.ndarray
+    worst_margin: np.ndarray
+    worst_limit: np.ndarray
+
+
 class ModeSelector:
-    """Solves (21)-(25) by predicting every candidate of the phase.
+    """Solves (21)-(25) by predicting every candidate of the phase (the ``exhaustive`` selector).
 
     Parameters
     ----------
@@ -78,16 +126,101 @@ class ModeSelector:
         self.phi_limit = robot.phi_limit_rad
         self.track = robot.track_m
         self.steps = max(1, round(gains.switching_period_s / gains.prediction_step_s))
-        self.h = gains.switching_period_s / self.steps
-        self._margin = stability.BatchSupportMargin(2 * model.n)
 
     def support_margins(self, centres, theta, lifted) -> np.ndarray:
         """Stability margin (22) [m] of a batch of states, shape (M,)."""
-        points = stability.contact_points_all(centres, theta, self.track)  # (M, n, 2, 2)
-        m = points.shape[0]
-        valid = np.repeat(~lifted, 2, axis=-1)
-        cog = centres.mean(axis=-2)
-        return self._margin(points.reshape(m, -1, 2), valid, cog)
+        return stability.support_margins(centres, theta, lifted, self.track)
+
+    def predict(
+        self, joint_input, candidates, w, phi, w_d, cam, steps: int | None = None, mean_gain: bool = False
+    ) -> Prediction:
+        """Predict J (24) and the constraints (22)-(23) of ``candidates`` over ``Delta T``.
+
+        ``steps`` Euler steps of (9) and (13) (default ``Delta T / prediction_step_s``), the
+        integral of V by the trapezoid rule; the other arguments are those of :meth:`select`.
+        With ``mean_gain`` each step uses the mean of k_eta (16) over the step instead of its
+        value at the step's start, so that a coarse prediction keeps the null-space motion's
+        total (the start value is zero on the first step).
+        """
+        gains = self.gains
+        steps = self.steps if steps is None else int(steps)
+        h = gains.switching_period_s / steps
+        count = candidates.shape[0]
+        w_hat = np.tile(np.asarray(w, dtype=float), (count, 1))
+        phi_hat = np.tile(np.asarray(phi, dtype=float), (count, 1))
+        scp = joint_input.scp
+        scp_start = float(phi[scp])
+        progress = np.full(count, cam.progress)
+
+        integral = np.zeros(count)
+        worst_margin = np.full(count, np.inf)
+        worst_limit = np.abs(phi_hat).max(axis=-1)
+        previous_value = None
+        for step in range(steps + 1):
+            tau = step * h
+            if mean_gain and step < steps:
+                k_eta = mean_null_space_gain(tau, tau + h, gains.switching_period_s, gains.k_eta)
+            else:
+                k_eta = null_space_gain(tau, gains.switching_period_s, gains.k_eta)
+            # One reference per candidate: the cam waits with k_t, which differs by mode.
+            scp_ref, scp_rate = cam.reference(progress)
+            terms = joint_input(w_hat, phi_hat, candidates, w_d, scp_ref, scp_rate, k_eta)
+            worst_margin = np.minimum(
+                worst_margin, self.support_margins(terms.centres, terms.theta, candidates)
+            )
+            worst_limit = np.maximum(worst_limit, np.abs(phi_hat).max(axis=-1))
+            if previous_value is not None:
+                integral += 0.5 * (previous_value + terms.value) * h
+            previous_value = terms.value
+            if step == steps:
+                break
+            phi_hat = phi_hat + h * terms.u
+            w_hat = w_hat + h * terms.head_rate
+            progress = np.minimum(1.0, progress + terms.k_t * h / cam.duration)
+
+        rotation = np.abs(phi_hat[:, scp] - scp_start)
+        cost = gains.a_scp / np.maximum(rotation, 1e-9) + integral
+        return Prediction(cost, worst_margin, worst_limit)
+
+    def feasible(self, prediction: Prediction) -> np.ndarray:
+        """(22) and (23) over the horizon, shape (M,)."""
+        return (prediction.worst_margin >= self.gains.stability_margin_m) & (
+            prediction.worst_limit <= self.phi_limit
+        )
+
+    def violation(self, prediction: Prediction) -> np.ndarray:
+        """How far (22) and (23) are missed, [m] + [rad], shape (M,) (0 when feasible)."""
+        violation = np.maximum(self.gains.stability_margin_m - prediction.worst_margin, 0.0)
+        return violation + np.maximum(prediction.worst_limit - self.phi_limit, 0.0)
+
+    def _choose(self, candidates, rows, prediction: Prediction, margin_now, started) -> Selection:
+        # ``started`` is (perf_counter, thread_time) at the start of the selection.
+        """Take the cheapest feasible of the predicted ``rows``, else the one that violates least."""
+        feasible = self.feasible(prediction)
+        if feasible.any():
+            best = int(np.argmin(np.where(feasible, prediction.cost, np.inf)))
+        else:
+            best = int(np.lexsort((prediction.cost, self.violation(prediction)))[0])
+        count = candidates.shape[0]
+        cost = np.full(count, np.inf)
+        cost[rows] = np.where(feasible, prediction.cost, np.inf)
+        all_feasible = np.zeros(count, dtype=bool)
+        all_feasible[rows] = feasible
+        margin = np.array(margin_now, dtype=float)
+        margin[rows] = prediction.worst_margin
+        predicted = np.zeros(count, dtype=bool)
+        predicted[rows] = True
+        index = int(rows[best])
+        return Selection(
+            index=index,
+            lifted=candidates[index].copy(),
+            cost=cost,
+            feasible=all_feasible,
+            support_margin=margin,
+            wall_time_s=time.perf_counter() - started[0],
+            cpu_time_s=time.thread_time() - started[1],
+            predicted=predicted,
+        )
 
     def select(self, joint_input, candidates, w, phi, w_d, cam) -> Selection:
         """Choose the mode for the next switching period.
@@ -105,52 +238,151 @@ class ModeSelector:
         cam : CamCurve
             The SCP reference; its progress is copied, not changed.
         """
-        started = time.perf_counter()
-        gains = self.gains
-        count = candidates.shape[0]
-        w_hat = np.tile(np.asarray(w, dtype=float), (count, 1))
-        phi_hat = np.tile(np.asarray(phi, dtype=float), (count, 1))
-        scp = joint_input.scp
-        scp_start = float(phi[scp])
-        progress = np.full(count, cam.progress)
+        started = time.perf_counter(), time.thread_time()
+        prediction = self.predict(joint_input, candidates, w, phi, w_d, cam)
+        rows = np.arange(candidates.shape[0])
+        return self._choose(candidates, rows, prediction, prediction.worst_margin, started)
 
-        integral = np.zeros(count)
-        worst_margin = np.full(count, np.inf)
-        worst_limit = np.abs(phi_hat).max(axis=-1)
-        previous_value = None
-        for step in range(self.steps + 1):
-            tau = step * self.h
-            k_eta = null_space_gain(tau, gains.switching_period_s, gains.k_eta)
-            # One reference per candidate: the cam waits with k_t, which differs by mode.
-            scp_ref, scp_rate = cam.reference(progress)
-            terms = joint_input(w_hat, phi_hat, candidates, w_d, scp_ref, scp_rate, k_eta)
-            worst_margin = np.minimum(
-                worst_margin, self.support_margins(terms.centres, terms.theta, candidates)
-            )
-            worst_limit = np.maximum(worst_limit, np.abs(phi_hat).max(axis=-1))
-            if previous_value is not None:
-                integral += 0.5 * (previous_value + terms.value) * self.h
-            previous_value = terms.value
-            if step == self.steps:
-                break
-            phi_hat = phi_hat + self.h * terms.u
-            w_hat = w_hat + self.h * terms.head_rate
-            progress = np.minimum(1.0, progress + terms.k_t * self.h / cam.duration)
 
-        rotation = np.abs(phi_hat[:, scp] - scp_start)
-        cost = gains.a_scp / np.maximum(rotation, 1e-9) + integral
-        feasible = (worst_margin >= gains.stability_margin_m) & (worst_limit <= self.phi_limit)
-        if feasible.any():
-            index = int(np.argmin(np.where(feasible, cost, np.inf)))
+class FastModeSelector(ModeSelector):
+    """Solves (21)-(25) by screening, coarse prediction and full prediction of the best (``fast``).
+
+    See the module docstring.  Parameters as :class:`ModeSelector`, and
+
+    Parameters
+    ----------
+    keep : int
+        Candidates predicted over the full horizon per round (and the local search's beam).
+    coarse_steps : int
+        Euler steps of the coarse prediction over ``Delta T``.
+    coarse_budget : int
+        Most candidates given the coarse prediction; more survivors than this switch the
+        coarse stage to the local search.
+    """
+
+    def __init__(
+        self,
+        model,
+        gains,
+        robot,
+        keep: int = 16,
+        coarse_budget: int = 6000,
+        min_coarse_steps: int = 3,
+        max_coarse_steps: int = 5,
+        mean_gain: bool = True,
+    ):
+        super().__init__(model, gains, robot)
+        self.mean_gain = mean_gain
+        self.keep = int(keep)
+        self.coarse_budget = int(coarse_budget)
+        self.min_coarse_steps = int(min_coarse_steps)
+        self.max_coarse_steps = int(max_coarse_steps)
+
+    def screen(self, candidates, w, phi) -> np.ndarray:
+        """Support margin (22) [m] of every candidate at ``t_k``, shape (N_modes,)."""
+        w = np.asarray(w, dtype=float)
+        theta = self.model.link_yaws(w, phi)
+        centres = self.model.link_centres(w, phi)
+        return stability.support_margins_shared(centres, theta, candidates, self.track)
+
+    def select(self, joint_input, candidates, w, phi, w_d, cam) -> Selection:
+        """Choose the mode for the next switching period (arguments as :meth:`ModeSelector.select`)."""
+        started = time.perf_counter(), time.thread_time()
+        margin_now = self.screen(candidates, w, phi)
+        survivors = np.flatnonzero(margin_now >= self.gains.stability_margin_m)
+        if survivors.size == 0:
+            # Nothing is stable now: the least unstable, predicted, for the smallest violation.
+            rows = np.argsort(-margin_now, kind='stable')[: self.keep]
+            prediction = self.predict(joint_input, candidates[rows], w, phi, w_d, cam)
+            return self._choose(candidates, rows, prediction, margin_now, started)
+
+        # As many coarse steps as the budget affords for every survivor, within bounds.
+        steps = min(self.max_coarse_steps, self.coarse_budget // survivors.size)
+
+        def coarse(rows, steps):
+            return self.predict(joint_input, candidates[rows], w, phi, w_d, cam, steps, self.mean_gain)
+
+        if survivors.size <= self.keep:
+            ranked = survivors
+        elif steps >= self.min_coarse_steps:
+            rough = coarse(survivors, steps)
+            ranked = survivors[np.lexsort((rough.cost, self.violation(rough) > 0.0))]
         else:
-            violation = np.maximum(gains.stability_margin_m - worst_margin, 0.0)
-            violation = violation + np.maximum(worst_limit - self.phi_limit, 0.0)
-            index = int(np.lexsort((cost, violation))[0])
-        return Selection(
-            index=index,
-            lifted=candidates[index].copy(),
-            cost=np.where(feasible, cost, np.inf),
-            feasible=feasible,
-            support_margin=worst_margin,
-            wall_time_s=time.perf_counter() - started,
-        )
+            ranked = self._local_search(
+                candidates, survivors, lambda rows: coarse(rows, self.min_coarse_steps)
+            )
+
+        rows = np.empty(0, dtype=np.int64)
+        prediction = None
+        for start in range(0, min(ranked.size, 3 * self.keep), self.keep):
+            batch = ranked[start : start + self.keep]
+            more = self.predict(joint_input, candidates[batch], w, phi, w_d, cam)
+            rows = np.concatenate([rows, batch])
+            prediction = more if prediction is None else _join(prediction, more)
+            if self.feasible(more).any():
+                break
+        return self._choose(candidates, rows, prediction, margin_now, started)
+
+    def _local_search(self, candidates, survivors, coarse) -> np.ndarray:
+        """Survivors ranked by the coarse cost, found by a beam search over one-wheel changes."""
+        index_of = {row.tobytes(): k for k, row in zip(survivors, candidates[survivors], strict=True)}
+        scored = {}
+
+        def score(rows):
+            rows = np.array([r for r in dict.fromkeys(rows) if r not in scored], dtype=np.int64)
+            if rows.size:
+                rough = coarse(rows)
+                # Coarse-infeasible ones rank after every coarse-feasible one.
+                rank_key = np.where(self.violation(rough) > 0.0, 1e300, 0.0) + rough.cost
+                for k, value in zip(rows, rank_key, strict=True):
+                    scored[int(k)] = float(value)
+
+        # Seeds: the survivors with the fewest and with the most lifted wheels.
+        lifted_count = candidates[survivors].sum(axis=1)
+        seeds = list(survivors[np.argsort(lifted_count, kind='stable')[: self.keep]])
+        seeds += list(survivors[np.argsort(-lifted_count, kind='stable')[: self.keep]])
+        score(seeds)
+        beam = sorted(scored, key=scored.get)[: self.keep]
+        budget = self.coarse_budget // self.min_coarse_steps
+        while len(scored) < budget:
+            neighbours = []
+            for k in beam:
+                row = candidates[k].copy()
+                for j in range(row.size):
+                    row[j] = not row[j]
+                    other = index_of.get(row.tobytes())
+                    row[j] = not row[j]
+                    if other is not None and other not in scored:
+                        neighbours.append(other)
+            if not neighbours:
+                break
+            score(neighbours[: budget - len(scored)])
+            new_beam = sorted(scored, key=scored.get)[: self.keep]
+            if new_beam == beam:
+                break
+            beam = new_beam
+        return np.array(sorted(scored, key=scored.get), dtype=np.int64)
+
+
+def make_selector(model, gains, robot) -> ModeSelector:
+    """Build the selector that ``gains.selection`` names (``exhaustive`` or ``fast``)."""
+    if gains.selection == 'exhaustive':
+        return ModeSelector(model, gains, robot)
+    return FastModeSelector(
+        model, gains, robot, keep=gains.selection_keep, coarse_budget=gains.selection_budget
+    )
+
+
+def mean_null_space_gain(start: float, end: float, period: float, k_eta_max: float) -> float:
+    """Mean of k_eta (16) over ``[start, end]`` [s] of the period."""
+    omega = 2.0 * np.pi / period
+    return k_eta_max * (1.0 - (np.sin(omega * end) - np.sin(omega * start)) / (omega * (end - start)))
+
+
+def _join(a: Prediction, b: Prediction) -> Prediction:
+    """Two predictions of disjoint candidate batches, one after the other."""
+    return Prediction(
+        np.concatenate([a.cost, b.cost]),
+        np.concatenate([a.worst_margin, b.worst_margin]),
+        np.concatenate([a.worst_limit, b.worst_limit]),
+    )

@@ -46,8 +46,10 @@ class SimulationResult:
         The same, only at mode switches and phase shifts.
     max_lateral_slip_m_s : float
         Largest lateral velocity of a grounded wheel over the hold intervals (every RK4 stage).
-    control_step_s, selection_s : list of float
-        Wall times of the control steps and of the mode selections (with the phase).
+    control_step_s : list of float
+        Wall times of the control steps [s].
+    selection_s : list of tuple
+        ``(phase, wall time [s], CPU time [s])`` of every mode selection.
     log : RunLog or None
         The samples.
     """
@@ -124,7 +126,7 @@ def simulate(
         out = controller.step(t, w, phi)
         step_times.append(time.perf_counter() - started - out.selection_time_s)
         if out.selection is not None:
-            selection_times.append((out.phase, out.selection.wall_time_s))
+            selection_times.append((out.phase, out.selection.wall_time_s, out.selection.cpu_time_s))
         # The controller measured the self-distance of this state already.
         d_min = min(d_min, out.min_self_distance)
         change = float(np.abs(out.u - u_prev).max())
