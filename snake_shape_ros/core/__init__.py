@@ -18,3 +18,8 @@ Units are SI throughout: metres, radians, seconds.  Arrays of states may carry l
 axes (for example one per candidate mode), which the mode selection uses to predict every
 candidate at once with the same code that computes the controller's own input.
 """
+
+from snake_shape_ros.core import kernel_cache as _kernel_cache
+
+# Before any kernel module is imported: numba's cache is keyed on all core sources.
+KERNEL_CACHE_DIR = _kernel_cache.configure()

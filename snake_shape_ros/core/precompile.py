@@ -4,8 +4,9 @@ Usage::
 
     python -m snake_shape_ros.core.precompile
 
-The kernels are compiled on first use and cached beside their modules (``cache=True``); the
-first compile takes about 25 s.  The pytest session start, ``demo``, ``benchmark`` (before it
+The kernels are compiled on first use and cached (``cache=True``) in a folder keyed on a hash
+of every core source (:mod:`snake_shape_ros.core.kernel_cache`); the first compile takes
+about 25 s.  The pytest session start, ``demo``, ``benchmark`` (before it
 forks its workers) and the controller node's ``main`` run this, so that a node loads the
 kernels in under a second instead of compiling them while its peers wait.  It runs one
 short shape change on the kinematic plant, which calls every kernel with the argument types
@@ -54,9 +55,39 @@ def precompile() -> float:
     return time.perf_counter() - started
 
 
+def load_kernels(log=None) -> tuple[float, bool]:
+    """Run :func:`precompile`, saying first whether it compiles or loads from the cache.
+
+    Parameters
+    ----------
+    log : callable, optional
+        Takes one line for a person (default: print to standard error).
+
+    Returns
+    -------
+    seconds : float
+        Wall time it took.
+    compiled : bool
+        True when the cache was cold and the kernels were compiled.
+    """
+    from snake_shape_ros.core import kernel_cache
+
+    log = log or (lambda line: print(line, file=sys.stderr))
+    folder = kernel_cache.cache_dir()
+    compiled = not kernel_cache.is_warm(folder)
+    if compiled:
+        log(f'compiling the numba kernels for these core sources into {folder} (about 25 s, once)')
+    seconds = precompile()
+    if compiled:
+        log(f'numba kernels compiled in {seconds:.1f} s')
+    else:
+        log(f'numba kernels loaded from the cache in {seconds:.1f} s')
+    return seconds, compiled
+
+
 def main(args=None) -> int:
-    """Compile and say how long it took."""
-    print(f'numba kernels ready in {precompile():.1f} s', file=sys.stderr)
+    """Compile (or load) the kernels and say how long it took."""
+    load_kernels()
     return 0
 
 
