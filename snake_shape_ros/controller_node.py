@@ -7,8 +7,11 @@ preempts the running one).  Every algorithm lives in the core; this file only co
 times, guards and reports.  Topics, parameters and result codes: README section ``controller``.
 
 Threading: the control timer has a callback group of its own, the sensor subscriptions and
-the action server have others, and a MultiThreadedExecutor spins them, so a 20-50 ms mode
-selection inside ``step()`` neither delays sensor intake nor is delayed by goal handling.
+the action server have others, and a MultiThreadedExecutor spins them, so sensor intake and
+goal handling never wait for each other.  The mode selection runs in a worker thread of its
+own: the core starts it one sample before the switching time from the predicted state and
+applies it at the switching time (or at the first step after, when it took longer), so a
+selection never holds back the 5 Hz command stream.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import signal
 import sys
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,7 +43,7 @@ from snake_shape_interfaces.action import ChangeShape
 from snake_shape_interfaces.msg import ShapeControlStatus
 from snake_shape_ros import params as P  # noqa: N812 - short name for the shared loader
 from snake_shape_ros import ros_params
-from snake_shape_ros.core.precompile import precompile
+from snake_shape_ros.core.precompile import load_kernels
 from snake_shape_ros.ros_conversions import (
     LATCHED_QOS,
     BadMessageError,
@@ -98,7 +102,21 @@ def make_controller(method: str, robot: P.RobotParams, gains: P.ShapeControlPara
         return NaiveController(robot, gains)
     from snake_shape_ros.core.controller import ShapeController
 
-    return ShapeController(robot, gains)  # it reads gains.mode_table itself
+    controller = ShapeController(robot, gains)  # it reads gains.mode_table itself
+    # The mode selection runs off the control timer, one sample ahead of its switching time,
+    # so that a selection longer than a period never holds back a command.
+    controller.selection_worker = _selection_worker()
+    return controller
+
+
+_SELECTION_WORKER = []
+
+
+def _selection_worker() -> ThreadPoolExecutor:
+    """Return the process's one mode-selection thread (controllers are rebuilt on parameter changes)."""
+    if not _SELECTION_WORKER:
+        _SELECTION_WORKER.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix='mode_selection'))
+    return _SELECTION_WORKER[0]
 
 
 @dataclass
@@ -683,7 +701,7 @@ def main(args=None):
     try:
         # Load (or, the first time, compile) the core's numba kernels before the node takes
         # goals, so that no control step of the first goal waits for the compiler.
-        precompile()
+        load_kernels(rclpy.logging.get_logger('controller').info)
         node = ShapeControllerNode()
         executor.add_node(node)
         # Short waits, not spin(): with a paused /clock nothing would wake the wait, and

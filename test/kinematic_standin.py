@@ -54,12 +54,13 @@ class KinematicStandin(Node):
         sim_time=False,
         drop_joint='',
         clock_topic='/clock',
+        robot=None,
         **kwargs,
     ):
         super().__init__('kinematic_standin', **kwargs)
         from snake_shape_ros.core.model import SnakeModel
 
-        self.robot = P.load_robot()
+        self.robot = robot or P.load_robot()
         self.model = SnakeModel.from_params(self.robot)
         self.w = np.array(w0, dtype=float)
         self.phi = np.array(phi0, dtype=float)
@@ -245,9 +246,13 @@ def main():
     """Feed a running controller in real time (no /clock) for ``--seconds``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=60.0)
+    parser.add_argument('--robot', default=None, help='robot.yaml (default: the package one)')
+    parser.add_argument('--phi0', default=None, help='start angles a1,...,an [rad] (default: Fig. 5)')
     args, ros_args = parser.parse_known_args()
     rclpy.init(args=ros_args)
-    node = KinematicStandin()
+    robot = P.load_robot(args.robot)
+    phi0 = [float(v) for v in args.phi0.split(',')] if args.phi0 else FIG5_PHI0
+    node = KinematicStandin(robot=robot, phi0=phi0)
     node.start_realtime()
     end = time.monotonic() + args.seconds
     try:

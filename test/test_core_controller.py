@@ -97,3 +97,62 @@ def test_first_step_lifts_the_scp_wheel():
     np.testing.assert_allclose(out.u, 0.0, atol=1e-12)
     ctrl.stop()
     assert not ctrl.active
+
+
+class _LateWorker:
+    """An executor whose jobs finish only when the test says so (a selection slower than a period)."""
+
+    def __init__(self):
+        self.jobs = []
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+
+        future = Future()
+        self.jobs.append((future, fn, args))
+        return future
+
+    def finish_all(self):
+        for future, fn, args in self.jobs:
+            if not future.done():
+                future.set_result(fn(*args))
+
+
+def test_selection_in_a_worker_never_holds_back_a_step():
+    import dataclasses
+
+    gains = dataclasses.replace(params.load_profile('experiment'), selection='fast')
+    robot = params.load_robot()
+    sync = ShapeController(robot, gains)
+    late = ShapeController(robot, gains)
+    worker = _LateWorker()
+    late.selection_worker = worker
+    w = np.array(gains.head_pose)
+    phi0 = np.array(FIG5_PHI0)
+    for c in (sync, late):
+        c.start(0.0, w, phi0, FIG5_TARGET)
+    dt = gains.sampling_time_s
+    per_period = round(gains.switching_period_s / dt)
+    first = late.step(0.0, w, phi0)
+    # t_0: the selection is only started; the step returns at once with the SCP's wheel lifted.
+    assert first.selection is None and len(worker.jobs) == 1
+    np.testing.assert_array_equal(first.lifted, np.eye(robot.n_joints, dtype=bool)[0])
+    assert np.all(np.isfinite(first.u))
+    worker.finish_all()
+    second = late.step(dt, w, phi0)
+    reference = sync.step(0.0, w, phi0)
+    # Applied at the next step: the measured-state selection of t_0 is the synchronous one.
+    assert second.selection is not None
+    np.testing.assert_array_equal(second.lifted, reference.lifted)
+    # One sample before t_1 the next selection starts from the predicted state, ahead of time
+    # (the body moves on the kinematic plant meanwhile, so no relief phase starts at t_1).
+    jobs = len(worker.jobs)
+    out = second
+    for k in range(2, per_period + 1):
+        w, phi0 = late.model.integrate(w, phi0, out.u, ~out.lifted, dt)
+        if k == per_period:
+            assert len(worker.jobs) == jobs + 1
+            worker.finish_all()
+        out = late.step(k * dt, w, phi0)
+    assert out.selection is not None  # ready at t_1: applied on time
+    assert len(worker.jobs) == jobs + 1  # from the selection ahead, none started at t_1

@@ -40,6 +40,7 @@ Beyond the paper (which names deadlock avoidance as future work):
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 
@@ -134,6 +135,19 @@ class _Goal:
     last_progress_t: float = 0.0
     result: ResultCode | None = None
     message: str = ''
+    # With a selection worker: the selection started one sample before the next switching
+    # time (ahead), and the one whose result the present period waits for (pending).
+    ahead: _PendingSelection | None = None
+    pending: _PendingSelection | None = None
+
+
+@dataclass
+class _PendingSelection:
+    """A mode selection running in the worker, for SCP ``scp`` with the cam ``cam``."""
+
+    scp: int
+    cam: CamCurve
+    future: object
 
 
 class ShapeController:
@@ -168,6 +182,13 @@ class ShapeController:
                 self.candidates[phase] = modes.candidate_modes(self.n, phase, gains.min_grounded_wheels)
         self.inputs = {p: JointInput(self.model, gains, robot.phi_limit_rad, p) for p in range(1, self.n + 1)}
         self._goal: _Goal | None = None
+        # An executor (``submit``) to run the mode selection off the control loop; None runs it
+        # inside the step (the kinematic simulator and the benchmark).  With one, a selection
+        # starts one sample before its switching time from the predicted state, and the step
+        # at t_k applies it when done; a selection still running (or started late, after a
+        # phase shift at t_k) leaves the previous mode on, or only the new SCP lifted, until a
+        # later step finds it done.  So a long selection never holds back a command.
+        self.selection_worker = None
 
     # ------------------------------------------------------------------ validation
     def _check_shape(self, phi, what: str) -> np.ndarray:
@@ -314,11 +335,9 @@ class ShapeController:
                 return self._finish(ResultCode.SUCCESS, 'target shape reached', t_s, w, phi)
             self._recover_from_stall(t_s, phi)
             goal.scp_at_switch = float(phi[self.scp - 1])
-            selection = self.selector.select(
-                self.inputs[self.scp], self.candidates[self.scp], w, phi, goal.w_d, goal.cam
-            )
-            goal.lifted = selection.lifted
-            goal.mode_index = selection.index
+            selection = self._switch_mode(w, phi)
+        elif goal.pending is not None:
+            selection = self._collect_selection()
 
         error = abs(phi[self.scp - 1] - goal.scp_target)
         if error < goal.best_error - PROGRESS_STEP_RAD:
@@ -353,9 +372,73 @@ class ShapeController:
         goal.last_u = terms.u[0]
         goal.last_head_rate = terms.head_rate[0]
         goal.cam.advance(g.sampling_time_s if dt == 0.0 else dt, float(terms.k_t[0]))
+        if self.selection_worker is not None:
+            self._select_ahead(elapsed, w, phi, terms.u[0], terms.head_rate[0])
         out = self._output(w, phi, terms.u[0], elapsed)
         out.selection = selection
         return out
+
+    # ------------------------------------------------------------------ mode selection
+    def _submit_selection(self, w, phi, cam) -> _PendingSelection:
+        """Start a selection for the present SCP in the worker."""
+        scp = self.scp
+        future = self.selection_worker.submit(
+            self.selector.select, self.inputs[scp], self.candidates[scp], w, phi, self._goal.w_d, cam
+        )
+        return _PendingSelection(scp, self._goal.cam, future)
+
+    def _switch_mode(self, w, phi) -> Selection | None:
+        """Select the mode of the period starting now (``t_k``); see :attr:`selection_worker`."""
+        goal = self._goal
+        if self.selection_worker is None:
+            selection = self.selector.select(
+                self.inputs[self.scp], self.candidates[self.scp], w, phi, goal.w_d, goal.cam
+            )
+            goal.lifted = selection.lifted
+            goal.mode_index = selection.index
+            return selection
+        ahead, goal.ahead = goal.ahead, None
+        if ahead is not None and ahead.scp == self.scp and ahead.cam is goal.cam:
+            goal.pending = ahead
+        else:
+            # A phase shift or relief at t_k that the selection ahead could not know: select
+            # now, from the measured state.
+            goal.pending = self._submit_selection(w, phi, copy.copy(goal.cam))
+        selection = self._collect_selection()
+        if selection is None and (goal.lifted is None or not goal.lifted[self.scp - 1]):
+            # Until it is done: only the new SCP's wheel lifted.  Every other wheel holds its
+            # constraint, so u (the tracking input, u_ker = 0) moves nothing sideways.
+            goal.lifted = np.zeros(self.n, dtype=bool)
+            goal.lifted[self.scp - 1] = True
+            rows = np.flatnonzero((self.candidates[self.scp] == goal.lifted).all(axis=1))
+            goal.mode_index = int(rows[0]) if rows.size else 0  # row 0 of candidate_modes
+        return selection
+
+    def _collect_selection(self) -> Selection | None:
+        """Apply the worker's selection once it is done; None while it runs (or when stale)."""
+        goal = self._goal
+        pending = goal.pending
+        if pending is None or not pending.future.done():
+            return None
+        goal.pending = None
+        selection = pending.future.result()
+        if pending.scp != self.scp or pending.cam is not goal.cam:
+            return None  # the phase changed while it ran
+        goal.lifted = selection.lifted
+        goal.mode_index = selection.index
+        return selection
+
+    def _select_ahead(self, elapsed: float, w, phi, u, head_rate) -> None:
+        """One sample before a switching time, start its selection from the predicted state."""
+        goal = self._goal
+        g = self.gains
+        upcoming = int(math.floor((elapsed + g.sampling_time_s) / g.switching_period_s + 1e-9))
+        if upcoming == goal.period or goal.ahead is not None:
+            return
+        # The state at t_k if u is held for one sample: (13) and phi_dot = u.
+        w_next = w + g.sampling_time_s * head_rate
+        phi_next = phi + g.sampling_time_s * u
+        goal.ahead = self._submit_selection(w_next, phi_next, copy.copy(goal.cam))
 
     def _convergence_test(self, t_s: float, phi) -> bool:
         """(18) at a switching time; shifts the phase, returns True when the last one converged."""

@@ -26,7 +26,8 @@ sample after a switch would saturate ``u`` (30) and make it jump.  The direction
 kept, and ``u_ker`` stays zero at the switching times.  0 turns the bound off.
 
 The controller calls this with a batch of one; the mode selection with one state per candidate.
-:func:`joint_input_batch` is the kernel (numba) that both run.
+:func:`joint_input_batch` is the kernel (numba) that both run.  It releases the GIL, so that a
+selection in a worker thread (the controller node) does not hold back the control loop.
 """
 
 from __future__ import annotations
@@ -115,7 +116,7 @@ def _solve_spd(gram, rhs, size):
         rhs[i] = value / gram[i, i]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def joint_input_batch(
     w,
     phi,

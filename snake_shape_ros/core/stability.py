@@ -130,7 +130,7 @@ def _hull_margin(xs, ys, count, cx, cy, hull):
     return margin
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _margins_batch(points, valid, cog):
     count, n_points = valid.shape
     out = np.empty(count)
@@ -150,7 +150,7 @@ def _margins_batch(points, valid, cog):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _margins_shared(points, owner, lifted, cog):
     n_points = points.shape[0]
     # Sorted once: a subset of a sorted list is sorted, so each pattern only filters.
