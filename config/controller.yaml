@@ -34,6 +34,9 @@ controller:
       selection: fast              # fast | exhaustive (the reference): see core/selection.py
       selection_keep: 16           # fast: candidates predicted over the full horizon per round
       selection_budget: 6000       # fast: coarse prediction budget, candidates x Euler steps
+      # No candidate meets (22)-(23): the kinematic benchmark takes the least-violating mode,
+      # as the paper does (README "Infeasible selections").
+      infeasible_policy: least_violating
       head_deadband_m: 0.0         # no dead zone on the head feedback in the kinematic simulation
       head_deadband_rad: 0.0
       final_tolerance_rad: 0.01    # refinement sweep (not in the paper): see core/controller.py
@@ -71,6 +74,9 @@ controller:
       selection: fast
       selection_keep: 16
       selection_budget: 6000
+      # On the robot a mode predicted to tip over or to pass a joint limit is not applied: the
+      # body holds (u = 0, every wheel down) until a candidate is feasible again.
+      infeasible_policy: hold
       head_deadband_m: 0.006       # mm-scale head errors from wheel-lift transients are left alone:
       head_deadband_rad: 0.02      # correcting them would move finished joints (not in the paper)
       final_tolerance_rad: 0.01

@@ -18,6 +18,9 @@ the wall time for every phase; ``control_step_s`` is one computation of u withou
 ``config/robot.yaml``) as ``snake_shape_ros.tools.robot_variant`` does.  ``--compare`` also
 runs the exhaustive selector at every selection of the fast one and counts how often the fast
 one chose the exhaustive mode or one within 1 % of its cost (``selection_agreement``).
+``infeasible_selections`` and ``relief_phases`` count, per trial and in the summary (total,
+trials with any, largest per trial), the mode selections without a feasible candidate and the
+relief phases (deadlock recovery) of the run.
 """
 
 from __future__ import annotations
@@ -114,6 +117,8 @@ def run_trial(job: tuple[int, int]) -> dict:
         'max_input_step_rad_s': result.max_input_step_rad_s,
         'max_switch_step_rad_s': result.max_switch_step_rad_s,
         'max_lateral_slip_m_s': result.max_lateral_slip_m_s,
+        'infeasible_selections': result.infeasible_selections,
+        'relief_phases': result.relief_phases,
         'phase1_selection_s': by_phase.get('1', []),
         'phase1_selection_cpu_s': cpu_by_phase.get('1', []),
         'selection_s_by_phase': by_phase,
@@ -132,6 +137,12 @@ def _spread(values) -> dict:
     if values.size == 0:
         return {'min': None, 'median': None, 'max': None}
     return {'min': float(values.min()), 'median': float(np.median(values)), 'max': float(values.max())}
+
+
+def _count(trials: list[dict], key: str) -> dict:
+    """Total of a per-trial count, the trials where it is not zero, and the largest."""
+    values = [int(t.get(key, 0)) for t in trials]
+    return {'total': sum(values), 'trials': sum(v > 0 for v in values), 'max': max(values, default=0)}
 
 
 def _selection_figures(times) -> dict:
@@ -194,6 +205,8 @@ def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int, setup: dic
             'max_input_step_rad_s': float(max(t['max_input_step_rad_s'] for t in trials)),
             'max_switch_step_rad_s': float(max(t['max_switch_step_rad_s'] for t in trials)),
             'max_lateral_slip_m_s': float(max(t['max_lateral_slip_m_s'] for t in trials)),
+            'infeasible_selections': _count(trials, 'infeasible_selections'),
+            'relief_phases': _count(trials, 'relief_phases'),
             'wall_s': wall_s,
             'mode_selection_s': {**_selection_figures(selections), 'modes': n_modes_phase1},
             'mode_selection_cpu_s': _selection_figures(cpu),
