@@ -91,6 +91,14 @@ NODE_PARAMETERS = {
         None,
         False,
     ),
+    'selection_worker': (
+        True,
+        'run the mode selection in a worker, started one sample before t_k (false: inside the tick)',
+        None,
+        None,
+        None,
+        False,
+    ),
     'idle_hold': (
         False,
         'between goals keep publishing the safe state every period (false: once, then quiet)',
@@ -110,11 +118,7 @@ def make_controller(method: str, robot: P.RobotParams, gains: P.ShapeControlPara
         return NaiveController(robot, gains)
     from snake_shape_ros.core.controller import ShapeController
 
-    controller = ShapeController(robot, gains)  # it reads gains.mode_table itself
-    # The mode selection runs off the control timer, one sample ahead of its switching time,
-    # so that a selection longer than a period never holds back a command.
-    controller.selection_worker = _selection_worker()
-    return controller
+    return ShapeController(robot, gains)  # it reads gains.mode_table itself
 
 
 _SELECTION_WORKER = []
@@ -195,7 +199,9 @@ class ShapeControllerNode(Node):
         self._gains = self._read_gains(self.get_parameter('profile').value)
         # Built once at start so a bad profile or a missing core fails here, not at the first goal.
         self._build_lock = threading.Lock()
-        self._controller = self._factory(self.get_parameter('method').value, self._robot, self._gains)
+        self._controller = self._with_worker(
+            self._factory(self.get_parameter('method').value, self._robot, self._gains)
+        )
         self._cached = self._controller  # the controller for the next goal, and what it was built for
         self._cached_key = (self.get_parameter('method').value, self._gains)
         self._model = None
@@ -426,6 +432,17 @@ class ShapeControllerNode(Node):
             with self._lock:
                 self._running_executes -= 1
 
+    def _with_worker(self, controller):
+        """Give a core controller the selection worker when ``selection_worker`` is true.
+
+        The mode selection then runs off the control timer, one sample ahead of its switching
+        time, so that a selection longer than a period never holds back a command.
+        """
+        if hasattr(controller, 'selection_worker'):
+            use = self.get_parameter('selection_worker').value
+            controller.selection_worker = _selection_worker() if use else None
+        return controller
+
     def _controller_for_goal(self):
         """Return a controller for the present method and gains, built outside the goal lock.
 
@@ -435,7 +452,7 @@ class ShapeControllerNode(Node):
         with self._build_lock:
             key = (self.get_parameter('method').value, self._gains)
             if key != self._cached_key:
-                self._cached = self._factory(key[0], self._robot, key[1])
+                self._cached = self._with_worker(self._factory(key[0], self._robot, key[1]))
                 self._cached_key = key
             return self._cached
 

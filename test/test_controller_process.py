@@ -120,7 +120,10 @@ def test_fig5_shape_change_through_node_and_client(harness, processes, tmp_path)
     # The head dead zone of the experiment profile is for the real body; within it the head
     # error is left alone and its course depends on the exact step times (the node's first step
     # comes one tick after the goal starts).  Node and core are compared without it.
-    _start_node(processes, harness.namespace, tmp_path / 'node.log', *NO_DEAD_ZONE, sim_time=True)
+    # Exact lockstep needs the core's synchronous selection (the worker selects from the state
+    # predicted one sample ahead, and a loaded machine decides when it is done).
+    params = (*NO_DEAD_ZONE, 'selection_worker:=false')
+    _start_node(processes, harness.namespace, tmp_path / 'node.log', *params, sim_time=True)
     h = harness.start(controller=False, realtime=False, sim_time=True, clock_topic='clock')
     # the goal is checked against the robot state: the node must have heard it first
     h.standin.lockstep(h.executor, GAINS.sampling_time_s, h.sensors_fresh, 100, statuses=h.statuses)
