@@ -34,6 +34,9 @@ controller:
       stability_margin_m: 0.005    # COG must be this far inside the support polygon (22)
       min_grounded_wheels: 3
       mode_table: all              # all | paper_table_ii
+      selection: fast              # fast | exhaustive (the reference): see core/selection.py
+      selection_keep: 16           # fast: candidates predicted over the full horizon per round
+      selection_budget: 6000       # fast: coarse prediction budget, candidates x Euler steps
       # No candidate meets (22)-(23): the kinematic benchmark takes the least-violating mode,
       # as the paper does (README "Infeasible selections").
       infeasible_policy: least_violating
@@ -73,6 +76,9 @@ controller:
       stability_margin_m: 0.005
       min_grounded_wheels: 3
       mode_table: all
+      selection: fast
+      selection_keep: 16
+      selection_budget: 6000
       # On the robot a mode predicted to tip over or to pass a joint limit is not applied: the
       # body holds (u = 0, every wheel down) until a candidate is feasible again.
       infeasible_policy: hold

@@ -7,8 +7,11 @@ preempts the running one).  Every algorithm lives in the core; this file only co
 times, guards and reports.  Topics, parameters and result codes: README section ``controller``.
 
 Threading: the control timer has a callback group of its own, the sensor subscriptions and
-the action server have others, and a MultiThreadedExecutor spins them, so a 20-50 ms mode
-selection inside ``step()`` neither delays sensor intake nor is delayed by goal handling.
+the action server have others, and a MultiThreadedExecutor spins them, so sensor intake and
+goal handling never wait for each other.  The mode selection runs in a worker thread of its
+own: the core starts it one sample before the switching time from the predicted state and
+applies it at the switching time (or at the first step after, when it took longer), so a
+selection never holds back the 5 Hz command stream.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import signal
 import sys
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,7 +43,7 @@ from snake_shape_interfaces.action import ChangeShape
 from snake_shape_interfaces.msg import ShapeControlStatus
 from snake_shape_ros import params as P  # noqa: N812 - short name for the shared loader
 from snake_shape_ros import ros_params
-from snake_shape_ros.core.precompile import precompile
+from snake_shape_ros.core.precompile import load_kernels
 from snake_shape_ros.ros_conversions import (
     LATCHED_QOS,
     BadMessageError,
@@ -87,6 +91,14 @@ NODE_PARAMETERS = {
         None,
         False,
     ),
+    'selection_worker': (
+        True,
+        'run the mode selection in a worker, started one sample before t_k (false: inside the tick)',
+        None,
+        None,
+        None,
+        False,
+    ),
     'idle_hold': (
         False,
         'between goals keep publishing the safe state every period (false: once, then quiet)',
@@ -107,6 +119,16 @@ def make_controller(method: str, robot: P.RobotParams, gains: P.ShapeControlPara
     from snake_shape_ros.core.controller import ShapeController
 
     return ShapeController(robot, gains)  # it reads gains.mode_table itself
+
+
+_SELECTION_WORKER = []
+
+
+def _selection_worker() -> ThreadPoolExecutor:
+    """Return the process's one mode-selection thread (controllers are rebuilt on parameter changes)."""
+    if not _SELECTION_WORKER:
+        _SELECTION_WORKER.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix='mode_selection'))
+    return _SELECTION_WORKER[0]
 
 
 @dataclass
@@ -177,7 +199,9 @@ class ShapeControllerNode(Node):
         self._gains = self._read_gains(self.get_parameter('profile').value)
         # Built once at start so a bad profile or a missing core fails here, not at the first goal.
         self._build_lock = threading.Lock()
-        self._controller = self._factory(self.get_parameter('method').value, self._robot, self._gains)
+        self._controller = self._with_worker(
+            self._factory(self.get_parameter('method').value, self._robot, self._gains)
+        )
         self._cached = self._controller  # the controller for the next goal, and what it was built for
         self._cached_key = (self.get_parameter('method').value, self._gains)
         self._model = None
@@ -408,6 +432,17 @@ class ShapeControllerNode(Node):
             with self._lock:
                 self._running_executes -= 1
 
+    def _with_worker(self, controller):
+        """Give a core controller the selection worker when ``selection_worker`` is true.
+
+        The mode selection then runs off the control timer, one sample ahead of its switching
+        time, so that a selection longer than a period never holds back a command.
+        """
+        if hasattr(controller, 'selection_worker'):
+            use = self.get_parameter('selection_worker').value
+            controller.selection_worker = _selection_worker() if use else None
+        return controller
+
     def _controller_for_goal(self):
         """Return a controller for the present method and gains, built outside the goal lock.
 
@@ -417,7 +452,7 @@ class ShapeControllerNode(Node):
         with self._build_lock:
             key = (self.get_parameter('method').value, self._gains)
             if key != self._cached_key:
-                self._cached = self._factory(key[0], self._robot, key[1])
+                self._cached = self._with_worker(self._factory(key[0], self._robot, key[1]))
                 self._cached_key = key
             return self._cached
 
@@ -747,7 +782,7 @@ def main(args=None):
     try:
         # Load (or, the first time, compile) the core's numba kernels before the node takes
         # goals, so that no control step of the first goal waits for the compiler.
-        precompile()
+        load_kernels(rclpy.logging.get_logger('controller').info)
         node = ShapeControllerNode()
         executor.add_node(node)
         # Short waits, not spin(): with a paused /clock nothing would wake the wait, and
