@@ -31,6 +31,7 @@ setup(
             f'simulate = {PACKAGE}.simulate:main',
             f'benchmark = {PACKAGE}.benchmark:main',
             f'demo = {PACKAGE}.demo:main',
+            f'precompile = {PACKAGE}.core.precompile:main',
         ],
     },
 )

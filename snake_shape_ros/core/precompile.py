@@ -2,7 +2,8 @@
 
 Usage::
 
-    python -m snake_shape_ros.core.precompile
+    ros2 run snake_shape_ros precompile        # the installed copy (colcon install)
+    python -m snake_shape_ros.core.precompile  # the copy on sys.path (the venv's editable install)
 
 The kernels are compiled on first use and cached beside their modules (``cache=True``); the
 first compile takes about 25 s.  The pytest session start, ``demo``, ``benchmark`` (before it
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -55,8 +57,14 @@ def precompile() -> float:
 
 
 def main(args=None) -> int:
-    """Compile and say how long it took."""
-    print(f'numba kernels ready in {precompile():.1f} s', file=sys.stderr)
+    """Compile and say which copy of the package and how long it took.
+
+    ``ros2 run snake_shape_ros precompile`` runs this for the installed copy that ``ros2 run``
+    and ``ros2 launch`` use (a colcon install); ``python -m`` from a source tree compiles that
+    tree's copy instead, since the cache lives beside the modules.
+    """
+    package = Path(__file__).resolve().parent.parent
+    print(f'numba kernels of {package} ready in {precompile():.1f} s', file=sys.stderr)
     return 0
 
 
