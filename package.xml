@@ -9,7 +9,12 @@
   <maintainer email="snake-shape-ros@example.com">snake_shape_ros developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Every import of snake_shape_ros/, sim_bridge/ and launch/ has a rosdep key here or a pip
+       step in the README (test/test_package_xml.py checks it): numba has no rosdep key for
+       Ubuntu 24.04, pybullet only a pip key (the simulation, not needed on the robot PC). -->
   <depend>rclpy</depend>
+  <depend>builtin_interfaces</depend>
+  <depend>rcl_interfaces</depend>
   <depend>geometry_msgs</depend>
   <depend>sensor_msgs</depend>
   <depend>std_msgs</depend>
@@ -19,12 +24,15 @@
   <depend>rosgraph_msgs</depend>
   <depend>snake_shape_interfaces</depend>
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>dynamixel_sdk</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-serial</exec_depend>
+  <exec_depend>python3-pybullet-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
