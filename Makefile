@@ -45,7 +45,12 @@ lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
+# ../shared/ros-tools (ros2 CLI, launch, launch_ros) where the machine has it: the launch tests
+# use it and skip, naming it, where it is absent.  The project never needs it otherwise.
+ROS_TOOLS := ../shared/ros-tools/install
+
 test: setup
+	if test -x $(ROS_TOOLS); then $(ROS_TOOLS) $(VENV); fi
 	$(VPY) -m pytest test
 
 demo: setup

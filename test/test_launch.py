@@ -1,12 +1,45 @@
-"""The robot-PC launch files: valid everywhere, loaded for real where launch_ros exists."""
+"""The launch files, run for real with ``ros2 launch`` from a colcon build of this checkout.
 
-import importlib.util
-from pathlib import Path
+Needs ``../shared/ros-tools`` installed into the venv (``make test`` does that when the folder
+exists) and colcon (requirements/dev.txt); without them these tests skip and say so.  Every
+command is the one a robot-PC user types: ``ros2 launch``, ``ros2 run``, ``ros2 param``,
+``ros2 service call``, ``ros2 action send_goal``.
+"""
+
+import re
+import signal
 
 import pytest
+from ros_workspace import (
+    REPO,
+    build_workspace,
+    missing_tools,
+    run_cli,
+    stop_launch,
+    wait_for_log,
+)
 
-LAUNCH_DIR = Path(__file__).resolve().parent.parent / 'launch'
+from snake_shape_ros.dynamixel import control_table as ct
+
+LAUNCH_DIR = REPO / 'launch'
 LAUNCH_FILES = sorted(LAUNCH_DIR.glob('*.launch.py'))
+IDS = list(range(1, 9)) + list(range(11, 19))  # the emulator's servos: config/dynamixel.yaml
+# The paper's Fig. 5 shape change [rad], head to tail.
+FIG5_INITIAL = [0.63, -0.44, -1.57, -0.36, -0.57, -0.34, -1.00, -0.91]
+FIG5_TARGET = [0.29, 0.30, -1.02, 1.36, -1.39, -0.94, 0.025, 0.81]
+START_TIMEOUT_S = 120.0  # a node's start on a loaded 2-core machine, kernels already cached
+GOAL_TIMEOUT_S = 400.0  # the Fig. 5 change: ~100 s of sim time, lockstep 1-3x real time
+
+
+def _launch_argument_table():
+    """README rows ``| `X.launch.py` | `name` | `default` | ...``: {file: {name: default}}."""
+    rows = re.findall(
+        r'^\s*\| `(\w+\.launch\.py)` \| `(\w+)` \| `([^`]*)` \|', (REPO / 'README.md').read_text(), re.M
+    )
+    table = {}
+    for launch_file, name, default in rows:
+        table.setdefault(launch_file, {})[name] = default
+    return table
 
 
 def test_launch_files_exist_and_compile():
@@ -16,13 +49,104 @@ def test_launch_files_exist_and_compile():
         compile(path.read_text(encoding='utf-8'), str(path), 'exec')
 
 
-@pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
-def test_launch_description_builds(path):
-    pytest.importorskip('launch_ros', reason='launch_ros is missing (not on PyPI; apt ROS 2 Jazzy has it)')
-    pytest.importorskip('ament_index_python')
-    spec = importlib.util.spec_from_file_location(path.stem.replace('.', '_'), path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    description = module.generate_launch_description()
-    executables = [getattr(entity, 'node_executable', None) for entity in description.entities]
-    assert 'controller' in executables
+def test_readme_documents_the_arguments_of_every_launch_file():
+    assert set(_launch_argument_table()) == {path.name for path in LAUNCH_FILES}
+
+
+@pytest.fixture(scope='module')
+def workspace():
+    """The colcon build (and precompile) shared by the module's tests; skips without the tools."""
+    reason = missing_tools()
+    if reason:
+        pytest.skip(reason)
+    return build_workspace()
+
+
+@pytest.fixture
+def default_sigint():
+    """Children must get SIGINT's default action, as from a terminal, even if pytest ignores it."""
+    previous = signal.getsignal(signal.SIGINT)
+    if previous == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@pytest.fixture
+def ros2(workspace, ros_domain, processes, default_sigint):
+    """Runs one ``ros2`` command to its end in the test's domain; returns its output."""
+    return lambda *args, timeout_s=60.0: run_cli(processes, workspace, ['ros2', *args], timeout_s)
+
+
+def launch(processes, workspace, log_path, *args):
+    """``ros2 launch snake_shape_ros ...`` in a process group of its own, output to ``log_path``."""
+    return processes.start(
+        ['ros2', 'launch', 'snake_shape_ros', *args], log_path=log_path, env=workspace.env()
+    )
+
+
+def test_precompile_console_script_compiles_the_installed_copy(workspace):
+    installed = workspace.site_packages / 'snake_shape_ros'
+    match = re.search(r'numba kernels of (\S+) ready in ([\d.]+) s', workspace.precompile_output)
+    assert match, workspace.precompile_output
+    assert match[1] == str(installed.resolve()), workspace.precompile_output
+    assert not installed.is_relative_to(REPO / 'snake_shape_ros')
+
+
+@pytest.mark.parametrize('launch_file', [path.name for path in LAUNCH_FILES])
+def test_declared_launch_arguments_are_the_documented_ones(ros2, launch_file):
+    shown = ros2('launch', 'snake_shape_ros', launch_file, '--show-args')
+    declared = dict(re.findall(r"^\s+'(\w+)':\n(?:.*\n)*?\s+\(default: '([^']*)'\)", shown, re.M))
+    assert declared == _launch_argument_table()[launch_file], shown
+
+
+def test_sim_launch_runs_a_fig5_goal_from_the_cli_and_stops_on_sigint(ros2, workspace, processes, tmp_path):
+    log = tmp_path / 'sim_launch.log'
+    proc = launch(processes, workspace, log, 'sim.launch.py', 'lockstep:=true', 'gui:=false')
+    wait_for_log(log, r'\[sim_bridge\]: sim_bridge up: .*lockstep, DIRECT', proc, START_TIMEOUT_S)
+    wait_for_log(log, r'\[controller\]: controller ready', proc, START_TIMEOUT_S)
+    assert 'Boolean value is: True' in ros2('param', 'get', '--no-daemon', '/controller', 'use_sim_time')
+
+    angles = '[' + ', '.join(map(str, FIG5_INITIAL)) + ']'
+    assert 'Set parameter successful' in ros2(
+        'param', 'set', '--no-daemon', '/sim_bridge', 'initial_joint_angles', angles
+    )
+    assert 'success=True' in ros2('service', 'call', '/sim/reset', 'std_srvs/srv/Trigger')
+    goal = '{target_joint_angles: [' + ', '.join(map(str, FIG5_TARGET)) + ']}'
+    result = ros2(
+        'action',
+        'send_goal',
+        '/change_shape',
+        'snake_shape_interfaces/action/ChangeShape',
+        goal,
+        timeout_s=GOAL_TIMEOUT_S,
+    )
+    assert 'Goal finished with status: SUCCEEDED' in result, result
+    figures = dict(re.findall(r'^\s*(\w+): (\S+)$', result, re.M))
+    assert int(figures['error_code']) == 0, result
+    assert float(figures['final_joint_error_max']) < 0.03, result  # demo: 0.007-0.015 rad
+    assert float(figures['head_position_error_max']) < 0.05, result  # demo: 13 mm
+    assert 60.0 < float(figures['elapsed_s']) < 200.0, result  # sim time; the paper's ~100 s
+
+    stop_launch(proc, log)
+
+
+def test_robot_launch_drives_the_emulated_bus_and_sigint_turns_torque_off(
+    ros2, workspace, processes, emulator, tmp_path
+):
+    log = tmp_path / 'robot_launch.log'
+    proc = launch(
+        processes, workspace, log, 'robot.launch.py', f'port:={emulator.port}', 'profile:=simulation'
+    )
+    wait_for_log(log, r'\[controller\]: controller ready: profile simulation', proc, START_TIMEOUT_S)
+    assert 'String value is: simulation' in ros2('param', 'get', '--no-daemon', '/controller', 'profile')
+    assert [emulator.get(i, ct.TORQUE_ENABLE) for i in IDS] == [1] * len(IDS)
+    reads = emulator.count(0x82)  # SYNC_READ: the driver's state loop is running
+    output = ros2('topic', 'echo', '--once', '--no-daemon', '/joint_states', timeout_s=30.0)
+    assert 'yaw_joint_1' in output and 'pitch_joint_8' in output, output
+    assert emulator.count(0x82) > reads
+
+    stop_launch(proc, log)
+    assert [emulator.get(i, ct.TORQUE_ENABLE) for i in IDS] == [0] * len(IDS)
