@@ -423,6 +423,7 @@ class ShapeControllerNode(Node):
                 refusal = self._start_goal(goal, goal_handle.request, controller)
         if refusal is not None:
             goal.code, goal.message = refusal
+            goal.final_joint_error_max = self._measured_shape_error(goal.target)
             with self._lock:
                 self._last_code, self._last_message = goal.code, goal.message
             self.get_logger().warning(f'goal refused: {CODE_NAMES[goal.code]}: {goal.message}')
@@ -435,6 +436,14 @@ class ShapeControllerNode(Node):
             f'slowest step {goal.step_time_max_s * 1e3:.0f} ms)'
         )
         return self._finish_handle(goal)
+
+    def _measured_shape_error(self, target: np.ndarray) -> float:
+        """max_i |phi_i - phi_di| of the newest joint state [rad]; NaN without one or its shape."""
+        with self._sensor_lock:
+            phi = self._joints.value
+        if phi is None or phi.shape != target.shape:
+            return float('nan')
+        return float(np.max(np.abs(phi - target)))
 
     def _finish_handle(self, goal: _Goal):
         result = ChangeShape.Result(

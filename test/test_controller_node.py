@@ -89,11 +89,20 @@ def test_refusals_carry_code_and_message(harness):
         (dict(target=FIG5_TARGET, use_head_pose=True, head_x=math.inf), R.INVALID_GOAL, 'head pose'),
     ]
     for kwargs, code, words in cases:
+        target = np.asarray(kwargs['target'], dtype=float)
         handle = h.send(kwargs.pop('target'), **kwargs)
         assert handle.accepted, 'refusals are accepted then aborted so that they carry a message'
         status, result = h.result(handle)
         assert status == GoalStatus.STATUS_ABORTED, kwargs
         assert result.error_code == code and words in result.message, (result.error_code, result.message)
+        # Nothing moved: no time, no head error; the shape's distance from the target as measured,
+        # NaN where there is none (a target of the wrong length, NaN in it).
+        assert result.elapsed_s == 0.0 and result.head_position_error_max == 0.0
+        assert result.head_yaw_error_max == 0.0
+        if target.shape == (N,) and np.all(np.isfinite(target)):
+            assert result.final_joint_error_max == pytest.approx(np.max(np.abs(target - FIG5_PHI0)), abs=1e-3)
+        else:
+            assert math.isnan(result.final_joint_error_max)
     assert h.spin(1.0, lambda: h.statuses[-1].last_error_code == R.INVALID_GOAL)
     assert np.all(h.yaw_since(mark) == 0.0), 'a refused goal never moves the robot'
 
