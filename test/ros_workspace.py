@@ -164,6 +164,8 @@ def stop_launch(proc, log_path: Path, timeout_s: float = 30.0) -> str:
     """
     text = log_path.read_text(encoding='utf-8', errors='replace')
     pids = [int(pid) for pid in re.findall(r'process started with pid \[(\d+)\]', text)]
+    # The nodes share the launch process's group, so the test's ProcessGroup reaches them too.
+    assert all(os.getpgid(pid) == proc.pid for pid in pids), text
     proc.send_signal(signal.SIGINT)
     proc.wait(timeout=timeout_s)
     text = log_path.read_text(encoding='utf-8', errors='replace')

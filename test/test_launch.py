@@ -144,7 +144,16 @@ def test_robot_launch_drives_the_emulated_bus_and_sigint_turns_torque_off(
     assert 'String value is: simulation' in ros2('param', 'get', '--no-daemon', '/controller', 'profile')
     assert [emulator.get(i, ct.TORQUE_ENABLE) for i in IDS] == [1] * len(IDS)
     reads = emulator.count(0x82)  # SYNC_READ: the driver's state loop is running
-    output = ros2('topic', 'echo', '--once', '--no-daemon', '/joint_states', timeout_s=30.0)
+    output = ros2(
+        'topic',
+        'echo',
+        '--once',
+        '--qos-reliability',
+        'best_effort',  # sensor-data QoS; the type is given, so no discovery race
+        '/joint_states',
+        'sensor_msgs/msg/JointState',
+        timeout_s=60.0,
+    )
     assert 'yaw_joint_1' in output and 'pitch_joint_8' in output, output
     assert emulator.count(0x82) > reads
 
