@@ -81,10 +81,13 @@ def ros2(workspace, ros_domain, processes, default_sigint):
 
 
 def launch(processes, workspace, log_path, *args):
-    """``ros2 launch snake_shape_ros ...`` in a process group of its own, output to ``log_path``."""
-    return processes.start(
-        ['ros2', 'launch', 'snake_shape_ros', *args], log_path=log_path, env=workspace.env()
-    )
+    """``ros2 launch snake_shape_ros ...`` in a process group of its own, output to ``log_path``.
+
+    Without a display, so that ``gui:=true`` shows that it reached the bridge (which then warns
+    and runs headless) and no window opens on a developer's desktop.
+    """
+    env = {key: value for key, value in workspace.env().items() if key != 'DISPLAY'}
+    return processes.start(['ros2', 'launch', 'snake_shape_ros', *args], log_path=log_path, env=env)
 
 
 def test_precompile_console_script_compiles_the_installed_copy(workspace):
@@ -104,8 +107,9 @@ def test_declared_launch_arguments_are_the_documented_ones(ros2, launch_file):
 
 def test_sim_launch_runs_a_fig5_goal_from_the_cli_and_stops_on_sigint(ros2, workspace, processes, tmp_path):
     log = tmp_path / 'sim_launch.log'
-    proc = launch(processes, workspace, log, 'sim.launch.py', 'lockstep:=true', 'gui:=false')
+    proc = launch(processes, workspace, log, 'sim.launch.py', 'lockstep:=true', 'gui:=true')
     wait_for_log(log, r'\[sim_bridge\]: sim_bridge up: .*lockstep, DIRECT', proc, START_TIMEOUT_S)
+    assert 'gui: true but no DISPLAY' in log.read_text()
     wait_for_log(log, r'\[controller\]: controller ready', proc, START_TIMEOUT_S)
     assert 'Boolean value is: True' in ros2('param', 'get', '--no-daemon', '/controller', 'use_sim_time')
 
@@ -130,6 +134,17 @@ def test_sim_launch_runs_a_fig5_goal_from_the_cli_and_stops_on_sigint(ros2, work
     assert float(figures['head_position_error_max']) < 0.05, result  # demo: 13 mm
     assert 60.0 < float(figures['elapsed_s']) < 200.0, result  # sim time; the paper's ~100 s
 
+    stop_launch(proc, log)
+
+
+def test_sim_launch_in_real_time_comes_up_and_stops_on_sigint(
+    workspace, ros_domain, processes, default_sigint, tmp_path
+):
+    log = tmp_path / 'sim_realtime_launch.log'
+    proc = launch(processes, workspace, log, 'sim.launch.py', 'lockstep:=false', 'gui:=false')
+    wait_for_log(log, r'\[sim_bridge\]: sim_bridge up: .*real time x1, DIRECT', proc, START_TIMEOUT_S)
+    wait_for_log(log, r'\[controller\]: controller ready', proc, START_TIMEOUT_S)
+    assert 'gui: true' not in log.read_text()
     stop_launch(proc, log)
 
 
