@@ -76,8 +76,15 @@ def default_sigint():
 
 @pytest.fixture
 def ros2(workspace, ros_domain, processes, default_sigint):
-    """Runs one ``ros2`` command to its end in the test's domain; returns its output."""
-    return lambda *args, timeout_s=60.0: run_cli(processes, workspace, ['ros2', *args], timeout_s)
+    """Runs one ``ros2`` command to its end in the test's domain; returns its output.
+
+    Every verb runs without the ros2 daemon (``--no-daemon`` where it has one): a daemon would
+    outlive the test, detached from its process group.  Checked afterwards.
+    """
+    yield lambda *args, timeout_s=60.0: run_cli(processes, workspace, ['ros2', *args], timeout_s)
+    if 'is running' in run_cli(processes, workspace, ['ros2', 'daemon', 'status']):
+        run_cli(processes, workspace, ['ros2', 'daemon', 'stop'])
+        pytest.fail('a ros2 command of the test started the ros2 daemon (stopped now)')
 
 
 def launch(processes, workspace, log_path, *args):
@@ -163,6 +170,7 @@ def test_robot_launch_drives_the_emulated_bus_and_sigint_turns_torque_off(
         'topic',
         'echo',
         '--once',
+        '--no-daemon',
         '--qos-reliability',
         'best_effort',  # sensor-data QoS; the type is given, so no discovery race
         '/joint_states',
