@@ -156,7 +156,7 @@ def wait_for_log(log_path: Path, pattern: str, proc, timeout_s: float) -> re.Mat
         time.sleep(0.2)
 
 
-def stop_launch(proc, log_path: Path, timeout_s: float = 30.0) -> str:
+def stop_launch(proc, log_path: Path, timeout_s: float = 60.0) -> str:
     """SIGINT to the launch process alone (as Ctrl-C in its terminal); its complete log.
 
     Asserts a clean stop: exit status 0, every node it started reported as finished cleanly,
@@ -166,8 +166,10 @@ def stop_launch(proc, log_path: Path, timeout_s: float = 30.0) -> str:
     pids = [int(pid) for pid in re.findall(r'process started with pid \[(\d+)\]', text)]
     # The nodes share the launch process's group, so the test's ProcessGroup reaches them too.
     assert all(os.getpgid(pid) == proc.pid for pid in pids), text
+    started = time.monotonic()
     proc.send_signal(signal.SIGINT)
     proc.wait(timeout=timeout_s)
+    print(f'{log_path.name}: launch ended {time.monotonic() - started:.1f} s after SIGINT')
     text = log_path.read_text(encoding='utf-8', errors='replace')
     assert proc.returncode == 0, text
     assert pids, text

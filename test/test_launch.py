@@ -28,6 +28,7 @@ IDS = list(range(1, 9)) + list(range(11, 19))  # the emulator's servos: config/d
 FIG5_INITIAL = [0.63, -0.44, -1.57, -0.36, -0.57, -0.34, -1.00, -0.91]
 FIG5_TARGET = [0.29, 0.30, -1.02, 1.36, -1.39, -0.94, 0.025, 0.81]
 START_TIMEOUT_S = 120.0  # a node's start on a loaded 2-core machine, kernels already cached
+SIGTERM_TIMEOUT_S = 30.0  # launch's wait after SIGINT before it sends SIGTERM
 GOAL_TIMEOUT_S = 400.0  # the Fig. 5 change: ~100 s of sim time, lockstep 1-3x real time
 
 
@@ -92,9 +93,15 @@ def launch(processes, workspace, log_path, *args):
 
     Without a display, so that ``gui:=true`` shows that it reached the bridge (which then warns
     and runs headless) and no window opens on a developer's desktop.
+
+    The nodes get ``sigterm_timeout`` (launch's own setting, 5 s by default) to end after SIGINT
+    before launch escalates to SIGTERM: a clean stop is one the node makes by itself, however
+    slowly a loaded machine lets it (with the machine's load average at 43 the controller took
+    more than 5 s).
     """
     env = {key: value for key, value in workspace.env().items() if key != 'DISPLAY'}
-    return processes.start(['ros2', 'launch', 'snake_shape_ros', *args], log_path=log_path, env=env)
+    args = ['ros2', 'launch', 'snake_shape_ros', *args, f'sigterm_timeout:={SIGTERM_TIMEOUT_S:g}']
+    return processes.start(args, log_path=log_path, env=env)
 
 
 def test_precompile_console_script_compiles_the_installed_copy(workspace):
