@@ -163,8 +163,9 @@ def test_sim_launch_in_real_time_comes_up_and_stops_on_sigint(
 
 
 def test_robot_launch_drives_the_emulated_bus_and_sigint_turns_torque_off(
-    ros2, workspace, processes, emulator, tmp_path
+    emulator, ros2, workspace, processes, tmp_path
 ):
+    # The emulator comes first, so that it is stopped last: after the launch, even on failure.
     log = tmp_path / 'robot_launch.log'
     proc = launch(
         processes, workspace, log, 'robot.launch.py', f'port:={emulator.port}', 'profile:=simulation'
