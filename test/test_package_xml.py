@@ -27,6 +27,7 @@ IMPORT_TO_ROSDEP = {
     'rclpy': 'rclpy',
     'builtin_interfaces': 'builtin_interfaces',
     'rcl_interfaces': 'rcl_interfaces',
+    'action_msgs': 'action_msgs',
     'geometry_msgs': 'geometry_msgs',
     'sensor_msgs': 'sensor_msgs',
     'std_msgs': 'std_msgs',
