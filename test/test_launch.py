@@ -125,11 +125,13 @@ def test_sim_launch_runs_a_fig5_goal_from_the_cli_and_stops_on_sigint(ros2, work
     wait_for_log(log, r'\[sim_bridge\]: sim_bridge up: .*lockstep, DIRECT', proc, START_TIMEOUT_S)
     assert 'gui: true but no DISPLAY' in log.read_text()
     wait_for_log(log, r'\[controller\]: controller ready', proc, START_TIMEOUT_S)
-    assert 'Boolean value is: True' in ros2('param', 'get', '--no-daemon', '/controller', 'use_sim_time')
+    assert 'Boolean value is: True' in ros2(
+        'param', 'get', '--no-daemon', '--spin-time', '5', '/controller', 'use_sim_time'
+    )
 
     angles = '[' + ', '.join(map(str, FIG5_INITIAL)) + ']'
     assert 'Set parameter successful' in ros2(
-        'param', 'set', '--no-daemon', '/sim_bridge', 'initial_joint_angles', angles
+        'param', 'set', '--no-daemon', '--spin-time', '5', '/sim_bridge', 'initial_joint_angles', angles
     )
     assert 'success=True' in ros2('service', 'call', '/sim/reset', 'std_srvs/srv/Trigger')
     goal = '{target_joint_angles: [' + ', '.join(map(str, FIG5_TARGET)) + ']}'
@@ -171,7 +173,9 @@ def test_robot_launch_drives_the_emulated_bus_and_sigint_turns_torque_off(
         processes, workspace, log, 'robot.launch.py', f'port:={emulator.port}', 'profile:=simulation'
     )
     wait_for_log(log, r'\[controller\]: controller ready: profile simulation', proc, START_TIMEOUT_S)
-    assert 'String value is: simulation' in ros2('param', 'get', '--no-daemon', '/controller', 'profile')
+    assert 'String value is: simulation' in ros2(
+        'param', 'get', '--no-daemon', '--spin-time', '5', '/controller', 'profile'
+    )
     assert [emulator.get(i, ct.TORQUE_ENABLE) for i in IDS] == [1] * len(IDS)
     reads = emulator.count(0x82)  # SYNC_READ: the driver's state loop is running
     output = ros2(
