@@ -32,6 +32,8 @@ setup(
             f'benchmark = {PACKAGE}.benchmark:main',
             f'demo = {PACKAGE}.demo:main',
             f'precompile = {PACKAGE}.core.precompile:main',
+            f'plots = {PACKAGE}.plots:main',
+            f'bag_recorder = {PACKAGE}.bag_recorder:main',
         ],
     },
 )

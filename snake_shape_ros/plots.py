@@ -349,6 +349,8 @@ def plot_benchmark(
 ) -> Path:
     """Summary of the random-trial benchmark (like Fig. 4): phi_max, d_min, elapsed time, head error.
 
+    When the trials have ``phase_elapsed_s``, a third row shows the time spent in each phase.
+
     Parameters
     ----------
     trials : list of dict
@@ -378,8 +380,10 @@ def plot_benchmark(
     head = _trial_column(trials, 'head_pos_err_max_m')
     fail = ~success
 
-    fig = _new_figure(13.0, 9.0)
-    axes = fig.subplots(2, 2)
+    phase_times = [t['phase_elapsed_s'] for t in trials if t.get('success') and t.get('phase_elapsed_s')]
+    fig = _new_figure(13.0, 13.0 if phase_times else 9.0)
+    grid = fig.add_gridspec(3 if phase_times else 2, 2)
+    axes = np.array([[fig.add_subplot(grid[r, c]) for c in range(2)] for r in range(2)])
 
     def scatter(ax, values, ylabel, line, line_label):
         ax.plot(index[success], values[success], '.', color='tab:blue', markersize=4, label='success')
@@ -452,11 +456,24 @@ def plot_benchmark(
     ax.set_ylabel('trials')
     ax.grid(True, linewidth=0.3)
 
+    if phase_times:
+        ax = fig.add_subplot(grid[2, :])
+        columns = np.asarray(phase_times, dtype=float).T
+        ax.boxplot(list(columns), whis=(0, 100))
+        ax.set_xticks(range(1, len(columns) + 1), [str(i) for i in range(1, len(columns) + 1)])
+        ax.set_xlabel('phase (SCP joint; relief phases count to the phase they relieve)')
+        ax.set_ylabel('time in phase [s]')
+        medians = ', '.join(f'{np.median(c):.0f}' for c in columns)
+        ax.set_title(
+            f'time per phase, successful trials (whiskers min..max; medians {medians} s)', fontsize=10
+        )
+        ax.grid(True, linewidth=0.3)
+
     rate = 100.0 * success.mean()
     fig.suptitle(
         title or f'benchmark: {success.sum()} of {len(trials)} trials succeeded ({rate:.1f} %)', fontsize=13
     )
-    fig.subplots_adjust(left=0.07, right=0.98, top=0.91, bottom=0.08, wspace=0.22, hspace=0.32)
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.93, bottom=0.06, wspace=0.22, hspace=0.36)
     return _save(fig, path)
 
 
@@ -540,3 +557,109 @@ def plot_comparison(logs: dict, robot, path, title: str | None = None) -> Path:
     )
     fig.suptitle(title or 'head error: ' + ' vs '.join(logs), fontsize=13)
     return _save(fig, path)
+
+
+def build_parser():
+    """Command-line options of ``python -m snake_shape_ros.plots``."""
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog='plots',
+        description='Draw the Fig. 5 / 7 / 8 style figures of every goal in a recorded bag (MCAP).',
+    )
+    parser.add_argument('--bag', required=True, help='the .mcap file (demo or ros2 bag record -s mcap)')
+    parser.add_argument('--out', required=True, help='folder for the PNG files')
+    parser.add_argument('--namespace', default='', help="the robot's namespace, when it has one")
+    parser.add_argument(
+        '--head-topic', help='head pose topic (default: sim/head_pose_truth when recorded, else head_pose)'
+    )
+    parser.add_argument(
+        '--target', help='target joint angles a1,...,an [rad] to draw (default: from the bag)'
+    )
+    parser.add_argument('--run', type=int, help='draw only goal K (1-based; default: every goal)')
+    parser.add_argument('--csv', action='store_true', help='also write each goal as a run-log CSV')
+    parser.add_argument('--summary', help='also write a JSON summary of the bag and of every goal drawn')
+    return parser
+
+
+def goal_summary(log) -> dict:
+    """Figures of one goal's run log: rows, times, head errors against w_d, final joint error."""
+    data = _series(log)
+    err = data['w'] - data['w_d']
+    final = None if data['target'] is None else float(np.abs(data['phi'][-1] - data['target']).max())
+    return {
+        'rows': len(data['t']),
+        't_start_s': float(data['t'][0]),
+        't_end_s': float(data['t'][-1]),
+        'head_pos_err_max_m': float(np.hypot(err[:, 0], err[:, 1]).max()),
+        'head_yaw_err_max_rad': float(np.abs(geometry.wrap_angle(err[:, 2])).max()),
+        'final_joint_err_max_rad': final,
+        'phases': sorted({int(p) for p in data['phase']}),
+    }
+
+
+def main(args=None) -> int:
+    """Draw the figures of a bag; exit 0, or 2 with a one-line reason for a bag that cannot be drawn."""
+    import sys
+
+    from snake_shape_ros import params
+    from snake_shape_ros.bag_reader import read_bag
+    from snake_shape_ros.simulate import parse_angles
+
+    options = build_parser().parse_args(args)
+    robot = params.load_robot()
+    try:
+        target = None if options.target is None else parse_angles(options.target, '--target')
+        found = read_bag(options.bag, robot, namespace=options.namespace, head_topic=options.head_topic)
+    except (OSError, ValueError) as exc:
+        print(f'plots: {exc}', file=sys.stderr)
+        return 2
+    runs = list(enumerate(found.runs, start=1))
+    if options.run is not None:
+        runs = [(k, log) for k, log in runs if k == options.run]
+        if not runs:
+            print(f'plots: the bag has {len(found.runs)} goal(s), no goal {options.run}', file=sys.stderr)
+            return 2
+    stem = Path(options.bag).stem
+    out = Path(options.out)
+    print(
+        f'{options.bag}: {len(found.runs)} goal(s); topics '
+        + ', '.join(f'{k}={v}' for k, v in found.topics.items())
+    )
+    logs = {}
+    for k, log in runs:
+        if target is not None:
+            log.target = np.asarray(target, dtype=float)
+        name = f'{stem}_goal{k}'
+        title = f'{stem}, goal {k} ({found.topics["head"]})'
+        written = [plot_run(log, robot, out / f'{name}_time_response.png', title=title)]
+        written.append(plot_top_view(log, robot, out / f'{name}_top_view.png'))
+        if options.csv:
+            log.write_csv(out / f'{name}_log.csv')
+            written.append(out / f'{name}_log.csv')
+        logs[f'goal {k}'] = log
+        print(
+            f'goal {k}: t {log.t[0]:.1f}..{log.t[-1]:.1f} s, {len(log.t)} rows -> '
+            + ', '.join(map(str, written))
+        )
+    path = plot_comparison(logs, robot, out / f'{stem}_head_error.png', title=f'head error: {stem}')
+    print(f'head error: {path}')
+    if options.summary:
+        import json
+
+        summary = {
+            'bag': str(options.bag),
+            'bag_bytes': Path(options.bag).stat().st_size,
+            'messages': sum(found.message_counts.values()),
+            'message_counts': found.message_counts,
+            'topics_read': found.topics,
+            'goals': {name: goal_summary(log) for name, log in logs.items()},
+        }
+        Path(options.summary).parent.mkdir(parents=True, exist_ok=True)
+        Path(options.summary).write_text(json.dumps(summary, indent=1), encoding='utf-8')
+        print(f'summary: {options.summary}')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

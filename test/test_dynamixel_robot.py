@@ -400,7 +400,7 @@ def check_bus_watchdog_expiry(robot, emulator):
     assert any('Bus Watchdog expired' in e for e in events)
     assert emulator.get(1, ct.BUS_WATCHDOG) == 10  # re-armed
     robot.command_yaw_velocities([1.0] * 8, time.monotonic())
-    assert emulator.get(1, ct.GOAL_VELOCITY) == 42
+    assert emulator.get(1, ct.GOAL_VELOCITY) in (41, 42)  # 41.7 units, the carry alternates
 
 
 def test_comm_loss_stops_commanding_and_names_the_servo(robot, emulator):

@@ -49,7 +49,7 @@ IMPORT_TO_ROSDEP = {
 }
 # Import name -> the pip package the README's robot-PC steps install: no usable rosdep key.
 # python3-numba's rosdep entry names Ubuntu bionic and focal only, not 24.04 (noble).
-PIP_ONLY = {'numba': 'numba'}
+PIP_ONLY = {'numba': 'numba', 'mcap': 'mcap', 'mcap_ros2': 'mcap-ros2-support'}  # mcap: no rosdep key
 # Dependencies that no import of the package needs: tests only.
 NOT_IMPORTED = {'python3-pytest'}
 

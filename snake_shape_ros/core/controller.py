@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from snake_shape_ros.core import geometry, modes
-from snake_shape_ros.core.cam import CamCurve
+from snake_shape_ros.core.cam import CamCurve, cam_speed
 from snake_shape_ros.core.joint_input import JointInput, null_space_gain
 from snake_shape_ros.core.model import SnakeModel
 from snake_shape_ros.core.selection import ModeSelector, Selection
@@ -73,6 +73,9 @@ class ControlOutput:
         Lift pattern of the mode (wheel pair i lifted).
     phase, num_phases : int
         SCP joint (1..n) and n; 0 when idle.
+    main_phase : int
+        The phase of the head-to-tail sweep (1..n): ``phase`` but for a relief phase, whose
+        time counts to the phase it relieves; 0 when idle.
     mode_index : int
         Row of the phase's candidate table.
     finished : bool
@@ -103,6 +106,7 @@ class ControlOutput:
     lifted: np.ndarray
     phase: int = 0
     num_phases: int = 0
+    main_phase: int = 0
     mode_index: int = 0
     finished: bool = False
     result: ResultCode | None = None
@@ -382,7 +386,7 @@ class ShapeController:
         )
         goal.last_u = terms.u[0]
         goal.last_head_rate = terms.head_rate[0]
-        goal.cam.advance(g.sampling_time_s if dt == 0.0 else dt, float(terms.k_t[0]))
+        goal.cam.advance(g.sampling_time_s if dt == 0.0 else dt, float(cam_speed(terms, g)[0]))
         out = self._output(w, phi, terms.u[0], elapsed)
         out.selection = selection
         return out
@@ -390,7 +394,7 @@ class ShapeController:
     def _convergence_test(self, t_s: float, phi) -> bool:
         """(18) at a switching time; shifts the phase, returns True when the last one converged."""
         goal = self._goal
-        while goal.cam.finished and abs(phi[self.scp - 1] - goal.scp_target) < self.gains.eps_p_rad:
+        while self._cam_settled() and abs(phi[self.scp - 1] - goal.scp_target) < self.gains.eps_p_rad:
             if goal.reliefs:
                 goal.reliefs.pop()
                 scp = self.scp
@@ -409,6 +413,22 @@ class ShapeController:
                 scp, desired = goal.phase, float(goal.target[goal.phase - 1])
             self._enter(scp, desired, phi, t_s)
         return False
+
+    def _cam_settled(self) -> bool:
+        """Return True once the cam has ended or its tail moves slower than (18) lets the feedback move.
+
+        With ``|phi_i - phi_id| < epsilon_p`` the SCP feedback of (10) asks at most
+        ``K'_scp epsilon_p``; a cam rate below that adds no more to ``u_t``, so the phase may shift
+        without waiting a whole switching period for the last of the cycloid's tail
+        (``shift_on_cam_tail``; not in the paper, whose cam has no stated length).
+        """
+        cam = self._goal.cam
+        if cam.finished:
+            return True
+        if not self.gains.shift_on_cam_tail:
+            return False
+        _, rate = cam.reference()
+        return abs(float(rate)) <= self.gains.k_gains[3] * self.gains.eps_p_rad
 
     def _recover_from_stall(self, t_s: float, phi) -> None:
         """Push a relief phase when a rear joint at its limit has stalled the SCP (docstring)."""
@@ -456,6 +476,7 @@ class ShapeController:
             lifted=goal.lifted.copy() if goal.lifted is not None else np.zeros(self.n, dtype=bool),
             phase=self.scp,
             num_phases=self.n,
+            main_phase=goal.phase,
             mode_index=goal.mode_index,
             scp_error=float(phi[self.scp - 1] - goal.target[self.scp - 1]),
             head_position_error=float(np.hypot(head_error[0], head_error[1])),
