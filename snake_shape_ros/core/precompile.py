@@ -2,7 +2,8 @@
 
 Usage::
 
-    python -m snake_shape_ros.core.precompile
+    ros2 run snake_shape_ros precompile        # the installed copy (colcon install)
+    python -m snake_shape_ros.core.precompile  # the copy on sys.path (the venv's editable install)
 
 The kernels are compiled on first use and cached (``cache=True``) in a folder keyed on a hash
 of every core source (:mod:`snake_shape_ros.core.kernel_cache`); the first compile takes
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -86,8 +88,15 @@ def load_kernels(log=None) -> tuple[float, bool]:
 
 
 def main(args=None) -> int:
-    """Compile (or load) the kernels and say how long it took."""
-    load_kernels()
+    """Compile (or load) the kernels and say which copy of the package and how long it took.
+
+    ``ros2 run snake_shape_ros precompile`` runs this for the installed copy that ``ros2 run``
+    and ``ros2 launch`` use (a colcon install); ``python -m`` from a source tree compiles that
+    tree's copy instead, since numba's cache entries are per source file.
+    """
+    package = Path(__file__).resolve().parent.parent
+    seconds, _ = load_kernels()
+    print(f'numba kernels of {package} ready in {seconds:.1f} s', file=sys.stderr)
     return 0
 
 
