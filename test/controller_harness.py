@@ -86,7 +86,8 @@ class Harness:
                 ShapeControlStatus, 'shape_control/status', self.statuses.append, LATCHED_QOS
             )
             self.standin.create_subscription(MarkerArray, 'shape_control/markers', self.markers.append, 5)
-            assert self.client.wait_for_server(timeout_sec=5.0), 'no change_shape action server'
+            # A controller process may take seconds to load its kernels on a loaded machine.
+            assert self.client.wait_for_server(timeout_sec=30.0), 'no change_shape action server'
             if realtime:  # let the controller hear both sensors (broken ones: just wait 1 s)
                 self.spin(1.0, self.sensors_fresh)
         return self
