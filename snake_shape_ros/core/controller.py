@@ -56,6 +56,56 @@ from snake_shape_ros.core.status import GoalError, ResultCode
 PROGRESS_STEP_RAD = 1e-3
 
 
+def check_shape(robot, model: SnakeModel, phi, what: str) -> np.ndarray:
+    """Return a shape as a float array, or refuse it: wrong count, non-finite, limit, self-collision.
+
+    The one shape check of the package: goals, measured start states and the named shapes of
+    ``config/shapes.yaml`` all pass through it.
+
+    Parameters
+    ----------
+    robot : RobotParams
+        ``n_joints``, ``phi_limit_rad`` and ``self_collision_distance_m`` (the d_min criterion).
+    model : SnakeModel
+        The chain that gives the link centres.
+    phi : array_like, shape (n,)
+        Yaw-joint angles [rad], head to tail.
+    what : str
+        Names the shape in the message.
+
+    Raises
+    ------
+    GoalError
+        With code INVALID_GOAL and a message for a person.
+    """
+    try:
+        phi = np.asarray(phi, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise GoalError(ResultCode.INVALID_GOAL, f'{what}: not a list of numbers') from exc
+    if phi.size != robot.n_joints:
+        raise GoalError(
+            ResultCode.INVALID_GOAL, f'{what}: {phi.size} joint angles for {robot.n_joints} joints'
+        )
+    if not np.all(np.isfinite(phi)):
+        raise GoalError(ResultCode.INVALID_GOAL, f'{what}: non-finite joint angle')
+    limit = robot.phi_limit_rad
+    over = np.flatnonzero(np.abs(phi) > limit)
+    if over.size:
+        i = over[0]
+        raise GoalError(
+            ResultCode.INVALID_GOAL,
+            f'{what}: phi_{i + 1} = {phi[i]:.3f} rad is outside +-{limit:.3f} rad',
+        )
+    d_min = float(geometry.min_self_distance(model.link_centres(np.zeros(3), phi)))
+    if d_min < robot.self_collision_distance_m:
+        raise GoalError(
+            ResultCode.INVALID_GOAL,
+            f'{what}: self-collision, link centres {d_min:.3f} m apart '
+            f'(< {robot.self_collision_distance_m:.3f} m)',
+        )
+    return phi
+
+
 @dataclass
 class ControlOutput:
     """What one control step asks of the robot, and what it measured.
@@ -171,30 +221,7 @@ class ShapeController:
 
     # ------------------------------------------------------------------ validation
     def _check_shape(self, phi, what: str) -> np.ndarray:
-        try:
-            phi = np.asarray(phi, dtype=float).reshape(-1)
-        except (TypeError, ValueError) as exc:
-            raise GoalError(ResultCode.INVALID_GOAL, f'{what}: not a list of numbers') from exc
-        if phi.size != self.n:
-            raise GoalError(ResultCode.INVALID_GOAL, f'{what}: {phi.size} joint angles for {self.n} joints')
-        if not np.all(np.isfinite(phi)):
-            raise GoalError(ResultCode.INVALID_GOAL, f'{what}: non-finite joint angle')
-        limit = self.robot.phi_limit_rad
-        over = np.flatnonzero(np.abs(phi) > limit)
-        if over.size:
-            i = over[0]
-            raise GoalError(
-                ResultCode.INVALID_GOAL,
-                f'{what}: phi_{i + 1} = {phi[i]:.3f} rad is outside +-{limit:.3f} rad',
-            )
-        d_min = float(geometry.min_self_distance(self.model.link_centres(np.zeros(3), phi)))
-        if d_min < self.robot.self_collision_distance_m:
-            raise GoalError(
-                ResultCode.INVALID_GOAL,
-                f'{what}: self-collision, link centres {d_min:.3f} m apart '
-                f'(< {self.robot.self_collision_distance_m:.3f} m)',
-            )
-        return phi
+        return check_shape(self.robot, self.model, phi, what)
 
     def validate_goal(self, phi_target) -> None:
         """Refuse a target with a wrong count, a non-finite value, a joint limit or self-collision.
