@@ -14,7 +14,6 @@ candidates); ``control_step_s`` is one computation of u without a selection.
 
 from __future__ import annotations
 
-import argparse
 import json
 import multiprocessing
 import sys
@@ -23,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_shape_ros import params
+from snake_shape_ros import cli, params
 from snake_shape_ros.core import geometry
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.model import SnakeModel
@@ -118,9 +117,9 @@ def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int) -> dict:
     }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> cli.ArgumentParser:
     """Command-line options."""
-    parser = argparse.ArgumentParser(prog='benchmark', description=__doc__.split('\n\n')[0])
+    parser = cli.ArgumentParser(prog='benchmark', description=__doc__.split('\n\n')[0])
     parser.add_argument('--trials', type=int, default=500)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--jobs', type=int, default=2, help='worker processes')

@@ -2,9 +2,12 @@
 
 Usage::
 
-    change_shape --target a1,...,an [--head x,y,yaw] [--timeout S] [--server-wait S] [--ros-args ...]
+    change_shape --target NAME|a1,...,an [--head x,y,yaw] [--timeout S] [--server-wait S] [--ros-args ...]
+    change_shape --list
 
-``--target`` are the target yaw-joint angles [rad], head to tail.  ``--head`` drives the head
+``--target`` is a shape of ``config/shapes.yaml`` by name (``--list`` prints them) or the
+target yaw-joint angles [rad], head to tail; the goal carries the angles.  Lists may start
+with a negative value as written (``--target -0.5,...``).  ``--head`` drives the head
 to a pose [m, m, rad] in the mocap frame instead of holding the measured one.  ``--timeout``
 is the goal's time limit [s] (the controller stops the robot and ends with TIMEOUT); without
 it the node's ``default_time_limit_s`` applies.  Ctrl-C cancels the goal and waits for the
@@ -16,7 +19,6 @@ was rejected or no result arrived; 130 interrupted (the goal was canceled).
 
 from __future__ import annotations
 
-import argparse
 import math
 import signal
 import sys
@@ -29,6 +31,8 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from snake_shape_interfaces.action import ChangeShape
+from snake_shape_ros import cli, shapes
+from snake_shape_ros.params import ParameterError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_NO_SERVER, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 CODE_NAMES = {
@@ -47,58 +51,18 @@ CODE_NAMES = {
 
 
 class UsageError(ValueError):
-    """A command-line value that cannot be parsed."""
+    """A command-line value that cannot be used."""
 
 
-def parse_floats(text: str, what: str, count: int | None = None) -> list[float]:
-    """Parse ``'a,b,c'`` into finite floats.
-
-    Raises
-    ------
-    UsageError
-        With a one-line reason (not a number, not finite, wrong count, empty).
-    """
-    parts = [p.strip() for p in text.split(',')]
-    if not text.strip() or any(p == '' for p in parts):
-        raise UsageError(f'{what}: expected comma-separated numbers, got {text!r}')
-    values = []
-    for p in parts:
-        try:
-            v = float(p)
-        except ValueError:
-            raise UsageError(f'{what}: {p!r} is not a number') from None
-        if not math.isfinite(v):
-            raise UsageError(f'{what}: {p!r} is not finite')
-        values.append(v)
-    if count is not None and len(values) != count:
-        raise UsageError(f'{what}: expected {count} values, got {len(values)}')
-    return values
-
-
-def _join_negative_values(argv: list[str]) -> list[str]:
-    """Turn ``--target -0.5,1`` into ``--target=-0.5,1`` (argparse takes ``-0.5,1`` for an option)."""
-    out, i = [], 0
-    while i < len(argv):
-        nxt = argv[i + 1] if i + 1 < len(argv) else ''
-        if (
-            argv[i] in ('--target', '--head')
-            and len(nxt) > 1
-            and nxt[0] == '-'
-            and (nxt[1].isdigit() or nxt[1] == '.')
-        ):
-            out.append(f'{argv[i]}={nxt}')
-            i += 2
-        else:
-            out.append(argv[i])
-            i += 1
-    return out
-
-
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> cli.ArgumentParser:
     """Return the argument parser of ``change_shape``."""
-    parser = argparse.ArgumentParser(prog='change_shape', description=__doc__.splitlines()[0])
-    parser.add_argument('--target', required=True, help='target yaw angles a1,...,an [rad], head to tail')
-    parser.add_argument('--head', help='head pose x,y,yaw [m, m, rad] to drive to (default: hold)')
+    parser = cli.ArgumentParser(prog='change_shape', description=__doc__.splitlines()[0])
+    what = parser.add_mutually_exclusive_group(required=True)
+    cli.add_shape_option(what, '--target', 'target shape, head to tail')
+    what.add_argument('--list', action='store_true', help='print the named shapes and exit')
+    parser.add_argument(
+        '--head', type=cli.float_list(3), help='head pose x,y,yaw [m, m, rad] to drive to (default: hold)'
+    )
     parser.add_argument('--timeout', type=float, default=0.0, help='goal time limit [s] (0: node default)')
     parser.add_argument('--server-wait', type=float, default=5.0, help='wait this long for the server [s]')
     parser.add_argument('--action', default='change_shape', help='action name (relative, remappable)')
@@ -111,12 +75,12 @@ def make_goal(args) -> ChangeShape.Goal:
     Raises
     ------
     UsageError
-        On a bad ``--target``, ``--head`` or ``--timeout``.
+        On a bad ``--timeout``.
     """
     goal = ChangeShape.Goal()
-    goal.target_joint_angles = parse_floats(args.target, '--target')
+    goal.target_joint_angles = [float(v) for v in args.target]
     if args.head is not None:
-        goal.head_x, goal.head_y, goal.head_yaw = parse_floats(args.head, '--head', 3)
+        goal.head_x, goal.head_y, goal.head_yaw = args.head
         goal.use_head_pose = True
     if not math.isfinite(args.timeout) or args.timeout < 0.0:
         raise UsageError(f'--timeout: {args.timeout} must be a finite number >= 0')
@@ -181,8 +145,14 @@ def _spin_until_done(node, future, timeout_s=None):
 
 def run(argv: list[str]) -> int:
     """Parse ``argv`` (ROS arguments removed), send the goal and return the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(_join_negative_values(argv))
+    args = build_parser().parse_args(argv)
+    if args.list:
+        try:
+            print(shapes.listing(shapes.package_shapes()))
+        except ParameterError as exc:
+            print(f'change_shape: {exc}', file=sys.stderr)
+            return EXIT_USAGE
+        return EXIT_OK
     try:
         goal = make_goal(args)
     except UsageError as exc:

@@ -2,7 +2,7 @@ r"""The main job: a simulated shape change with the pybullet bridge and the cont
 
 Usage::
 
-    python -m snake_shape_ros.demo [--initial a1,...,an] [--target b1,...,bn]
+    python -m snake_shape_ros.demo [--initial NAME|a1,...,an] [--target NAME|b1,...,bn]
         [--method proposed|naive|both] [--summary FILE.json] [--plots DIR]
 
 It starts ``sim_bridge`` (pybullet, lockstep) and ``controller`` (sim time) as processes of its
@@ -18,7 +18,6 @@ Exit status: 0 when every run reached the goal (for ``naive`` the shape, whateve
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -29,15 +28,12 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_shape_ros import params
+from snake_shape_ros import cli, params
 from snake_shape_ros.core import geometry
 from snake_shape_ros.core.model import SnakeModel
 from snake_shape_ros.processes import ProcessGroup
-from snake_shape_ros.simulate import parse_angles
 from snake_shape_ros.spin_thread import SpinThread, wait_for
 
-FIG5_INITIAL = [0.63, -0.44, -1.57, -0.36, -0.57, -0.34, -1.00, -0.91]
-FIG5_TARGET = [0.29, 0.30, -1.02, 1.36, -1.39, -0.94, 0.025, 0.81]
 HEAD_POSE = [0.0, 0.0, math.pi]  # the paper's w_d (Table I)
 DEFAULT_DOMAIN_ID = 73
 
@@ -201,13 +197,11 @@ def summarise(method: str, result, monitor, robot, target, wall_s: float) -> dic
     }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> cli.ArgumentParser:
     """Command-line options."""
-    parser = argparse.ArgumentParser(prog='demo', description=__doc__.split('\n\n')[0])
-    parser.add_argument(
-        '--initial', default=','.join(map(str, FIG5_INITIAL)), help='initial joint angles [rad]'
-    )
-    parser.add_argument('--target', default=','.join(map(str, FIG5_TARGET)), help='target joint angles [rad]')
+    parser = cli.ArgumentParser(prog='demo', description=__doc__.split('\n\n')[0])
+    cli.add_shape_option(parser, '--initial', 'start shape (default fig5_initial)', default='fig5_initial')
+    cli.add_shape_option(parser, '--target', 'target shape (default fig5_target)', default='fig5_target')
     parser.add_argument(
         '--method',
         default='both',
@@ -232,11 +226,15 @@ def main(args=None) -> int:
     """Run the demo; see the module docstring."""
     options = build_parser().parse_args(args)
     robot = params.load_robot()
-    try:
-        initial = parse_angles(options.initial, '--initial')
-        target = parse_angles(options.target, '--target')
-    except ValueError as exc:
-        print(f'demo: {exc}', file=sys.stderr)
+    from snake_shape_ros.core.controller import check_shape
+    from snake_shape_ros.core.status import GoalError
+
+    try:  # refuse bad shapes here, before any process starts
+        model = SnakeModel.from_params(robot)
+        initial = check_shape(robot, model, options.initial, '--initial').tolist()
+        target = check_shape(robot, model, options.target, '--target').tolist()
+    except GoalError as exc:
+        print(f'demo: bad input: {exc.message}', file=sys.stderr)
         return 2
     methods = ['proposed', 'naive'] if options.method == 'both' else [options.method]
     # SIGTERM ends the demo like Ctrl-C, so the finally blocks stop every process.

@@ -340,6 +340,47 @@ def plot_top_view(log, robot, path, snapshots: int = 8) -> Path:
     return _save(fig, path)
 
 
+def plot_shapes(shapes: dict, robot, path) -> Path:
+    """Top views of the named shapes (``config/shapes.yaml``), head at the origin facing +x.
+
+    Parameters
+    ----------
+    shapes : dict of str to Shape
+        From :func:`snake_shape_ros.shapes.load_shapes`.
+    robot : RobotParams
+        Geometry.
+    path : str or pathlib.Path
+        PNG to write.
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+    """
+    model = SnakeModel.from_params(robot)
+    phis = np.array([shape.angles for shape in shapes.values()])
+    w = np.zeros((len(phis), 3))
+    centres, theta = model.link_centres(w, phis), model.link_yaws(w, phis)
+    xlim, ylim = _bounds(centres, robot.half_link_length_m + robot.track_m)
+    cols = min(4, len(phis))
+    lines = math.ceil(len(phis) / cols)
+    fig = _new_figure(3.6 * cols, 3.8 * lines + 0.6)
+    for k, shape in enumerate(shapes.values()):
+        ax = fig.add_subplot(lines, cols, k + 1)
+        _draw_body(ax, centres[k], theta[k], np.ones(robot.n_joints, dtype=bool), robot)
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*ylim)
+        ax.set_aspect('equal', adjustable='box')
+        singular = ', singular' if shape.singular else ''
+        ax.set_title(f'{shape.name}\nd_min {shape.d_min_m:.3f} m{singular}', fontsize=9)
+        ax.locator_params(nbins=5)
+        ax.tick_params(labelsize=7)
+        ax.grid(True, linewidth=0.3)
+    fig.suptitle('named shapes (config/shapes.yaml): head tip = orange dot, head facing +x', fontsize=12)
+    fig.subplots_adjust(left=0.05, right=0.98, top=0.92, bottom=0.04, wspace=0.3, hspace=0.4)
+    return _save(fig, path)
+
+
 def _trial_column(trials, key: str) -> np.ndarray:
     return np.array([float(trial.get(key, np.nan)) for trial in trials], dtype=float)
 

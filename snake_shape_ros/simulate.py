@@ -2,9 +2,12 @@ r"""Kinematic simulation of one shape change, from the command line.
 
 Usage::
 
-    python -m snake_shape_ros.simulate --initial a1,...,an --target b1,...,bn \\
+    python -m snake_shape_ros.simulate --initial NAME|a1,...,an --target NAME|b1,...,bn \\
         [--params FILE] [--profile simulation|experiment] [--method proposed|naive] \\
         [--log FILE.csv] [--plot FILE.png]
+
+``--initial`` and ``--target`` take a name of ``config/shapes.yaml`` (``change_shape --list``)
+or comma-separated joint angles [rad]; a first angle may be negative (``--initial -0.19,...``).
 
 Exit status: 0 when the target is reached, 1 when it is not (deadlock or time limit), 2 for bad
 input (a wrong count, a non-numeric value, a value outside the joint limits, a self-colliding
@@ -13,10 +16,9 @@ shape), with a one-line reason on stderr.
 
 from __future__ import annotations
 
-import argparse
 import sys
 
-from snake_shape_ros import params
+from snake_shape_ros import cli, params
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.naive import NaiveController
 from snake_shape_ros.core.simulator import simulate
@@ -25,19 +27,11 @@ from snake_shape_ros.core.status import GoalError
 METHODS = {'proposed': ShapeController, 'naive': NaiveController}
 
 
-def parse_angles(text: str, what: str) -> list[float]:
-    """Parse ``'a1,...,an'`` [rad]; raises ValueError naming ``what`` on non-numeric text."""
-    try:
-        return [float(item) for item in text.split(',') if item.strip() != '']
-    except ValueError:
-        raise ValueError(f'{what}: {text!r} is not a comma-separated list of numbers') from None
-
-
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> cli.ArgumentParser:
     """Command-line options."""
-    parser = argparse.ArgumentParser(prog='simulate', description=__doc__.split('\n\n')[0])
-    parser.add_argument('--initial', required=True, help='initial joint angles phi(0) [rad], comma-separated')
-    parser.add_argument('--target', required=True, help='target joint angles phi_d [rad], comma-separated')
+    parser = cli.ArgumentParser(prog='simulate', description=__doc__.split('\n\n')[0])
+    cli.add_shape_option(parser, '--initial', 'initial shape phi(0)', required=True)
+    cli.add_shape_option(parser, '--target', 'target shape phi_d', required=True)
     parser.add_argument(
         '--params', default=None, help='controller.yaml with the profiles (default: the package one)'
     )
@@ -56,8 +50,7 @@ def main(args=None) -> int:
     try:
         robot = params.load_robot(options.robot)
         gains = params.load_profile(options.profile, options.params)
-        initial = parse_angles(options.initial, '--initial')
-        target = parse_angles(options.target, '--target')
+        initial, target = options.initial, options.target
         controller = METHODS[options.method](robot, gains)
         controller.validate_state(gains.head_pose, initial)
         controller.validate_goal(target)

@@ -1,4 +1,4 @@
-"""The README's parameter tables are the ones the dataclasses and config/*.yaml give today."""
+"""The README's parameter and shape tables are the ones the dataclasses and config/*.yaml give today."""
 
 from pathlib import Path
 
@@ -9,7 +9,7 @@ from snake_shape_ros.tools import parameter_tables
 README = (Path(__file__).resolve().parents[1] / 'README.md').read_text(encoding='utf-8')
 
 
-@pytest.mark.parametrize('table', ['robot_table', 'profile_table'])
+@pytest.mark.parametrize('table', ['robot_table', 'profile_table', 'shape_table'])
 def test_parameter_table_is_current(table):
     """The README holds the generated table whole: no row missing, changed or left over."""
     rows = getattr(parameter_tables, table)()

@@ -11,7 +11,6 @@ the controller's own compute time (a mode selection runs inside the tick it belo
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -21,6 +20,8 @@ import rclpy
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 from std_msgs.msg import Float64MultiArray
+
+from snake_shape_ros import cli
 
 
 def period_statistics(stamps, nominal_s: float | None = None) -> dict:
@@ -53,15 +54,20 @@ def period_statistics(stamps, nominal_s: float | None = None) -> dict:
     return stats
 
 
-def main(args=None):
-    """Record command arrival times for ``--seconds`` and print the statistics as JSON."""
-    argv = sys.argv if args is None else args
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def build_parser() -> cli.ArgumentParser:
+    """Command-line options."""
+    parser = cli.ArgumentParser(prog='measure_jitter', description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=30.0, help='measurement window [s]')
     parser.add_argument('--topic', default='yaw_velocity_controller/commands')
     parser.add_argument('--nominal', type=float, default=0.2, help='expected period [s] (0: none)')
     parser.add_argument('--out', help='also write the JSON here')
-    opts = parser.parse_args(remove_ros_args(argv)[1:])
+    return parser
+
+
+def main(args=None):
+    """Record command arrival times for ``--seconds`` and print the statistics as JSON."""
+    argv = sys.argv if args is None else args
+    opts = build_parser().parse_args(remove_ros_args(argv)[1:])
     rclpy.init(args=argv)
     node = Node('measure_jitter')
     stamps, nonzero = [], [0]

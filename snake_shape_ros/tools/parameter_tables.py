@@ -4,15 +4,15 @@ Usage::
 
     python -m snake_shape_ros.tools.parameter_tables
 
-The README's tables of ``config/robot.yaml`` and of the two gain profiles are this output, so a
-test can tell when one of them has gone stale.
+The README's tables of ``config/robot.yaml``, of the two gain profiles and of the named shapes
+of ``config/shapes.yaml`` are this output, so a test can tell when one of them has gone stale.
 """
 
 from __future__ import annotations
 
 import dataclasses
 
-from snake_shape_ros import params
+from snake_shape_ros import params, shapes
 
 
 def _number(value) -> str:
@@ -87,11 +87,18 @@ def profile_table() -> list[str]:
     return rows
 
 
+def shape_table() -> list[str]:
+    """Rows of the named-shape table (``config/shapes.yaml``, checked on load)."""
+    return shapes.markdown_table()
+
+
 def main(args=None) -> int:
-    """Print both tables."""
+    """Print the tables."""
     print('\n'.join(robot_table()))
     print()
     print('\n'.join(profile_table()))
+    print()
+    print('\n'.join(shape_table()))
     return 0
 
 
