@@ -61,7 +61,10 @@ def build_parser() -> cli.ArgumentParser:
     cli.add_shape_option(what, '--target', 'target shape, head to tail')
     what.add_argument('--list', action='store_true', help='print the named shapes and exit')
     parser.add_argument(
-        '--head', type=cli.float_list(3), help='head pose x,y,yaw [m, m, rad] to drive to (default: hold)'
+        '--head',
+        type=cli.float_list(3),
+        metavar='X,Y,YAW',
+        help='head pose [m, m, rad] to drive to (default: hold)',
     )
     parser.add_argument('--timeout', type=float, default=0.0, help='goal time limit [s] (0: node default)')
     parser.add_argument('--server-wait', type=float, default=5.0, help='wait this long for the server [s]')

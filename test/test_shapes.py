@@ -184,3 +184,22 @@ def test_straight_and_arcs_are_flagged_singular():
     """Every wheel axis parallel (straight) or through the arc's centre: A of (1) loses rank."""
     singular = {name for name, shape in SHAPES.items() if shape.singular}
     assert singular == {'straight', 'arc_90_right', 'arc_90_left', 'c_shape', 'coil_270'}
+
+
+def test_plot_shapes_draws_shapes(tmp_path):
+    from snake_shape_ros import plots
+
+    some = {name: SHAPES[name] for name in ('fig5_initial', 'u_turn', 'lateral_undulation')}
+    path = plots.plot_shapes(some, ROBOT, tmp_path / 'shapes.png')
+    data = path.read_bytes()
+    assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 20_000
+
+
+def test_a_transition_into_a_named_shape_succeeds_with_the_head_held():
+    """One run of tools/shape_transitions: the proposed method reaches the gait start pose."""
+    from snake_shape_ros.tools import shape_transitions
+
+    run = shape_transitions.run_one(('simulation', 'fig5_initial', 'lateral_undulation_turning'))
+    assert run['success'] and run['result'] == 'SUCCESS'
+    assert run['head_pos_err_max_m'] < 1e-3 and run['final_joint_err_max_rad'] < 0.01
+    assert run['d_min_m'] >= ROBOT.self_collision_distance_m
