@@ -21,6 +21,8 @@
 # (two positions, 0 or 0.35 rad) and the shape controller moves the yaw joints in the plane,
 # so their start poses are not shapes this controller can reach or hold.  Concertina needs
 # body parts that anchor against the ground lengthwise; passive wheels roll lengthwise.
+# Hirose's sinus-lifting keeps the serpenoid in the plane and lifts the body where the
+# curvature peaks: its yaw start pose is lateral_undulation, the lifting is not a shape.
 shapes:
   fig5_initial:
     description: the paper's simulation number 1 start shape (joint 3 at its limit)
@@ -31,7 +33,7 @@ shapes:
     source: Tanaka & Tanaka, Sec. V, Fig. 5, phi_d; also the target of the Sec. VI experiment
     angles: [0.29, 0.30, -1.02, 1.36, -1.39, -0.94, 0.025, 0.81]
   straight:
-    description: every joint at zero, the body on one line behind the head
+    description: every joint at zero, the body on one line behind the head; nothing holds the head along the body here, so it drifts on the way in or out
     source: definition
     angles: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
   arc_90_right:

@@ -4,12 +4,13 @@ Usage::
 
     python -m snake_shape_ros.tools.shape_transitions [--via fig5_initial] [--to fig5_target]
         [--profile simulation] [--jobs 1] [--out doc/results/shape_transitions.json]
-        [--plot doc/results/shapes.png]
+        [--plot doc/results/shapes.png] [--all-pairs]
 
 For every shape S of ``config/shapes.yaml`` (other than the two ends) it runs two shape changes
 with the proposed method, ``--via`` -> S and S -> ``--to``, and records the result, the time
 taken (simulated), the largest head errors, the final joint error and the smallest
-self-distance on the way.  ``--plot`` draws the shapes' top views.  Exit status 0 when every
+self-distance on the way.  ``--all-pairs`` runs every ordered pair of shapes instead (n (n - 1)
+runs).  ``--plot`` draws the shapes' top views.  Exit status 0 when every
 run succeeded, 1 otherwise.
 """
 
@@ -29,6 +30,9 @@ def build_parser() -> cli.ArgumentParser:
     parser = cli.ArgumentParser(prog='shape_transitions', description=__doc__.splitlines()[0])
     parser.add_argument('--via', default='fig5_initial', help='start shape of the runs into each shape')
     parser.add_argument('--to', default='fig5_target', help='target shape of the runs out of each shape')
+    parser.add_argument(
+        '--all-pairs', action='store_true', help='every ordered pair of shapes instead of via/to'
+    )
     parser.add_argument('--profile', default='simulation', choices=params.PROFILES, help='gain profile')
     parser.add_argument('--jobs', type=int, default=1, help='worker processes')
     parser.add_argument('--out', default=None, help='write the JSON here')
@@ -69,9 +73,12 @@ def main(args=None) -> int:
         if name not in catalogue:
             print(f'shape_transitions: unknown shape {name!r}', file=sys.stderr)
             return 2
-    middle = [name for name in catalogue if name not in (options.via, options.to)]
-    cases = [(options.profile, options.via, name) for name in middle]
-    cases += [(options.profile, name, options.to) for name in middle]
+    if options.all_pairs:
+        cases = [(options.profile, a, b) for a in catalogue for b in catalogue if a != b]
+    else:
+        middle = [name for name in catalogue if name not in (options.via, options.to)]
+        cases = [(options.profile, options.via, name) for name in middle]
+        cases += [(options.profile, name, options.to) for name in middle]
     if options.plot:
         from snake_shape_ros import plots
 
@@ -93,8 +100,8 @@ def main(args=None) -> int:
             )
     summary = {
         'profile': options.profile,
-        'via': options.via,
-        'to': options.to,
+        'via': None if options.all_pairs else options.via,
+        'to': None if options.all_pairs else options.to,
         'runs': len(runs),
         'successes': sum(run['success'] for run in runs),
         'wall_s': time.monotonic() - started,
