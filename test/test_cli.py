@@ -59,8 +59,9 @@ def test_every_command_builds_the_shared_parser(module):
         assert isinstance(call.func, ast.Attribute) and ast.unparse(call.func) == 'cli.ArgumentParser', (
             f'{module}:{call.lineno}: use snake_shape_ros.cli.ArgumentParser'
         )
-    parser = importlib.import_module(module).build_parser()
-    assert isinstance(parser, cli.ArgumentParser)
+    command = importlib.import_module(module)
+    assert hasattr(command, 'build_parser'), f'{module}: define build_parser() (its options are checked)'
+    assert isinstance(command.build_parser(), cli.ArgumentParser)
 
 
 def _value_options(parser):
