@@ -1,9 +1,9 @@
 """What every command line of the package shares: the parser, number lists and shape arguments.
 
 - :class:`ArgumentParser` takes a value that starts with a minus sign and a digit as a value,
-  never as an option, so ``--initial -0.19,-0.82,...`` works as written (plain argparse before
-  Python 3.13 reads ``-0.19,-0.82`` as an unknown option and fails with "expected one
-  argument").  Its errors are one line on stderr, exit status 2.
+  never as an option, so ``--initial -0.19,-0.82,...`` works as written (plain argparse of
+  Python 3.11 here and 3.12 on Ubuntu 24.04 reads ``-0.19,-0.82`` as an unknown option and
+  fails with "expected one argument").  Its errors are one line on stderr, exit status 2.
 - :func:`float_list` is the argparse type of a comma-separated list of finite numbers.
 - :func:`shape_argument` is the argparse type of a shape: a name of ``config/shapes.yaml``
   (:mod:`snake_shape_ros.shapes`) or comma-separated joint angles [rad].
@@ -19,7 +19,7 @@ import math
 import re
 
 # A minus sign, then a digit or a point and a digit: a negative number or a list that starts
-# with one ('-0.19,-0.82'), never an option name.  Python 3.13's argparse uses the same rule.
+# with one ('-0.19,-0.82'), never an option name.
 NEGATIVE_VALUE = re.compile(r'^-\.?\d')
 
 

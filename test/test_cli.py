@@ -1,8 +1,8 @@
 """Every command line of the package: one parser class, and list options that may start negative.
 
-Plain argparse (before Python 3.13) reads ``--initial -0.19,-0.82`` as two options and fails with
-"expected one argument".  The tests find every command's parser, and every option that takes a
-value, and pass a negative list as written.
+Plain argparse (Python 3.11 here, 3.12 on Ubuntu 24.04) reads ``--initial -0.19,-0.82`` as two
+options and fails with "expected one argument".  The tests find every command's parser, and every
+option that takes a value, and pass a negative list as written.
 """
 
 import argparse
