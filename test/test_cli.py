@@ -107,6 +107,7 @@ LIST_OPTIONS = [
     ('snake_shape_ros.demo', ['--initial', '-0.63,0.44,0,0,0,0,0,0'], 'initial'),
     ('snake_shape_ros.demo', ['--target', '-0.29,0,0,0,0,0,0,0'], 'target'),
     ('snake_shape_ros.change_shape_client', ['--target', NEGATIVE], 'target'),
+    ('snake_shape_ros.plots', ['--bag', 'b.mcap', '--out', 'o', '--target', '-0.29,0,0,0,0,0,0,0'], 'target'),
     ('snake_shape_ros.change_shape_client', ['--target', 'straight', '--head', '-1.5,-2,3.1'], 'head'),
 ]
 
