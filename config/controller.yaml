@@ -13,7 +13,7 @@ controller:
     # speed-ups (each marked; `paper` below is Table I without them).
     simulation:
       sampling_time_s: 0.02
-      switching_period_s: 2.0      # Delta T, mode switching period (Table I: 3 s; 2 s halves the wait for a shift)
+      switching_period_s: 3.0      # Delta T, Table I (2 s was faster, but broke the 0.05 rad/s switch-step guarantee: 0.066)
       c_phi_rad: 0.7853981633974483   # pi/4, activation angle of V_L
       d0_m: 0.27                   # activation distance of V_c
       a_l: 2.1

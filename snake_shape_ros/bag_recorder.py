@@ -19,7 +19,6 @@ It records until SIGINT or SIGTERM, then writes the file's summary and exits 0.
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import json
 import resource
@@ -33,6 +32,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from snake_shape_ros import cli
 from snake_shape_ros.bag_writer import McapBagWriter, message_definition, qos_yaml
 
 DISCOVERY_PERIOD_S = 0.1
@@ -153,9 +153,9 @@ class TopicRecorder:
         self.writer.close()
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> cli.ArgumentParser:
     """Command-line options."""
-    parser = argparse.ArgumentParser(prog='bag_recorder', description=__doc__.split('\n\n')[0])
+    parser = cli.ArgumentParser(prog='bag_recorder', description=__doc__.split('\n\n')[0])
     parser.add_argument('--out', required=True, help='the .mcap file to write')
     parser.add_argument('--topics', nargs='+', help='topics to record (default: every topic)')
     parser.add_argument('--include-hidden', action='store_true', help='record hidden topics too')

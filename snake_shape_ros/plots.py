@@ -340,6 +340,47 @@ def plot_top_view(log, robot, path, snapshots: int = 8) -> Path:
     return _save(fig, path)
 
 
+def plot_shapes(shapes: dict, robot, path) -> Path:
+    """Top views of the named shapes (``config/shapes.yaml``), head at the origin facing +x.
+
+    Parameters
+    ----------
+    shapes : dict of str to Shape
+        From :func:`snake_shape_ros.shapes.load_shapes`.
+    robot : RobotParams
+        Geometry.
+    path : str or pathlib.Path
+        PNG to write.
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+    """
+    model = SnakeModel.from_params(robot)
+    phis = np.array([shape.angles for shape in shapes.values()])
+    w = np.zeros((len(phis), 3))
+    centres, theta = model.link_centres(w, phis), model.link_yaws(w, phis)
+    xlim, ylim = _bounds(centres, robot.half_link_length_m + robot.track_m)
+    cols = min(4, len(phis))
+    lines = math.ceil(len(phis) / cols)
+    fig = _new_figure(3.6 * cols, 3.8 * lines + 0.6)
+    for k, shape in enumerate(shapes.values()):
+        ax = fig.add_subplot(lines, cols, k + 1)
+        _draw_body(ax, centres[k], theta[k], np.ones(robot.n_joints, dtype=bool), robot)
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*ylim)
+        ax.set_aspect('equal', adjustable='box')
+        singular = ', singular' if shape.singular else ''
+        ax.set_title(f'{shape.name}\nd_min {shape.d_min_m:.3f} m{singular}', fontsize=9)
+        ax.locator_params(nbins=5)
+        ax.tick_params(labelsize=7)
+        ax.grid(True, linewidth=0.3)
+    fig.suptitle('named shapes (config/shapes.yaml): head tip = orange dot, head facing +x', fontsize=12)
+    fig.subplots_adjust(left=0.05, right=0.98, top=0.92, bottom=0.04, wspace=0.3, hspace=0.4)
+    return _save(fig, path)
+
+
 def _trial_column(trials, key: str) -> np.ndarray:
     return np.array([float(trial.get(key, np.nan)) for trial in trials], dtype=float)
 
@@ -561,9 +602,9 @@ def plot_comparison(logs: dict, robot, path, title: str | None = None) -> Path:
 
 def build_parser():
     """Command-line options of ``python -m snake_shape_ros.plots``."""
-    import argparse
+    from snake_shape_ros import cli
 
-    parser = argparse.ArgumentParser(
+    parser = cli.ArgumentParser(
         prog='plots',
         description='Draw the Fig. 5 / 7 / 8 style figures of every goal in a recorded bag (MCAP).',
     )
@@ -573,9 +614,7 @@ def build_parser():
     parser.add_argument(
         '--head-topic', help='head pose topic (default: sim/head_pose_truth when recorded, else head_pose)'
     )
-    parser.add_argument(
-        '--target', help='target joint angles a1,...,an [rad] to draw (default: from the bag)'
-    )
+    cli.add_shape_option(parser, '--target', 'target shape to draw (default: from the bag)')
     parser.add_argument('--run', type=int, help='draw only goal K (1-based; default: every goal)')
     parser.add_argument('--csv', action='store_true', help='also write each goal as a run-log CSV')
     parser.add_argument('--summary', help='also write a JSON summary of the bag and of every goal drawn')
@@ -604,12 +643,11 @@ def main(args=None) -> int:
 
     from snake_shape_ros import params
     from snake_shape_ros.bag_reader import read_bag
-    from snake_shape_ros.simulate import parse_angles
 
     options = build_parser().parse_args(args)
     robot = params.load_robot()
     try:
-        target = None if options.target is None else parse_angles(options.target, '--target')
+        target = options.target
         found = read_bag(options.bag, robot, namespace=options.namespace, head_topic=options.head_topic)
     except (OSError, ValueError) as exc:
         print(f'plots: {exc}', file=sys.stderr)

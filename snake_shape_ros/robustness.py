@@ -38,7 +38,6 @@ doubled condition only has to end with a clear result code.  2 for bad options.
 
 from __future__ import annotations
 
-import argparse
 import concurrent.futures
 import io
 import json
@@ -51,7 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_shape_ros import params
+from snake_shape_ros import cli, params
 
 FIG5 = 'fig5'
 SHORT_PAIR = ([0.4, -0.4, 0.4, -0.4, 0.4, -0.4, 0.4, -0.4], [0.3, -0.3, 0.3, -0.3, 0.3, -0.3, 0.3, -0.3])
@@ -71,9 +70,10 @@ METRICS = ('head_pos_err_max_m', 'head_yaw_err_max_rad', 'final_joint_err_max_ra
 def shape_pairs(robot) -> dict:
     """Every named pair: ``{name: (initial, target)}``."""
     from snake_shape_ros.benchmark import draw_shapes
-    from snake_shape_ros.demo import FIG5_INITIAL, FIG5_TARGET
+    from snake_shape_ros.shapes import get_shape
 
-    pairs = {FIG5: (FIG5_INITIAL, FIG5_TARGET), 'short': SHORT_PAIR}
+    fig5 = (list(get_shape('fig5_initial').angles), list(get_shape('fig5_target').angles))
+    pairs = {FIG5: fig5, 'short': SHORT_PAIR}
     for k in SECTION5_TRIALS:
         initial, target = draw_shapes(0, k, robot)
         pairs[f'sec5_{k}'] = (np.round(initial, 4).tolist(), np.round(target, 4).tolist())
@@ -148,6 +148,7 @@ def run_one(job: dict) -> dict:
             str(job['time_limit']),
             '--wall-limit',
             str(job['wall_limit']),
+            '--no-record',  # the matrix keeps its rows and node logs; a bag per run costs CPU
         ]
     )
     bridge_params = []
@@ -277,9 +278,9 @@ def plot(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> cli.ArgumentParser:
     """Command-line options."""
-    parser = argparse.ArgumentParser(prog='robustness', description=__doc__.split('\n\n')[0])
+    parser = cli.ArgumentParser(prog='robustness', description=__doc__.split('\n\n')[0])
     group = parser.add_mutually_exclusive_group()
     group.add_argument(
         '--quick', action='store_true', help='the CI subset: ideal and hardware on a short pair'

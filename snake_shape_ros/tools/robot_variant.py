@@ -11,13 +11,12 @@ file can be given to ``benchmark --robot`` and to the nodes' ``robot_config`` pa
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import sys
 
 import yaml
 
-from snake_shape_ros import params
+from snake_shape_ros import cli, params
 
 
 def variant_yaml(n_joints: int, base: str | None = None) -> str:
@@ -31,13 +30,18 @@ def variant_yaml(n_joints: int, base: str | None = None) -> str:
     return header + yaml.safe_dump({'robot': dataclasses.asdict(robot)}, sort_keys=False)
 
 
-def main(args=None) -> int:
-    """Write the file (or print it without ``--out``)."""
-    parser = argparse.ArgumentParser(prog='robot_variant', description=__doc__.split('\n\n')[0])
+def build_parser() -> cli.ArgumentParser:
+    """Command-line options."""
+    parser = cli.ArgumentParser(prog='robot_variant', description=__doc__.split('\n\n')[0])
     parser.add_argument('--joints', type=int, required=True, help='n, the number of yaw joints')
     parser.add_argument('--base', default=None, help='robot file to derive from (default: the package one)')
     parser.add_argument('--out', default=None, help='file to write (default: standard output)')
-    options = parser.parse_args(args)
+    return parser
+
+
+def main(args=None) -> int:
+    """Write the file (or print it without ``--out``)."""
+    options = build_parser().parse_args(args)
     try:
         text = variant_yaml(options.joints, options.base)
     except params.ParameterError as exc:

@@ -14,7 +14,6 @@ cost).  A CSV beside it holds the table; the table is printed as Markdown.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import json
@@ -23,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_shape_ros import params
+from snake_shape_ros import cli, params
 from snake_shape_ros.benchmark import AGREEMENT_TOLERANCE, draw_shapes
 from snake_shape_ros.core.cam import CamCurve
 from snake_shape_ros.core.controller import ShapeController
@@ -81,14 +80,19 @@ def markdown(rows: list[dict]) -> str:
     return '\n'.join(lines)
 
 
-def main(args=None) -> int:
-    """Measure, write the JSON and CSV, print the table."""
-    parser = argparse.ArgumentParser(prog='selection_scaling', description=__doc__.split('\n\n')[0])
+def build_parser() -> cli.ArgumentParser:
+    """Command-line options."""
+    parser = cli.ArgumentParser(prog='selection_scaling', description=__doc__.split('\n\n')[0])
     parser.add_argument('--joints', type=int, nargs='+', default=[8, 10, 12, 16])
     parser.add_argument('--states', type=int, default=8, help='phase-1 start shapes per n')
     parser.add_argument('--profile', default='simulation', choices=params.PROFILES)
     parser.add_argument('--out', default='selection_scaling.json')
-    options = parser.parse_args(args)
+    return parser
+
+
+def main(args=None) -> int:
+    """Measure, write the JSON and CSV, print the table."""
+    options = build_parser().parse_args(args)
     from snake_shape_ros.core.precompile import load_kernels
 
     load_kernels()
