@@ -58,6 +58,7 @@ SIMULATION_CHANGES = {
     'max_reliefs_per_phase',
     'cam_waits_for_input_limit',
     'shift_on_cam_tail',
+    'selection',  # fast (issue 12); the paper compares every candidate
 }
 
 
