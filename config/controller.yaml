@@ -122,6 +122,8 @@ controller:
       min_grounded_wheels: 3
       mode_table: all
       selection: exhaustive        # the paper compares J over every candidate (21)
+      selection_keep: 16           # unused with exhaustive; every profile holds every field
+      selection_budget: 6000
       infeasible_policy: least_violating   # as the paper's selection would
       head_deadband_m: 0.0
       head_deadband_rad: 0.0

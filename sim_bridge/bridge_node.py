@@ -559,6 +559,11 @@ def main(args=None):
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # A take that Ctrl-C's context shutdown interrupted (rclpy raises "Unable to convert
+        # call argument"): part of stopping, not a fault. Anything else is raised.
+        if rclpy.ok():
+            raise
     finally:
         failed = node.failed
         node.destroy_node()

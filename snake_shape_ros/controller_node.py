@@ -791,7 +791,8 @@ def main(args=None):
     try:
         # Load (or, the first time, compile) the core's numba kernels before the node takes
         # goals, so that no control step of the first goal waits for the compiler.
-        load_kernels(rclpy.logging.get_logger('controller').info)
+        logger = rclpy.logging.get_logger('controller')
+        load_kernels(lambda line: logger.info(line))  # one call site, one severity
         node = ShapeControllerNode()
         executor.add_node(node)
         # Short waits, not spin(): with a paused /clock nothing would wake the wait, and

@@ -83,10 +83,14 @@ class Session:
         return answer
 
     def command_lands(self):
-        """Command 0.5 rad/s toward straight (the limit guard would stop a joint near pi/2)."""
+        """Command 20 units (0.48 rad/s) toward straight (the limit guard would stop a joint near pi/2).
+
+        A whole number of velocity units: the driver carries the rounding remainder from one
+        write to the next, so another rate would alternate between two counts.
+        """
         phi = np.array(self.probe.joint_states[-1].position[:8])
-        rates = np.where(phi > 0.0, -0.5, 0.5)
-        counts = [round(r / ct.VELOCITY_UNIT_RAD_S) for r in rates]
+        counts = [-20 if p > 0.0 else 20 for p in phi]
+        rates = [c * ct.VELOCITY_UNIT_RAD_S for c in counts]
 
         sent = [0.0]
 
@@ -116,7 +120,7 @@ class Session:
             self.emu.set_silent(sid)
             self.bus('communication error', f'no reply from {label}')
             self.servo(label, DiagnosticStatus.ERROR, 'communication lost')
-            self.refused()
+            self.refused(silent=sid)
             self.reboot(False, f'{label}: no answer after reboot')
             self.bus('communication error', f'no reply from {label}')
             self.emu.set_silent(sid, False)
@@ -127,10 +131,17 @@ class Session:
         self.reboot(True, 'no faulted servo')  # a second call with nothing to do
         self.command_lands()
 
-    def refused(self):
+    def refused(self, silent=None):
+        """A command in a fault moves nothing: every servo that still answers holds zero.
+
+        ``silent`` is the unplugged servo: no write reaches it, so its register keeps its old
+        goal (on the robot its own Bus Watchdog stops it).
+        """
         self.probe.yaw([0.0] * 7 + [0.5])
         self.spin_until(lambda: False, 0.1)
-        assert goals(self.emu, YAW_IDS, ct.GOAL_VELOCITY) == [0] * 8, 'commands refused in a fault'
+        answering = [sid for sid in YAW_IDS if sid != silent]
+        held = goals(self.emu, answering, ct.GOAL_VELOCITY)
+        assert held == [0] * len(answering), 'commands refused in a fault'
         assert self.probe.status('bus').level == DiagnosticStatus.ERROR
 
     def timeout_cycle(self):
