@@ -41,13 +41,30 @@ profiles:
     # The pitch servo lifts through the same bus: the command latency above and the
     # torque-speed limit, at the Profile Velocity the Dynamixel driver sets (robot.yaml
     # pitch_profile_velocity_rad_s, 2.0 rad/s; its 20 rad/s^2 acceleration is not modelled):
-    # a lift of 0.35 rad takes ~0.2 s.
+    # a bend of 0.35 rad takes ~0.2 s.
     pitch_max_speed_rad_s: 2.0
-    # Compliant yaw joint units (joint_pitch_compliance_rad_per_nm > 0: a lifted link hangs
-    # on its neighbours and tilts) are off: the spring is applied explicitly per physics
-    # step and is not stable at 240 Hz (0.01 rad/(N m) diverges, 0.02 chatters and makes
-    # the wheels slip 0.67 m in the Fig. 5 run); see the README.
-    joint_pitch_compliance_rad_per_nm: 0.0
+    # The paper's body (optional, OFF here): "the passive wheel is coaxially placed at the
+    # pitch joint" (Sec. II).  lift_tilt: true bends a link at its axle into a tent; the
+    # neighbours' wheels stay down, so the axle rises ~15 mm and both halves of the link tilt
+    # ~0.16 rad (sim_bridge/body_builder.py, SimGeometry.axle_pitch; measured by
+    # test_a_lift_takes_time_tilts_the_links_and_loads_the_neighbours).  Off because the
+    # method's mode tables do not fit that body: a bend at pair 1 tips the wheel-less head
+    # onto the floor, and three adjacent bent links let the units between them sag onto it
+    # (Fig. 5 in lockstep with it on: DEADLOCK, head 69.5 mm off; see the README).
+    lift_tilt: false
+    # The pitch servos' position loop (MX-106 2.0 e-manual, Position P Gain addr 84, default
+    # 800; KPP = 800 / 128 per position count into PWM, 885 = 100 % = the stall torque; I and
+    # D gains 0): 8 N m x 6.25 x 651.9 counts/rad / 885 = 36.8 N m/rad, so a grounded servo
+    # yields when its neighbour bends the body.  PWM to torque taken linear: an estimate.
+    # Used with lift_tilt (with the carrier arm, the default body, it would only soften the
+    # arm): 0 = rigid up to the torque limit.
+    pitch_servo_stiffness_nm_per_rad: 0.0
+    # With lift_tilt, yaw joint units 2..n give in pitch, one way (the way a hanging link
+    # loads them), above 1.0 N m: the play and flex of a horn-and-bracket unit; estimate.
+    # A lift's bend needs the two units next to it to give; 1.0 N m is just above the moment
+    # of the head's weight over a link (0.45 kg x 9.81 m/s^2 x 0.182 m = 0.80 N m).
+    yaw_unit_pitch_hold_nm: 1.0
+    yaw_unit_pitch_stiffness_nm_per_rad: 0.0
     # --- motion capture (typical optical system, e.g. OptiTrack Prime at 120 Hz) -----------
     mocap_rate_hz: 120.0
     mocap_position_noise_m: 0.0005     # rigid-body jitter ~0.5 mm (issue 11; vendor: < 0.3 mm)

@@ -22,6 +22,24 @@ Bodies (model convention of :mod:`snake_shape_ros.core`)
 
 Only the wheels reach the ground: the body boxes ride ``ride_height_m - body_height_m / 2``
 above it.
+
+The paper's body (``SimGeometry.axle_pitch``, the ``hardware`` realism profile)
+-------------------------------------------------------------------------------
+"The passive wheel is coaxially placed at the pitch joint" (paper, Sec. II): link ``k >= 2`` is
+two boxes, ``link_k`` (its front half, frame at yaw joint k - 1) and ``link_k_rear`` (frame at
+the link centre), joined by pitch joint k - 1 about the wheel axle, which is at the link centre
+on the ground.  A positive pitch bends the link into a tent (axis ``-y``: the rear half turns
+down), so with the neighbours' wheels on the ground the axle rises and both halves tilt: the
+lift is the body's own bending.  For the neighbours' wheels to stay down, the body has to
+give where the lifted link meets them: yaw joints 2..n carry a pitch hinge
+(``hinge_joint_name``) on each side of the yaw axis, one about the lateral axis of the link in
+front, one about that of the link behind (so a bend gives whatever the yaw angle), with small
+``unit_i_front`` / ``unit_i_rear`` bodies between.  The plant holds each hinge with a position
+motor of limited torque (the play and the flex of a real yaw joint unit), so the hinges next
+to the bent link yield, the neighbours feel that torque and tilt a little.  A hinge gives one
+way only, the way a hanging link loads it (the link behind turns nose-down, bend >= 0); the
+other way it sits on its stop, so a grounded link cannot see-saw on its axle.  Yaw joint 1 stays
+rigid in pitch: the head has no wheels and hangs on it.  There is no carrier arm.
 """
 
 from __future__ import annotations
@@ -55,12 +73,12 @@ class SimGeometry:
         takes the rest, so every link weighs ``link_mass_kg`` [-].  Heavy wheel assemblies
         condition Bullet's contact solver: with 0.1 / 0.05 a curled robot resting on three
         wheel pairs crept 0.3 mm/s, with 0.2 / 0.15 0.02 mm/s.
-    compliant_units : bool
-        Give every yaw joint unit a passive pitch hinge (``hinge_joint_name``) right behind the
-        yaw axis, which the plant holds with a torsional spring: a lifted link then tilts and
-        hangs on its neighbours (the ``hardware`` realism profile).  False: rigid in pitch.
+    axle_pitch : bool
+        The paper's body: the pitch joint at the wheel axle bends the link (see the module
+        docstring); False: the carrier arm lifts the axle under a rigid link.
     unit_mass_kg : float
-        Mass of the small body between the yaw joint and the hinge [m], taken from the box.
+        Mass of the small body between a yaw joint and its pitch hinge [kg], taken from the
+        link behind it (``axle_pitch`` only).
     """
 
     body_height_m: float = 0.04
@@ -72,19 +90,28 @@ class SimGeometry:
     wheel_width_m: float = 0.015
     carrier_mass_ratio: float = 0.2
     wheel_mass_ratio: float = 0.15
-    compliant_units: bool = False
+    axle_pitch: bool = False
     unit_mass_kg: float = 0.02
 
     def pivot_drop_m(self) -> float:
-        """Depth of the pitch pivot below the link centre: the box's bottom face [m]."""
-        return 0.5 * self.body_height_m
+        """Depth of the pitch pivot below the link centre: the box's bottom face [m] (0 at the axle)."""
+        return 0.0 if self.axle_pitch else 0.5 * self.body_height_m
 
     def ride_height_m(self, robot: RobotParams) -> float:
         """Height of the link centres above the ground with the wheels down [m]."""
+        if self.axle_pitch:
+            return robot.wheel_radius_m
         return robot.wheel_radius_m + self.pivot_drop_m() + self.arm_length_m * math.cos(self.arm_angle_rad)
 
     def lift_height_m(self, robot: RobotParams) -> float:
-        """How far the axle rises between the grounded and the lifted pitch angle [m]."""
+        """How far the axle rises between the grounded and the lifted pitch angle [m].
+
+        With ``axle_pitch`` this is the rigid-neighbour bound: both halves tilt by half the
+        bend, ``l sin(bend / 2)``; the yielding neighbours make the real lift smaller.
+        """
+        if self.axle_pitch:
+            bend = abs(robot.pitch_lifted_rad - robot.pitch_grounded_rad)
+            return robot.half_link_length_m * math.sin(0.5 * bend)
         beta, a = self.arm_angle_rad, self.arm_length_m
         return a * (math.cos(beta + robot.pitch_grounded_rad) - math.cos(beta + robot.pitch_lifted_rad))
 
@@ -99,14 +126,27 @@ def carrier_name(i: int) -> str:
     return f'carrier_{i}'
 
 
-def unit_name(i: int) -> str:
-    """Name of the body between yaw joint ``i`` and its pitch hinge (compliant units only)."""
-    return f'unit_{i}'
+HINGE_SIDES = ('front', 'rear')
 
 
-def hinge_joint_name(i: int) -> str:
-    """Name of the passive pitch hinge of yaw joint unit ``i`` (compliant units only)."""
-    return f'unit_{i}_pitch_hinge'
+def unit_name(i: int, side: str = 'rear') -> str:
+    """Name of the small body on the ``side`` of yaw joint ``i`` between it and a pitch hinge."""
+    return f'unit_{i}_{side}'
+
+
+def hinge_joint_name(i: int, side: str = 'rear') -> str:
+    """Name of yaw joint unit ``i``'s pitch hinge on the ``side`` ('front': link i's, 'rear': link i+1's)."""
+    return f'unit_{i}_{side}_pitch_hinge'
+
+
+def has_hinge(geometry: SimGeometry, i: int) -> bool:
+    """Return True when yaw joint ``i`` has a pitch hinge."""
+    return geometry.axle_pitch and i >= 2
+
+
+def rear_name(k: int) -> str:
+    """Name of the rear half of link ``k`` (``axle_pitch`` bodies only)."""
+    return f'link_{k}_rear'
 
 
 def wheel_joint_name(i: int, side: str) -> str:
@@ -141,6 +181,122 @@ def _box(xyz, rpy, size, colour) -> str:
     return f'<visual>{origin}{geom}<material name="{colour}"/></visual><collision>{origin}{geom}</collision>'
 
 
+def _wheel_parts(robot: RobotParams, g: SimGeometry, i: int, parent: str, axle) -> list[str]:
+    """Return the two wheels of pair ``i`` on ``parent``, their axle centre at ``axle`` in its frame."""
+    r, m_wheel = robot.wheel_radius_m, g.wheel_mass_ratio * robot.link_mass_kg
+    inertia = (
+        m_wheel * (3 * r**2 + g.wheel_width_m**2) / 12.0,
+        0.5 * m_wheel * r**2,
+        m_wheel * (3 * r**2 + g.wheel_width_m**2) / 12.0,
+    )
+    parts = []
+    for side, sign in (('left', 1.0), ('right', -1.0)):
+        origin = (axle[0], axle[1] + sign * 0.5 * robot.track_m, axle[2])
+        parts.append(
+            f'<joint name="{wheel_joint_name(i, side)}" type="continuous">'
+            f'<parent link="{parent}"/><child link="{wheel_link_name(i, side)}"/>'
+            f'<origin xyz="{_xyz(origin)}" rpy="0 0 0"/><axis xyz="0 1 0"/></joint>'
+        )
+        parts.append(
+            f'<link name="{wheel_link_name(i, side)}">{_inertial(m_wheel, (0, 0, 0), inertia)}'
+            f'<visual><origin xyz="0 0 0" rpy="{math.pi / 2:.9g} 0 0"/>'
+            f'<geometry><cylinder radius="{r:.9g}" length="{g.wheel_width_m:.9g}"/></geometry>'
+            '<material name="wheel"/></visual>'
+            f'<collision><origin xyz="0 0 0" rpy="0 0 0"/>'
+            f'<geometry><sphere radius="{r:.9g}"/></geometry></collision></link>'
+        )
+    return parts
+
+
+def _joint(kind: str, name: str, parent: str, child: str, origin, axis, lower, upper, robot) -> str:
+    return (
+        f'<joint name="{name}" type="{kind}">'
+        f'<parent link="{parent}"/><child link="{child}"/>'
+        f'<origin xyz="{_xyz(origin)}" rpy="0 0 0"/><axis xyz="{_xyz(axis)}"/>'
+        f'<limit lower="{lower:.9g}" upper="{upper:.9g}" '
+        f'effort="{robot.servo_stall_torque_nm:.9g}" velocity="{robot.servo_max_speed_rad_s:.9g}"/>'
+        '</joint>'
+    )
+
+
+def _pitch_joint(robot: RobotParams, i: int, child: str, origin, axis) -> str:
+    """Pitch joint ``i`` from link i + 1 to ``child``, within +-pitch_limit_rad."""
+    lim = robot.pitch_limit_rad
+    return _joint(
+        'revolute', robot.pitch_joint_names[i - 1], link_name(i + 1), child, origin, axis, -lim, lim, robot
+    )
+
+
+def _carrier_link(robot: RobotParams, g: SimGeometry, i: int, box) -> list[str]:
+    """Link i + 1 as a rigid box with the carrier arm of pair ``i`` under its centre."""
+    l_half, mass = robot.half_link_length_m, robot.link_mass_kg
+    m_carrier = g.carrier_mass_ratio * mass
+    m_body = mass - m_carrier - 2.0 * g.wheel_mass_ratio * mass
+    s_beta, c_beta = math.sin(g.arm_angle_rad), math.cos(g.arm_angle_rad)
+    a = g.arm_length_m
+    # The carrier's centre is a s_beta / 2 ahead of the link centre: shift the box's mass back
+    # so that the whole link's centre of mass is at the link centre, as the core assumes.
+    body_shift = -m_carrier * 0.5 * a * s_beta / m_body
+    centre = (-l_half, 0.0, 0.0)
+    body_com = (centre[0] + body_shift, 0.0, 0.0)
+    parts = [
+        f'<link name="{link_name(i + 1)}">{_inertial(m_body, body_com, _box_inertia(m_body, *box))}'
+        f'{_box(centre, (0, 0, 0), box, "body")}</link>'
+    ]
+    pivot = (-l_half + a * s_beta, 0.0, -g.pivot_drop_m())
+    parts.append(_pitch_joint(robot, i, carrier_name(i), pivot, (0, 1, 0)))
+    arm_mid = (-0.5 * a * s_beta, 0.0, -0.5 * a * c_beta)
+    arm_size = (g.arm_thickness_m, robot.track_m - g.wheel_width_m, a)
+    arm_inertia = _box_inertia(m_carrier, *arm_size)
+    parts.append(
+        f'<link name="{carrier_name(i)}">{_inertial(m_carrier, arm_mid, arm_inertia)}'
+        f'{_box(arm_mid, (0, g.arm_angle_rad, 0), arm_size, "arm")}</link>'
+    )
+    parts += _wheel_parts(robot, g, i, carrier_name(i), (-a * s_beta, 0.0, -a * c_beta))
+    return parts
+
+
+def _axle_link(robot: RobotParams, g: SimGeometry, i: int) -> list[str]:
+    """Link i + 1 as the paper builds it: two halves bent by pitch joint i at the wheel axle."""
+    l_half, mass = robot.half_link_length_m, robot.link_mass_kg
+    m_unit = g.unit_mass_kg if has_hinge(g, i) else 0.0
+    m_half = 0.5 * (mass - 2.0 * g.wheel_mass_ratio * mass - m_unit)
+    half_box = (g.body_length_ratio * l_half, g.body_width_m, g.body_height_m)
+    # Two equal halves l / 2 ahead of and behind the axle put the link's centre of mass there;
+    # the unit's mass on the yaw axis, l ahead, is balanced by shifting both halves back.
+    shift = -m_unit * l_half / (2.0 * m_half)
+    half_centre = (-0.5 * l_half, 0.0, 0.0)
+    half_com = (-0.5 * l_half + shift, 0.0, 0.0)
+    half_inertial = _inertial(m_half, half_com, _box_inertia(m_half, *half_box))
+    half_body = f'{half_inertial}{_box(half_centre, (0, 0, 0), half_box, "body")}'
+    parts = []
+    if has_hinge(g, i):
+        # The unit sits on the yaw axis; the hinge is coaxial with it in position, about the
+        # lateral axis, so the planar geometry is unchanged; one-sided (module docstring).
+        unit = _inertial(0.5 * m_unit, (0, 0, 0), (1e-5, 1e-5, 1e-5))
+        parts.append(f'<link name="{unit_name(i)}">{unit}</link>')
+        lim = robot.pitch_limit_rad
+        parts.append(
+            _joint(
+                'revolute',
+                hinge_joint_name(i),
+                unit_name(i),
+                link_name(i + 1),
+                (0, 0, 0),
+                (0, 1, 0),
+                0.0,
+                lim,
+                robot,
+            )
+        )
+    parts.append(f'<link name="{link_name(i + 1)}">{half_body}</link>')
+    # Axis -y: a positive pitch turns the rear half down, the tent that lifts the axle.
+    parts.append(_pitch_joint(robot, i, rear_name(i + 1), (-l_half, 0.0, 0.0), (0, -1, 0)))
+    parts.append(f'<link name="{rear_name(i + 1)}">{half_body}</link>')
+    parts += _wheel_parts(robot, g, i, link_name(i + 1), (-l_half, 0.0, 0.0))
+    return parts
+
+
 def build_urdf(robot: RobotParams, geometry: SimGeometry | None = None) -> str:
     """Return the URDF text of the snake described by ``robot``.
 
@@ -159,18 +315,7 @@ def build_urdf(robot: RobotParams, geometry: SimGeometry | None = None) -> str:
     """
     g = geometry or SimGeometry()
     n, l_half, mass = robot.n_joints, robot.half_link_length_m, robot.link_mass_kg
-    r = robot.wheel_radius_m
     box = (g.body_length_ratio * 2.0 * l_half, g.body_width_m, g.body_height_m)
-    m_carrier = g.carrier_mass_ratio * mass
-    m_wheel = g.wheel_mass_ratio * mass
-    m_unit = g.unit_mass_kg if g.compliant_units else 0.0
-    m_body = mass - m_carrier - 2.0 * m_wheel - m_unit
-    s_beta, c_beta = math.sin(g.arm_angle_rad), math.cos(g.arm_angle_rad)
-    a = g.arm_length_m
-    # The carrier's centre is a s_beta / 2 ahead of the link centre: shift the box's mass back
-    # so that the whole link's centre of mass is at the link centre, as the core assumes.
-    # A compliant unit's mass sits on the yaw axis, l ahead of the centre: balance it too.
-    body_shift = -(m_carrier * 0.5 * a * s_beta + m_unit * l_half) / m_body
     parts = [
         f'<?xml version="1.0"?><robot name="snake_{n}">',
         '<material name="body"><color rgba="0.2 0.4 0.8 1"/></material>',
@@ -184,68 +329,44 @@ def build_urdf(robot: RobotParams, geometry: SimGeometry | None = None) -> str:
         f'{_box((0, 0, 0), (0, 0, 0), box, "head")}</link>'
     )
     for i in range(1, n + 1):
-        parent_origin = (-l_half, 0.0, 0.0) if i == 1 else (-2.0 * l_half, 0.0, 0.0)
-        centre = (-l_half, 0.0, 0.0)
-        yaw_child = unit_name(i) if g.compliant_units else link_name(i + 1)
-        parts.append(
-            f'<joint name="{robot.yaw_joint_names[i - 1]}" type="revolute">'
-            f'<parent link="{link_name(i)}"/><child link="{yaw_child}"/>'
-            f'<origin xyz="{_xyz(parent_origin)}" rpy="0 0 0"/><axis xyz="0 0 1"/>'
-            f'<limit lower="{-robot.phi_limit_rad:.9g}" upper="{robot.phi_limit_rad:.9g}" '
-            f'effort="{robot.servo_stall_torque_nm:.9g}" velocity="{robot.servo_max_speed_rad_s:.9g}"/>'
-            '</joint>'
-        )
-        if g.compliant_units:
-            # The unit's small mass sits on the yaw axis; the hinge is coaxial with it in
-            # position, about the lateral axis, so the planar geometry is unchanged.
-            inertia = (1e-5, 1e-5, 1e-5)
-            parts.append(f'<link name="{unit_name(i)}">{_inertial(m_unit, (0, 0, 0), inertia)}</link>')
+        # Yaw joint i sits l behind the centre of link i (the head's frame, or the pitch axis
+        # of an axle_pitch link, where its rear half's frame is).
+        if i == 1 or g.axle_pitch:
+            parent, origin = (link_name(1) if i == 1 else rear_name(i)), (-l_half, 0.0, 0.0)
+        else:
+            parent, origin = link_name(i), (-2.0 * l_half, 0.0, 0.0)
+        phi = robot.phi_limit_rad
+        if has_hinge(g, i):
+            unit = _inertial(0.5 * g.unit_mass_kg, (0, 0, 0), (1e-5, 1e-5, 1e-5))
+            parts.append(f'<link name="{unit_name(i, "front")}">{unit}</link>')
+            front = hinge_joint_name(i, 'front')
             parts.append(
-                f'<joint name="{hinge_joint_name(i)}" type="revolute">'
-                f'<parent link="{unit_name(i)}"/><child link="{link_name(i + 1)}"/>'
-                '<origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/>'
-                '<limit lower="-0.3" upper="0.3" effort="100" velocity="10"/></joint>'
+                _joint(
+                    'revolute',
+                    front,
+                    parent,
+                    unit_name(i, 'front'),
+                    origin,
+                    (0, 1, 0),
+                    0.0,
+                    robot.pitch_limit_rad,
+                    robot,
+                )
             )
-        body_com = (centre[0] + body_shift, 0.0, 0.0)
+            parent, origin = unit_name(i, 'front'), (0.0, 0.0, 0.0)
         parts.append(
-            f'<link name="{link_name(i + 1)}">{_inertial(m_body, body_com, _box_inertia(m_body, *box))}'
-            f'{_box(centre, (0, 0, 0), box, "body")}</link>'
-        )
-        pivot = (-l_half + a * s_beta, 0.0, -g.pivot_drop_m())
-        parts.append(
-            f'<joint name="{robot.pitch_joint_names[i - 1]}" type="revolute">'
-            f'<parent link="{link_name(i + 1)}"/><child link="{carrier_name(i)}"/>'
-            f'<origin xyz="{_xyz(pivot)}" rpy="0 0 0"/><axis xyz="0 1 0"/>'
-            f'<limit lower="{-robot.pitch_limit_rad:.9g}" upper="{robot.pitch_limit_rad:.9g}" '
-            f'effort="{robot.servo_stall_torque_nm:.9g}" velocity="{robot.servo_max_speed_rad_s:.9g}"/>'
-            '</joint>'
-        )
-        arm_mid = (-0.5 * a * s_beta, 0.0, -0.5 * a * c_beta)
-        arm_size = (g.arm_thickness_m, robot.track_m - g.wheel_width_m, a)
-        arm_inertia = _box_inertia(m_carrier, *arm_size)
-        parts.append(
-            f'<link name="{carrier_name(i)}">{_inertial(m_carrier, arm_mid, arm_inertia)}'
-            f'{_box(arm_mid, (0, g.arm_angle_rad, 0), arm_size, "arm")}</link>'
-        )
-        wheel_inertia = (
-            m_wheel * (3 * r**2 + g.wheel_width_m**2) / 12.0,
-            0.5 * m_wheel * r**2,
-            m_wheel * (3 * r**2 + g.wheel_width_m**2) / 12.0,
-        )
-        for side, sign in (('left', 1.0), ('right', -1.0)):
-            axle = (-a * s_beta, sign * 0.5 * robot.track_m, -a * c_beta)
-            parts.append(
-                f'<joint name="{wheel_joint_name(i, side)}" type="continuous">'
-                f'<parent link="{carrier_name(i)}"/><child link="{wheel_link_name(i, side)}"/>'
-                f'<origin xyz="{_xyz(axle)}" rpy="0 0 0"/><axis xyz="0 1 0"/></joint>'
+            _joint(
+                'revolute',
+                robot.yaw_joint_names[i - 1],
+                parent,
+                unit_name(i) if has_hinge(g, i) else link_name(i + 1),
+                origin,
+                (0, 0, 1),
+                -phi,
+                phi,
+                robot,
             )
-            parts.append(
-                f'<link name="{wheel_link_name(i, side)}">{_inertial(m_wheel, (0, 0, 0), wheel_inertia)}'
-                f'<visual><origin xyz="0 0 0" rpy="{math.pi / 2:.9g} 0 0"/>'
-                f'<geometry><cylinder radius="{r:.9g}" length="{g.wheel_width_m:.9g}"/></geometry>'
-                '<material name="wheel"/></visual>'
-                f'<collision><origin xyz="0 0 0" rpy="0 0 0"/>'
-                f'<geometry><sphere radius="{r:.9g}"/></geometry></collision></link>'
-            )
+        )
+        parts += _axle_link(robot, g, i) if g.axle_pitch else _carrier_link(robot, g, i, box)
     parts.append('</robot>')
     return '\n'.join(parts)

@@ -4,15 +4,16 @@
   Like the servo's PI velocity loop, the motor tracks the integral of the commanded rate
   (position target plus rate feed-forward): a plain pybullet velocity motor lets a loaded
   chain creep at about 3e-4 rad/s under a zero command, which would move the head;
-- pitch joints: position motors (stall torque, no-load speed) that swing the wheel carriers;
+- pitch joints: position motors (stall torque, no-load speed) that swing the wheel carriers,
+  or, with the paper's body (``lift_tilt``), bend the links at their wheel axles;
 - wheels: passive (only a small bearing friction) and with high lateral friction, so the
   nonholonomic wheel constraint comes from the contacts, not from code.
 
 A :class:`~sim_bridge.realism.RealismSettings` profile adds the hardware's imperfections, each
 from a model of its own: :class:`~sim_bridge.servo_model.YawServoModel` (goal velocity unit,
 command latency, velocity-loop lag, torque-speed limit) and
-:class:`~sim_bridge.servo_model.PitchServoModel` between the commands and the motors; compliant
-yaw joint units (``SimGeometry.compliant_units``, a torsional spring per unit applied here);
+:class:`~sim_bridge.servo_model.PitchServoModel` between the commands and the motors; the
+paper's body (``SimGeometry.axle_pitch``) with pitch servos of finite position-loop stiffness;
 floor friction and rolling resistance in :class:`PhysicsSettings`.  The ``ideal`` profile (the
 default) leaves every one of them out.
 
@@ -31,11 +32,14 @@ import numpy as np
 import pybullet
 
 from sim_bridge.body_builder import (
+    HINGE_SIDES,
     SimGeometry,
     build_urdf,
     carrier_name,
+    has_hinge,
     hinge_joint_name,
     link_name,
+    rear_name,
     wheel_joint_name,
     wheel_link_name,
 )
@@ -120,8 +124,8 @@ class PybulletPlant(RobotInterface):
         Yaw-joint angles [rad] at the start (default zeros).
     realism : RealismSettings, optional
         The hardware models to compose (default: ``ideal``, none).  Its ``wheel_friction`` and
-        ``wheel_rolling_resistance`` replace those of ``physics`` when non-zero, and a
-        non-zero ``joint_pitch_compliance_rad_per_nm`` makes the yaw joint units compliant.
+        ``wheel_rolling_resistance`` replace those of ``physics`` when non-zero, and
+        ``lift_tilt`` builds the paper's body (``SimGeometry.axle_pitch``).
     """
 
     def __init__(
@@ -146,8 +150,8 @@ class PybulletPlant(RobotInterface):
             )
         self.physics = physics
         geometry = geometry or SimGeometry()
-        if self.realism.joint_pitch_compliance_rad_per_nm > 0.0:
-            geometry = dataclasses.replace(geometry, compliant_units=True)
+        if self.realism.lift_tilt:
+            geometry = dataclasses.replace(geometry, axle_pitch=True)
         self.geometry = geometry
         self.time_step_s = 1.0 / self.physics.rate_hz
         self.step_count = 0
@@ -159,7 +163,6 @@ class PybulletPlant(RobotInterface):
             raise RuntimeError('cannot connect to pybullet')
         self.body = -1
         self.ground = -1
-        self.hinge_joints: list[int] = []
         self.reset(initial_head_pose, initial_joint_angles)
 
     # ------------------------------------------------------------------ world
@@ -232,16 +235,6 @@ class PybulletPlant(RobotInterface):
         self._yaw_target = angles.copy()
         for j in self.pitch_joints:
             pybullet.resetJointState(self.body, j, self.robot.pitch_grounded_rad, 0.0, physicsClientId=c)
-        if self.hinge_joints:
-            # The hinges are driven by torque (the springs): switch their default motors off.
-            pybullet.setJointMotorControlArray(
-                self.body,
-                self.hinge_joints,
-                pybullet.VELOCITY_CONTROL,
-                targetVelocities=[0.0] * self.n,
-                forces=[0.0] * self.n,
-                physicsClientId=c,
-            )
         self._make_servos()
         # Passive wheels: pybullet's default velocity motor, limited to the bearing friction.
         pybullet.setJointMotorControlArray(
@@ -295,10 +288,15 @@ class PybulletPlant(RobotInterface):
         self.wheel_joints = [joints[wheel_joint_name(i, s)] for i in pairs for s in ('left', 'right')]
         self.wheel_links = [links[wheel_link_name(i, s)] for i in pairs for s in ('left', 'right')]
         self.link_indices = [links[link_name(k)] for k in range(1, self.n + 2)]
-        self.carrier_links = [links[carrier_name(i)] for i in pairs]
-        self.hinge_joints = (
-            [joints[hinge_joint_name(i)] for i in pairs] if self.geometry.compliant_units else []
-        )
+        # The bodies a pitch joint moves: the carrier arms, or the rear halves of the paper's body.
+        moved = (lambda i: rear_name(i + 1)) if self.geometry.axle_pitch else carrier_name
+        self.carrier_links = [links[moved(i)] for i in pairs]
+        self.hinge_joints = [
+            joints[hinge_joint_name(i, side)]
+            for i in pairs
+            if has_hinge(self.geometry, i)
+            for side in HINGE_SIDES
+        ]
 
     def step_once(self) -> bool:
         """Run the watchdog and advance the physics by one step.
@@ -477,46 +475,66 @@ class PybulletPlant(RobotInterface):
         self._drive_pitch()
 
     def _drive_pitch(self) -> None:
-        """Send the pitch goals in effect now (after the bus latency); run the unit springs."""
+        """Send the pitch goals in effect now (after the bus latency) to the pitch motors.
+
+        With ``pitch_servo_stiffness_nm_per_rad`` k > 0 the servo is a position loop of finite
+        stiffness: its torque is at most k |goal - angle| (and the torque-speed limit), sent
+        every step; pybullet's motor is a velocity constraint solved with the contacts, so
+        this spring is implicit and stays stable at any k.  A grounded servo then yields when
+        a neighbour bends the body, as the MX-106's P loop does.
+        """
         goal = self.pitch_servo.goal.current(self.time_s)
-        varying = self.realism.torque_speed_limit
-        if self.body >= 0 and (
-            varying or self._pitch_sent is None or not np.array_equal(goal, self._pitch_sent)
-        ):
-            if varying:
-                states = pybullet.getJointStates(self.body, self.pitch_joints, physicsClientId=self.client)
-                torque = self.pitch_servo.torque(np.array([s[1] for s in states]))
-            else:
-                torque = np.full(self.n, self.robot.servo_stall_torque_nm)
-            for j, target, force in zip(self.pitch_joints, goal, torque, strict=True):
-                pybullet.setJointMotorControl2(
-                    self.body,
-                    j,
-                    pybullet.POSITION_CONTROL,
-                    targetPosition=float(target),
-                    force=float(force),
-                    maxVelocity=self.realism.pitch_max_speed_rad_s or self.robot.servo_max_speed_rad_s,
-                    physicsClientId=self.client,
-                )
-            self._pitch_sent = goal.copy()
-        if self.body >= 0 and self.hinge_joints:
-            states = pybullet.getJointStates(self.body, self.hinge_joints, physicsClientId=self.client)
-            bend = np.array([s[0] for s in states])
-            bend_rate = np.array([s[1] for s in states])
-            torque = -bend / self.realism.joint_pitch_compliance_rad_per_nm
-            torque -= self.realism.joint_pitch_damping_nms * bend_rate
-            pybullet.setJointMotorControlArray(
+        stiffness = self.realism.pitch_servo_stiffness_nm_per_rad
+        varying = self.realism.torque_speed_limit or stiffness > 0.0
+        if self.body < 0:
+            return
+        if self.hinge_joints:
+            self._drive_hinges()
+        if not (varying or self._pitch_sent is None or not np.array_equal(goal, self._pitch_sent)):
+            return
+        if varying:
+            states = pybullet.getJointStates(self.body, self.pitch_joints, physicsClientId=self.client)
+            torque = self.pitch_servo.torque(np.array([s[1] for s in states]))
+            if stiffness > 0.0:
+                angle = np.array([s[0] for s in states])
+                torque = np.minimum(torque, stiffness * np.abs(goal - angle))
+        else:
+            torque = np.full(self.n, self.robot.servo_stall_torque_nm)
+        for j, target, force in zip(self.pitch_joints, goal, torque, strict=True):
+            pybullet.setJointMotorControl2(
                 self.body,
-                self.hinge_joints,
-                pybullet.TORQUE_CONTROL,
-                forces=torque.tolist(),
+                j,
+                pybullet.POSITION_CONTROL,
+                targetPosition=float(target),
+                force=float(force),
+                maxVelocity=self.realism.pitch_max_speed_rad_s or self.robot.servo_max_speed_rad_s,
                 physicsClientId=self.client,
             )
+        self._pitch_sent = goal.copy()
+
+    def _drive_hinges(self) -> None:
+        """Hold the yaw joint units' pitch with a position motor of limited torque.
+
+        The motor is a velocity constraint solved with the contacts (implicit: stable at any
+        step), rigid below its torque, which is the hold torque plus the stiffness times the
+        bend: a unit yields above it, and the more it has bent, the harder it pushes back.
+        """
+        states = pybullet.getJointStates(self.body, self.hinge_joints, physicsClientId=self.client)
+        bend = np.abs([s[0] for s in states])
+        torque = self.realism.yaw_unit_pitch_hold_nm + self.realism.yaw_unit_pitch_stiffness_nm_per_rad * bend
+        pybullet.setJointMotorControlArray(
+            self.body,
+            self.hinge_joints,
+            pybullet.POSITION_CONTROL,
+            targetPositions=[0.0] * len(self.hinge_joints),
+            forces=torque.tolist(),
+            physicsClientId=self.client,
+        )
 
     def hinge_angles(self) -> np.ndarray:
-        """Pitch bend [rad] of each compliant yaw joint unit (zeros when rigid)."""
+        """Pitch bend [rad] of the hinges of yaw joint units 2..n, (front, rear) each (``lift_tilt``)."""
         if not self.hinge_joints:
-            return np.zeros(self.n)
+            return np.zeros(0)
         states = pybullet.getJointStates(self.body, self.hinge_joints, physicsClientId=self.client)
         return np.array([s[0] for s in states])
 

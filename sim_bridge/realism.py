@@ -1,15 +1,15 @@
 """Realism profiles of the simulated hardware: which models the plant composes, with what figures.
 
 ``config/realism.yaml`` names the profiles (``ideal``: every model off; ``hardware``: the MX-106
-servos on a 1 Mbit/s bus, a compliant body, optical mocap, a real floor) and gives the source of
+servos on a 1 Mbit/s bus, the paper's bending body, optical mocap, a real floor) and gives the source of
 every figure.  :class:`RealismSettings` is the typed, validated form; the models that use it are
 
 - :class:`sim_bridge.servo_model.YawServoModel` / :class:`~sim_bridge.servo_model.PitchServoModel`:
   velocity quantization, velocity-loop lag, torque-speed limit, command latency;
 - :class:`sim_bridge.servo_model.JointStateChannel`: encoder counts, rate and latency of
   ``joint_states``;
-- :mod:`sim_bridge.body_builder`: compliant yaw joint units (a lifted link tilts and hangs on
-  its neighbours);
+- :mod:`sim_bridge.body_builder`: the paper's body, the pitch joint at the wheel axle (a lift
+  bends the link and tilts it and its neighbours);
 - :class:`sim_bridge.mocap.MocapEmulator`: noise, latency with jitter, dropouts;
 - :class:`sim_bridge.plant.PhysicsSettings`: floor friction and rolling resistance.
 
@@ -50,10 +50,18 @@ class RealismSettings:
         0.0, 'joint_states rate, 0 = the node parameter joint_state_rate_hz [1/s]', 0.0, 1000.0
     )
     joint_state_latency_s: float = _field(0.0, 'age of a joint state when published [s]', 0.0, 0.5)
-    joint_pitch_compliance_rad_per_nm: float = _field(
-        0.0, 'pitch compliance of each yaw joint unit, 0 = rigid [rad/(N m)]', 0.0, 1.0
+    lift_tilt: bool = _field(
+        False, "the paper's body: the pitch joint at the wheel axle bends the link, a lift tilts it"
     )
-    joint_pitch_damping_nms: float = _field(0.05, 'damping of that compliance [N m s/rad]', 0.0, 10.0)
+    yaw_unit_pitch_hold_nm: float = _field(
+        1.0, 'torque up to which a yaw joint unit of the lift_tilt body holds its pitch [N m]', 0.0, 100.0
+    )
+    yaw_unit_pitch_stiffness_nm_per_rad: float = _field(
+        0.0, 'the hold torque grows by this per radian of bend (a spring on top) [N m/rad]', 0.0, 1000.0
+    )
+    pitch_servo_stiffness_nm_per_rad: float = _field(
+        0.0, 'pitch servo position-loop stiffness, 0 = rigid up to the torque limit [N m/rad]', 0.0, 1000.0
+    )
     pitch_max_speed_rad_s: float = _field(
         0.0, 'pitch servo speed while lifting, 0 = robot.yaml servo_max_speed_rad_s [rad/s]', 0.0, 50.0
     )

@@ -7,6 +7,7 @@ import pybullet
 import pytest
 from test_sim_plant import make_plant  # noqa: F401 (fixture)
 
+from sim_bridge.body_builder import SimGeometry, build_urdf
 from sim_bridge.mocap import MocapEmulator, MocapSettings
 from sim_bridge.realism import (
     RealismSettings,
@@ -209,9 +210,9 @@ def test_command_to_motion_latency_and_quantized_rate_in_the_simulation(plant_wi
 
 def test_a_lift_takes_time_tilts_the_links_and_loads_the_neighbours(plant_with):
     results = {}
-    # The compliant units, measured with the figure the profile keeps off (see realism.yaml).
-    compliant = HARDWARE.with_overrides({'joint_pitch_compliance_rad_per_nm': 0.02})
-    for name, realism in (('ideal', None), ('hardware', compliant)):
+    # The paper's body, off in the profile (see realism.yaml), with the MX-106's P loop.
+    bent = HARDWARE.with_overrides({'lift_tilt': True, 'pitch_servo_stiffness_nm_per_rad': 36.8})
+    for name, realism in (('ideal', None), ('hardware', bent)):
         plant = plant_with(realism)
         plant.command_yaw_velocities(np.zeros(N), plant.time_s)
         plant.step(0.5)
@@ -220,27 +221,56 @@ def test_a_lift_takes_time_tilts_the_links_and_loads_the_neighbours(plant_with):
         lifted = [False] * N
         lifted[3] = True  # wheel pair 4, on link 5
         plant.command_pitch_positions(ROBOT.pitch_commands(lifted), plant.time_s)
-        off, tilt = None, 0.0
-        for step in range(1, 121):
+        off, tilt, heights = None, np.zeros(N + 1), []
+        for step in range(1, 481):  # the lift, then 1.5 s held
             plant.command_yaw_velocities(np.zeros(N), plant.time_s)
             plant.step_once()
-            tilt = max(tilt, float(np.abs(plant.link_poses()[3:6, 4] - tilt0[3:6]).max()))
+            tilt = np.maximum(tilt, np.abs(plant.link_poses()[:, 4] - tilt0))
             if off is None and not plant.contacts()[3]:
                 off = step * STEP
+            if step > 120:
+                heights.append(plant.link_poses()[4, 2])
         load1 = _pair_loads(plant)
-        results[name] = (off, tilt, load1[[2, 4]].sum() - load0[[2, 4]].sum())
+        results[name] = {
+            'off_s': off,
+            'tilt_rad': tilt[4],  # link 5, the front half of the bent link
+            'neighbour_tilt_rad': max(tilt[3], tilt[5]),
+            'extra_load_n': load1[[2, 4]].sum() - load0[[2, 4]].sum(),
+            'load_moved_n': abs(np.delete(load1 - load0, 3)).sum(),
+            'down': plant.contacts().copy(),
+            'jitter_m': float(np.std(heights)),
+            'other_bodies': plant.non_wheel_contacts(),
+        }
     report(
         'lift of pair 4: '
         + '; '.join(
-            f'{k}: off the ground after {1e3 * v[0]:.0f} ms, links 4-6 tilt {1e3 * v[1]:.2f} mrad, '
-            f'pairs 3+5 carry {v[2]:+.2f} N more'
+            f'{k}: off the ground after {1e3 * v["off_s"]:.0f} ms, link 5 tilts {v["tilt_rad"]:.3f} rad, '
+            f'links 4 and 6 {1e3 * v["neighbour_tilt_rad"]:.2f} mrad, pairs 3+5 carry '
+            f'{v["extra_load_n"]:+.2f} N more ({v["load_moved_n"]:.2f} N moved in all), '
+            f'axle height jitter {1e6 * v["jitter_m"]:.1f} um'
             for k, v in results.items()
         )
     )
-    assert results['ideal'][1] < 0.05e-3  # rigid joints: the links do not tilt
-    assert results['hardware'][1] > 5 * results['ideal'][1] + 0.2e-3  # compliant units tilt
-    assert results['hardware'][0] > results['ideal'][0]  # the bus latency delays the lift
-    assert results['hardware'][2] > 1.0  # the neighbours take over the lifted pair's load
+    ideal, hw = results['ideal'], results['hardware']
+    assert ideal['tilt_rad'] < 0.05e-3  # the carrier arm: the links do not tilt
+    assert 0.12 < hw['tilt_rad'] < 0.2  # the paper's body bends: about 0.17 rad
+    assert hw['off_s'] > ideal['off_s']  # the bus latency and the profile speed delay the lift
+    # The neighbours feel it: they tilt, and the bent link's hinge torques move load further
+    # out (pairs 3 and 5 carry less, 2 and 6 more), where the rigid body loads pairs 3 and 5.
+    assert ideal['neighbour_tilt_rad'] < 0.05e-3 and hw['neighbour_tilt_rad'] > 2e-3
+    assert ideal['extra_load_n'] > 1.0 and hw['load_moved_n'] > ideal['load_moved_n'] + 1.0
+    for v in results.values():  # only the lifted pair leaves the ground, and it stays still
+        assert v['down'].tolist() == [k != 3 for k in range(N)]
+        assert v['jitter_m'] < 0.1e-3 and not v['other_bodies']
+
+
+def test_the_ideal_body_has_no_pitch_hinges_and_the_hardware_body_bends_at_the_axles():
+    ideal = build_urdf(ROBOT)
+    assert 'rear' not in ideal and 'hinge' not in ideal and ideal.count('carrier_') > 0
+    bent = build_urdf(ROBOT, SimGeometry(axle_pitch=True))
+    assert 'carrier_' not in bent
+    assert bent.count('pitch_hinge') == 2 * (N - 1)  # yaw joints 2..n, front and rear
+    assert bent.count('_rear"/>') >= N  # every wheeled link in two halves
 
 
 def _pair_loads(plant):
