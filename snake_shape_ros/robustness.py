@@ -12,20 +12,23 @@ simulator's ground truth), in a worker process with a ROS domain of its own (``K
 Conditions (realism profiles of ``config/realism.yaml``):
 
 - ``ideal``: every model off (the demo's default);
-- ``hardware``: the MX-106 servos on a 1 Mbit/s bus, a compliant body, optical mocap, a real
-  floor;
+- ``hardware``: the MX-106 servos on a 1 Mbit/s bus, optical mocap, a real floor;
 - ``x2_<factor>``: ``hardware`` with one group of ``factors`` doubled (quantization, velocity
-  loop, latency, lift compliance, mocap, rolling resistance);
+  loop, latency, lift speed, mocap, rolling resistance);
 - ``low_friction``: ``hardware`` on a floor with friction 0.5;
 - ``real_time``: ``hardware`` with the bridge paced by the wall clock instead of lockstep.
 
-Pairs: ``fig5`` (the paper's Fig. 5 goal) and ``sec5_k``, trial k of the Section V benchmark
-(:func:`snake_shape_ros.benchmark.draw_shapes`, seed 0: uniform in +-phi_limit, no self-collision);
-``short`` is a small change for the ``--quick`` CI subset.
+- ``lift_tilt``: ``hardware`` with the paper's bending body (off in the profile).
 
-The default plan: every condition on ``fig5``, and ``ideal``, ``hardware`` and ``low_friction``
-on every ``sec5_k`` pair (25 runs, about 3500 s of sim time; lockstep runs at about 3x real time
-alone on an idle core).  ``--full`` runs every condition on every pair (60 runs).  ``--quick``:
+Pairs: ``fig5`` (the paper's Fig. 5 goal); ``sec5_k``, trial k of the Section V benchmark
+(:func:`snake_shape_ros.benchmark.draw_shapes`, seed 0: uniform in +-phi_limit, no self-collision);
+``sec5f_k``, the same draw with each joint's change capped at 0.3 rad (fast); ``short``, a small
+change (the ``--quick`` CI subset and the doubled conditions).
+
+The default plan (16 runs, about 1100 s of sim time): ``ideal``, ``hardware`` and ``real_time``
+on ``fig5``; every ``x2_*``, ``low_friction`` and ``lift_tilt`` on ``short``; ``hardware`` on
+every ``sec5f_k``.
+``--full`` runs every condition on ``fig5`` and every ``sec5_k`` (72 runs, hours).  ``--quick``:
 ``ideal`` and ``hardware`` on ``short`` (the CI subset).  ``--pairs`` / ``--conditions`` run the
 product of the ones named.
 
@@ -55,7 +58,12 @@ from snake_shape_ros import cli, params
 FIG5 = 'fig5'
 SHORT_PAIR = ([0.4, -0.4, 0.4, -0.4, 0.4, -0.4, 0.4, -0.4], [0.3, -0.3, 0.3, -0.3, 0.3, -0.3, 0.3, -0.3])
 SECTION5_TRIALS = (0, 1, 2, 3, 4)
+# The default plan's Section V pairs (``sec5f_k``): trial k's draw with each joint's change
+# capped at this [rad], so that a run takes 51-117 s of sim time instead of 87-225 s.
+FAST_CHANGE_RAD = 0.3
 LOW_FRICTION = 0.5
+# The paper's body (realism.yaml lift_tilt, off in hardware) with the MX-106's P loop.
+LIFT_TILT = {'lift_tilt': True, 'pitch_servo_stiffness_nm_per_rad': 36.8}
 # The issue's targets for the ideal and hardware conditions.
 TARGET_HEAD_M = 0.02
 TARGET_YAW_RAD = 0.05
@@ -77,6 +85,10 @@ def shape_pairs(robot) -> dict:
     for k in SECTION5_TRIALS:
         initial, target = draw_shapes(0, k, robot)
         pairs[f'sec5_{k}'] = (np.round(initial, 4).tolist(), np.round(target, 4).tolist())
+    for k in SECTION5_TRIALS:
+        initial, target = draw_shapes(0, k, robot)
+        near = initial + np.clip(target - initial, -FAST_CHANGE_RAD, FAST_CHANGE_RAD)
+        pairs[f'sec5f_{k}'] = (np.round(initial, 4).tolist(), np.round(near, 4).tolist())
     return pairs
 
 
@@ -103,18 +115,38 @@ def conditions(realism_path=None) -> dict:
         'doubled': True,
     }
     out['real_time'] = {'realism': 'hardware', 'overrides': {}, 'lockstep': False, 'doubled': False}
+    # Beyond the profile like a doubled factor: it may fail, but must end with a clear code.
+    out['lift_tilt'] = {
+        'realism': 'hardware',
+        'overrides': dict(LIFT_TILT),
+        'lockstep': True,
+        'doubled': True,
+    }
     return out
 
 
+def conditions_doubled(name: str) -> bool:
+    """Return True for the conditions beyond the profile (they only have to end with a clear code)."""
+    return name.startswith('x2_') or name in ('low_friction', 'lift_tilt')
+
+
 def plan(kind: str, condition_names, pair_names) -> list[tuple[str, str]]:
-    """Return the (condition, pair) runs of ``kind`` ('default', 'full', 'quick')."""
+    """Return the (condition, pair) runs of ``kind`` ('default', 'full', 'quick').
+
+    The default plan is cut to the 15 min of issue 11 (measured in the README): Fig. 5 under
+    the conditions with targets, the ``short`` pair under every doubled condition (and
+    ``lift_tilt``), and the fast Section V pairs under ``hardware``.
+    """
     if kind == 'quick':
         return [(c, 'short') for c in ('ideal', 'hardware')]
-    sec5 = [p for p in pair_names if p.startswith('sec5_')]
     if kind == 'full':
+        sec5 = [p for p in pair_names if p.startswith('sec5_')]
         return [(c, p) for c in condition_names for p in [FIG5, *sec5]]
-    runs = [(c, FIG5) for c in condition_names]
-    runs += [(c, p) for c in ('ideal', 'hardware', 'low_friction') for p in sec5]
+    targeted = [c for c in ('ideal', 'hardware', 'real_time') if c in condition_names]
+    doubled = [c for c in condition_names if conditions_doubled(c)]
+    runs = [(c, FIG5) for c in targeted]
+    runs += [(c, 'short') for c in doubled]
+    runs += [('hardware', p) for p in pair_names if p.startswith('sec5f_')]
     return runs
 
 

@@ -27,6 +27,10 @@ def test_the_conditions_cover_the_issue_and_double_one_factor_each():
 def test_the_pairs_are_fig5_and_section_v_draws():
     pairs = robustness.shape_pairs(ROBOT)
     assert len([p for p in pairs if p.startswith('sec5_')]) >= 5
+    for k in robustness.SECTION5_TRIALS:  # the fast pair: the same draw, the change capped
+        full, fast = np.array(pairs[f'sec5_{k}']), np.array(pairs[f'sec5f_{k}'])
+        np.testing.assert_array_equal(full[0], fast[0])
+        assert np.abs(fast[1] - fast[0]).max() <= robustness.FAST_CHANGE_RAD + 1e-4
     for initial, target in pairs.values():
         assert len(initial) == len(target) == ROBOT.n_joints
         assert (
@@ -34,14 +38,16 @@ def test_the_pairs_are_fig5_and_section_v_draws():
         )
 
 
-def test_the_default_plan_runs_every_condition_on_fig5_and_the_pairs_under_hardware():
+def test_the_default_plan_covers_every_condition_and_pair_kind_once():
     conditions = list(robustness.conditions())
     pairs = list(robustness.shape_pairs(ROBOT))
     runs = robustness.plan('default', conditions, pairs)
-    assert {c for c, p in runs if p == robustness.FIG5} == set(conditions)
-    assert {p for c, p in runs if c == 'hardware'} == {robustness.FIG5} | {
-        p for p in pairs if p.startswith('sec5_')
-    }
+    assert {c for c, p in runs if p == robustness.FIG5} == {'ideal', 'hardware', 'real_time'}
+    doubled = {c for c in conditions if c.startswith('x2_')} | {'low_friction', 'lift_tilt'}
+    assert {c for c, p in runs if p == 'short'} == doubled
+    assert all(robustness.conditions()[c]['doubled'] for c in doubled)
+    fast = {p for p in pairs if p.startswith('sec5f_')}
+    assert len(fast) >= 5 and {p for c, p in runs if c == 'hardware'} == {robustness.FIG5} | fast
     full = robustness.plan('full', conditions, pairs)
     assert len(full) == len(conditions) * (1 + len([p for p in pairs if p.startswith('sec5_')]))
 
