@@ -12,6 +12,7 @@ sim_bridge:
     lockstep_wait_s: 2.0           # wall time to wait for a yaw command before advancing anyway
     lockstep_clock_delay_s: 0.005  # wall time between a chunk's last states and its /clock
     real_time_factor: 1.0          # real-time mode: sim seconds per wall second
+    real_time_max_lag_s: 0.02      # real-time mode: further behind the wall clock re-times (no catch-up burst)
     command_timeout_s: 0.5         # yaw command watchdog [s of sim time]
     joint_state_rate_hz: 100.0     # joint_states rate in sim time
     wheel_friction: 1.5            # lateral friction of the wheels (ground 1.0; Bullet multiplies)

@@ -69,6 +69,13 @@ PARAMETERS = {
         True,
     ),
     'real_time_factor': (1.0, 'sim seconds per wall second in real-time mode [-]', 0.01, 100.0, True),
+    'real_time_max_lag_s': (
+        0.02,
+        'real time: physics further behind the wall clock than this re-times instead of catching up [s]',
+        0.001,
+        10.0,
+        True,
+    ),
     'command_timeout_s': (0.5, 'yaw command watchdog, sim time [s]', 0.01, 10.0, True),
     'joint_state_rate_hz': (100.0, 'joint_states rate in sim time [1/s]', 1.0, 1000.0, True),
     'wheel_friction': (1.5, 'lateral friction coefficient of the wheels (ground: 1.0) [-]', 0.1, 10.0, True),
@@ -202,7 +209,14 @@ class SimBridgeNode(Node):
         self._yaw_arrived = False
         self._reset_request = None
         self._stop = False
-        self.stats = {'rejected': 0, 'lockstep_timeouts': 0, 'chunks': 0, 'rtf': 0.0, 'contacts': ''}
+        self.stats = {
+            'rejected': 0,
+            'lockstep_timeouts': 0,
+            'retimings': 0,
+            'chunks': 0,
+            'rtf': 0.0,
+            'contacts': '',
+        }
         self._thread = threading.Thread(target=self._run, name='sim_bridge_physics', daemon=True)
         self._thread.start()
         mode = 'lockstep' if self.lockstep else f'real time x{p["real_time_factor"]:g}'
@@ -443,24 +457,34 @@ class SimBridgeNode(Node):
 
     def _run_real_time(self) -> None:
         factor = self.get_parameter('real_time_factor').value
+        max_lag_steps = self.get_parameter('real_time_max_lag_s').value * self.rate_hz
         dt = 1.0 / self.rate_hz
         self._publish_initial()
         wall0, step0 = time.monotonic(), self.plant.step_count
         while True:
+            target = step0 + math.floor((time.monotonic() - wall0) * factor * self.rate_hz)
+            if target - self.plant.step_count > max_lag_steps:
+                # A starved physics thread must not run a burst of catch-up steps: sim time
+                # would race past the controller's commands.  It runs slower than the wall
+                # clock instead, as a robot on a slow clock would.
+                self.stats['retimings'] += 1
+                self.get_logger().warning(
+                    'physics behind the wall clock by more than real_time_max_lag_s: re-timing',
+                    throttle_duration_sec=5.0,
+                )
+                wall0, step0 = time.monotonic(), self.plant.step_count
+                target = step0 + 1
+            while self.plant.step_count < target and not self._stop:
+                # Commands take effect at the step at which they arrive, as on the robot.
+                with self._cond:
+                    commands = self._take_commands()
+                self._apply(*commands)
+                self._step_and_publish(publish_clock_with_states=True)
             with self._cond:
                 if self._stop:
                     return
                 commands = self._take_commands()
             self._apply(*commands)
-            target = step0 + math.floor((time.monotonic() - wall0) * factor * self.rate_hz)
-            if target - self.plant.step_count > 0.25 * self.rate_hz:
-                self.get_logger().warning(
-                    'physics behind the wall clock by > 0.25 s: re-timing', throttle_duration_sec=5.0
-                )
-                wall0, step0 = time.monotonic(), self.plant.step_count
-                target = step0 + 1
-            while self.plant.step_count < target and not self._stop:
-                self._step_and_publish(publish_clock_with_states=True)
             elapsed = time.monotonic() - wall0
             if elapsed > 1.0:
                 self.stats['rtf'] = (self.plant.step_count - step0) / self.rate_hz / elapsed
@@ -509,6 +533,7 @@ class SimBridgeNode(Node):
             KeyValue(key='wheel_contacts', value=stats['contacts']),
             KeyValue(key='refused_commands', value=str(stats['rejected'])),
             KeyValue(key='lockstep_timeouts', value=str(stats['lockstep_timeouts'])),
+            KeyValue(key='real_time_retimings', value=str(stats['retimings'])),
             KeyValue(key='realism', value=self.get_parameter('realism').value),
         ]
         msg = DiagnosticArray(status=[status])
