@@ -50,7 +50,7 @@ profiles:
     # test_a_lift_takes_time_tilts_the_links_and_loads_the_neighbours).  Off because the
     # method's mode tables do not fit that body: a bend at pair 1 tips the wheel-less head
     # onto the floor, and three adjacent bent links let the units between them sag onto it
-    # (Fig. 5 in lockstep with it on: DEADLOCK, head 69.5 mm off; see the README).
+    # (Fig. 5 in lockstep with it on: DEADLOCK, head 79.6 mm off; see the README).
     lift_tilt: false
     # The pitch servos' position loop (MX-106 2.0 e-manual, Position P Gain addr 84, default
     # 800; KPP = 800 / 128 per position count into PWM, 885 = 100 % = the stall torque; I and
