@@ -23,6 +23,7 @@ controller:
       k0_rad: 0.7853981633974483   # pi/4, activation margin of k_t (28)
       k_eta: 2.0                   # k'_eta of (16)
       null_space_rate_limit_rad_s: 1.0   # |u_ker| bound near singular shapes (not in the paper)
+      input_step_limit_rad_s2: 2.0   # |u_k - u_k-1| <= 2 rad/s^2 x 0.02 s by a common scale of u (not in the paper)
       k_gains: [4.0, 4.0, 4.0, 2.0]   # K'_sigma = diag(x0, y0, theta0, SCP); Table I diag(1, 1, 0.5, 2)
       u_limit_rad_s: 0.7853981633974483   # pi/4
       eps_p_rad: 0.005             # convergence test (18); not in the paper
@@ -65,6 +66,7 @@ controller:
       k0_rad: 0.7853981633974483
       k_eta: 1.0
       null_space_rate_limit_rad_s: 0.0   # off: in pybullet at 0.2 s it made the final shape worse
+      input_step_limit_rad_s2: 0.0
       k_gains: [1.0, 1.0, 0.5, 0.5]
       u_limit_rad_s: 0.7853981633974483
       eps_p_rad: 0.005
@@ -110,6 +112,7 @@ controller:
       k0_rad: 0.7853981633974483
       k_eta: 2.0
       null_space_rate_limit_rad_s: 0.0
+      input_step_limit_rad_s2: 0.0
       k_gains: [1.0, 1.0, 0.5, 2.0]
       u_limit_rad_s: 0.7853981633974483
       eps_p_rad: 0.005

@@ -237,6 +237,13 @@ class ShapeControlParams:
     null_space_rate_limit_rad_s: float = _field(
         1.0, 'bound of |u_ker| at the peak of k_eta (16), 0 = none (not in the paper) [rad/s]', 0.0, 10.0
     )
+    input_step_limit_rad_s2: float = _field(
+        0.0,
+        'bound of the change of u per sample over the sampling time, by one common scale of u '
+        '(keeps (1)); 0 = none (not in the paper) [rad/s^2]',
+        0.0,
+        1e3,
+    )
     k_gains: list = _field([1.0, 1.0, 0.5, 2.0], "K'_sigma diagonal (x0, y0, theta0, SCP) [1/s]", 0.0, 100.0)
     u_limit_rad_s: float = _field(math.pi / 4, 'u_limit, joint rate limit (30) [rad/s]', 0.01, 10.0)
     eps_p_rad: float = _field(0.005, 'epsilon_p, SCP convergence threshold (18) [rad]', 1e-5, 0.5)

@@ -42,6 +42,7 @@ def test_paper_profile_has_none_of_the_additions():
     assert not g.hold_compensation
     assert g.head_deadband_m == 0.0 and g.head_deadband_rad == 0.0
     assert g.null_space_rate_limit_rad_s == 0.0
+    assert g.input_step_limit_rad_s2 == 0.0
     assert g.max_reliefs_per_phase == 0
     assert g.max_sweeps == 1
     assert not g.cam_waits_for_input_limit
@@ -54,6 +55,7 @@ SIMULATION_CHANGES = {
     'a_scp',
     'k_gains',
     'null_space_rate_limit_rad_s',
+    'input_step_limit_rad_s2',
     'hold_compensation',
     'max_reliefs_per_phase',
     'cam_waits_for_input_limit',

@@ -39,6 +39,18 @@ Beyond the paper (which names deadlock avoidance as future work):
   ``gains.infeasible_policy`` decides: ``least_violating`` applies the candidate with the
   smallest violation (as the paper's selection would), ``hold`` applies zero input with every
   wheel down until the selection of a later switching time finds a feasible candidate.
+- **A bound on the input's step** (``input_step_limit_rad_s2``, a): the applied input is
+  ``k_a u`` with one common factor ``k_a`` in [0, 1], which keeps (1) as ``k_u`` of (30) does
+  (the head rate scales with it) and slows the cam with it, so that no joint rate changes by
+  more than ``a dt`` in one sample (:func:`~snake_shape_ros.core.joint_input.input_step_scale`).
+  A scale cannot follow u round a sharp turn at speed, so the step looks ahead: it evaluates
+  the same input at the states that the present u reaches over the next
+  ``LOOKAHEAD_SAMPLES`` samples (one batch, the cam run on), and slows down in time for the
+  turns and brakes it finds (a turn per sample grows with the square of the speed).  A new
+  SCP's cam starts from rest, so a phase shift, the goal's end and a relief phase wait while
+  ``max |u| > a dt`` (the rear joints may still follow the old SCP's feedback several times
+  faster than the SCP): a shift or the end waits for the next switching time; a due relief
+  phase brakes the body to rest and is pushed at the next switching time.  Not in the paper.
 - Progress is watched: with no phase shift and no new best SCP error for
   ``deadlock_timeout_s`` the goal ends DEADLOCK, and ``time_limit_s`` ends it TIMEOUT.
 """
@@ -53,7 +65,7 @@ import numpy as np
 
 from snake_shape_ros.core import geometry, modes
 from snake_shape_ros.core.cam import CamCurve, cam_speed
-from snake_shape_ros.core.joint_input import JointInput, null_space_gain
+from snake_shape_ros.core.joint_input import JointInput, input_step_scale, null_space_gain
 from snake_shape_ros.core.model import SnakeModel
 from snake_shape_ros.core.selection import Selection, make_selector
 from snake_shape_ros.core.status import GoalError, ResultCode
@@ -110,6 +122,12 @@ def check_shape(robot, model: SnakeModel, phi, what: str) -> np.ndarray:
             f'(< {robot.self_collision_distance_m:.3f} m)',
         )
     return phi
+
+
+# The step bound (input_step_limit_rad_s2): samples ahead over which it looks for a turn of u,
+# and the share of the bound a turn may take (the rest is for slowing down).
+LOOKAHEAD_SAMPLES = 15
+TURN_SHARE = 0.6
 
 
 @dataclass
@@ -209,6 +227,8 @@ class _Goal:
     message: str = ''
     mode_feasible: bool = True
     holding: bool = False
+    # A relief phase is due but u is still moving: brake to rest, push it at the next t_k.
+    braking: bool = False
     infeasible_selections: int = 0
     relief_phases: int = 0
     # With a selection worker: the selection started one sample before the next switching
@@ -386,6 +406,7 @@ class ShapeController:
             goal.period = period
             if self._convergence_test(t_s, phi):
                 return self._finish(ResultCode.SUCCESS, 'target shape reached', t_s, w, phi)
+            goal.braking = False
             self._recover_from_stall(t_s, phi)
             goal.scp_at_switch = float(phi[self.scp - 1])
             selection = self._switch_mode(w, phi)
@@ -427,14 +448,57 @@ class ShapeController:
         terms = self.inputs[self.scp](
             w_eval[None], phi_eval[None], goal.lifted[None], goal.w_d, float(scp_ref), float(scp_rate), k_eta
         )
-        goal.last_u = terms.u[0]
-        goal.last_head_rate = terms.head_rate[0]
-        goal.cam.advance(g.sampling_time_s if dt == 0.0 else dt, float(cam_speed(terms, g)[0]))
+        u, head_rate = terms.u[0], terms.head_rate[0]
+        scale = 1.0
+        if g.input_step_limit_rad_s2 > 0.0:
+            last = goal.last_u if goal.last_u is not None else np.zeros(self.n)
+            max_step = g.input_step_limit_rad_s2 * g.sampling_time_s
+            cap = 0.0 if goal.braking else self._speed_cap(goal, w_eval, phi_eval, terms, k_eta, max_step)
+            scale = input_step_scale(u, last, max_step, cap)
+            u, head_rate = scale * u, scale * head_rate
+        goal.last_u = u
+        goal.last_head_rate = head_rate
+        goal.cam.advance(g.sampling_time_s if dt == 0.0 else dt, scale * float(cam_speed(terms, g)[0]))
         if self.selection_worker is not None:
-            self._select_ahead(elapsed, w, phi, terms.u[0], terms.head_rate[0])
-        out = self._output(w, phi, terms.u[0], elapsed)
+            self._select_ahead(elapsed, w, phi, u, head_rate)
+        out = self._output(w, phi, u, elapsed)
         out.selection = selection
         return out
+
+    def _speed_cap(self, goal, w, phi, terms, k_eta, max_step) -> float:
+        """Return the common scale of u that lets u take the turns ahead within ``max_step``.
+
+        The input at the states that the present u reaches over the next ``LOOKAHEAD_SAMPLES``
+        samples (one batch of the same kernel, the cam run on, ``k_eta`` held) shows how fast u
+        turns and brakes along the path.  At a common scale ``k`` a turn per sample scales
+        with ``k^2`` (the path is run ``k`` times faster, and u is ``k`` times smaller), so
+        sample i ahead wants
+        ``k_i = sqrt(TURN_SHARE max_step / turn_i)``; slowing down takes at most
+        ``(1 - TURN_SHARE) max_step`` per sample, so the scale now may exceed ``k_i`` by what
+        i - 1 samples of slowing remove.
+        """
+        g = self.gains
+        dt = g.sampling_time_s
+        u = terms.u[0]
+        ahead = np.arange(1, LOOKAHEAD_SAMPLES + 1, dtype=float)[:, None]
+        cam = goal.cam
+        progress = cam.progress + ahead[:, 0] * dt * float(cam_speed(terms, g)[0]) / cam.duration
+        scp_ref, scp_rate = cam.reference(progress)
+        path = self.inputs[self.scp](
+            w[None] + ahead * dt * terms.head_rate[0][None],
+            phi[None] + ahead * dt * u[None],
+            goal.lifted[None],
+            goal.w_d,
+            scp_ref,
+            scp_rate,
+            k_eta,
+        ).u
+        turns = np.abs(np.diff(np.vstack([u[None], path]), axis=0)).max(axis=1)
+        with np.errstate(divide='ignore'):
+            wanted = np.sqrt(TURN_SHARE * max_step / turns)
+        size = max(float(np.abs(u).max()), 1e-9)
+        slowing = (1.0 - TURN_SHARE) * max_step / size * np.arange(LOOKAHEAD_SAMPLES)
+        return float(min(1.0, (wanted + slowing).min()))
 
     # ------------------------------------------------------------------ mode selection
     def _submit_selection(self, w, phi, cam) -> _PendingSelection:
@@ -508,7 +572,10 @@ class ShapeController:
     def _convergence_test(self, t_s: float, phi) -> bool:
         """(18) at a switching time; shifts the phase, returns True when the last one converged."""
         goal = self._goal
-        while self._cam_settled() and abs(phi[self.scp - 1] - goal.scp_target) < self.gains.eps_p_rad:
+        g = self.gains
+        if self._input_too_fast_to_drop():
+            return False
+        while self._cam_settled() and abs(phi[self.scp - 1] - goal.scp_target) < g.eps_p_rad:
             if goal.reliefs:
                 goal.reliefs.pop()
                 scp = self.scp
@@ -527,6 +594,20 @@ class ShapeController:
                 scp, desired = goal.phase, float(goal.target[goal.phase - 1])
             self._enter(scp, desired, phi, t_s)
         return False
+
+    def _input_too_fast_to_drop(self) -> bool:
+        """Tell whether a new SCP (its cam starts at rest) would make u step beyond its bound.
+
+        At a phase shift, the end of the goal or a relief phase the input restarts from the
+        new SCP's cam, at zero rate, while the rear joints may still follow the old SCP's
+        feedback several times faster than it moves (``input_step_limit_rad_s2``; never with
+        the bound off).
+        """
+        g = self.gains
+        last = self._goal.last_u
+        if g.input_step_limit_rad_s2 <= 0.0 or last is None:
+            return False
+        return float(np.abs(last).max()) > g.input_step_limit_rad_s2 * g.sampling_time_s
 
     def _cam_settled(self) -> bool:
         """Return True once the cam has ended or its tail moves slower than (18) lets the feedback move.
@@ -561,6 +642,9 @@ class ShapeController:
         margins = self.robot.phi_limit_rad - np.abs(phi[rear])
         blocking = int(rear[np.argmin(margins)])
         if margins.min() >= g.relief_margin_rad:
+            return
+        if self._input_too_fast_to_drop():
+            goal.braking = True
             return
         bound = self.robot.phi_limit_rad - g.k0_rad
         swing = phi[blocking] - math.copysign(g.relief_swing_rad, phi[blocking])

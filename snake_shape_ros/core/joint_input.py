@@ -25,6 +25,15 @@ Beyond the paper, ``null_space_rate_limit_rad_s`` bounds the null-space motion:
 sample after a switch would saturate ``u`` (30) and make it jump.  The direction of ``P eta`` is
 kept, and ``u_ker`` stays zero at the switching times.  0 turns the bound off.
 
+Beyond the paper, ``input_step_limit_rad_s2`` (a) bounds how far u moves from one sample to
+the next: the controller applies ``k_a u`` with a ``k_a`` in [0, 1] such that
+``max_j |k_a u_j - u_prev_j| <= a dt`` (:func:`input_step_scale`; the controller's look-ahead
+chooses it within that range, see ``core/controller.py``).  Like ``k_u`` of (30), one common
+factor keeps ``u`` in the solution set of (1) (the head rate scales with it), and the cam waits
+with it.  Without it, the body whips where ``u_t`` turns fast: near a switching time the rear
+joints' rates changed by up to 0.066 rad/s per 0.02 s sample (3.3 rad/s^2) while (30)
+saturated (benchmark trial 472).
+
 The controller calls this with a batch of one; the mode selection with one state per candidate.
 :func:`joint_input_batch` is the kernel (numba) that both run.  It releases the GIL, so that a
 selection in a worker thread (the controller node) does not hold back the control loop.
@@ -281,6 +290,52 @@ def joint_input_batch(
             u[s, j] *= k_u
         for p in range(3):
             head_rate[s, p] *= k_u
+
+
+def input_step_scale(u, u_prev, max_step: float, cap: float = 1.0) -> float:
+    """Return the common factor ``k_a`` of ``u`` that bounds the step from the last input.
+
+    Parameters
+    ----------
+    u : array_like, shape (n,)
+        The input (29)-(30) of this sample [rad/s].
+    u_prev : array_like, shape (n,)
+        The input applied over the last sample [rad/s].
+    max_step : float
+        Largest change of any joint rate allowed in one sample, ``a dt`` [rad/s].
+    cap : float
+        Wanted upper bound of the factor (a slow-down ahead), taken as far as the step allows.
+
+    Returns
+    -------
+    float
+        The ``k`` nearest ``cap`` in [0, 1] with ``max_j |k u_j - u_prev_j| <= max_step``; when
+        no such ``k`` exists (``u`` turned away from ``u_prev``), the ``k`` in [0, 1] whose step is the
+        smallest (the largest such ``k`` on a tie).
+    """
+    u = np.asarray(u, dtype=float)
+    p = np.asarray(u_prev, dtype=float)
+    moving = np.abs(u) > 1e-12
+    if np.all(np.abs(p[~moving]) <= max_step):
+        # Each moving joint allows k in [(p - step) / u, (p + step) / u] (ordered).
+        ends = np.stack([(p[moving] - max_step) / u[moving], (p[moving] + max_step) / u[moving]])
+        low = max(0.0, float(ends.min(axis=0).max(initial=-math.inf)))
+        high = min(1.0, float(ends.max(axis=0).min(initial=math.inf)))
+        if low <= high:
+            return min(max(cap, low), high)
+    # max_j |k u_j - p_j| is convex and piecewise linear in k: its minimum over [0, 1] lies at
+    # an end or where two of the lines k u_i - p_i and +-(k u_j - p_j) cross.
+    du = u[:, None] - u[None, :]
+    su = u[:, None] + u[None, :]
+    dp = p[:, None] - p[None, :]
+    sp = p[:, None] + p[None, :]
+    with np.errstate(divide='ignore', invalid='ignore'):
+        crossings = np.concatenate([(dp / du).ravel(), (sp / su).ravel()])
+    ks = np.concatenate([[0.0, 1.0], crossings[np.isfinite(crossings)]])
+    ks = np.unique(np.clip(ks, 0.0, 1.0))
+    steps = np.abs(ks[:, None] * u[None, :] - p[None, :]).max(axis=1)
+    best = np.flatnonzero(steps <= steps.min() + 1e-12)
+    return float(ks[best[-1]])
 
 
 def _per_state(value, count: int) -> np.ndarray:
