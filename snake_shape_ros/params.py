@@ -237,6 +237,16 @@ class ShapeControlParams:
     null_space_rate_limit_rad_s: float = _field(
         1.0, 'bound of |u_ker| at the peak of k_eta (16), 0 = none (not in the paper) [rad/s]', 0.0, 10.0
     )
+    collision_brake_m: float = _field(
+        0.0,
+        'self-collision brake: the distance d_s that the pairs the phase moves keep, '
+        'd_dot >= -rate (d - d_s) on the tracking input; 0 = off (not in the paper) [m]',
+        0.0,
+        2.0,
+    )
+    collision_brake_rate: float = _field(
+        2.0, 'self-collision brake: approach rate gain, d_dot >= -rate (d - d_s) [1/s]', 0.01, 100.0
+    )
     k_gains: list = _field([1.0, 1.0, 0.5, 2.0], "K'_sigma diagonal (x0, y0, theta0, SCP) [1/s]", 0.0, 100.0)
     u_limit_rad_s: float = _field(math.pi / 4, 'u_limit, joint rate limit (30) [rad/s]', 0.01, 10.0)
     eps_p_rad: float = _field(0.005, 'epsilon_p, SCP convergence threshold (18) [rad]', 1e-5, 0.5)

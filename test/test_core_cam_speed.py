@@ -18,7 +18,7 @@ GAINS = params.load_profile('simulation')
 W = np.array([0.0, 0.0, math.pi])
 
 
-def terms(k_t, k_u):
+def terms(k_t, k_u, k_c=(1.0, 1.0)):
     empty = np.zeros((2, 1))
     return InputTerms(
         u=empty,
@@ -27,6 +27,7 @@ def terms(k_t, k_u):
         margin=np.zeros(2),
         k_t=np.asarray(k_t, dtype=float),
         k_u=np.asarray(k_u, dtype=float),
+        k_c=np.asarray(k_c, dtype=float),
         centres=empty,
         theta=empty,
     )
@@ -38,6 +39,14 @@ def test_cam_speed_is_k_t_times_k_u_when_it_waits_for_the_input_limit():
     np.testing.assert_allclose(cam_speed(t, waits), [0.25, 0.5])
     plain = dataclasses.replace(GAINS, cam_waits_for_input_limit=False)
     np.testing.assert_allclose(cam_speed(t, plain), [1.0, 0.5])
+
+
+def test_cam_waits_for_the_self_collision_brake():
+    t = terms([1.0, 0.5], [0.25, 1.0], k_c=[0.5, 0.0])
+    waits = dataclasses.replace(GAINS, cam_waits_for_input_limit=True)
+    np.testing.assert_allclose(cam_speed(t, waits), [0.125, 0.0])
+    plain = dataclasses.replace(GAINS, cam_waits_for_input_limit=False)
+    np.testing.assert_allclose(cam_speed(t, plain), [0.5, 0.0])
 
 
 def at_first_switch(shift_on_cam_tail, progress):

@@ -15,7 +15,11 @@ from snake_shape_ros.core.model import SnakeModel
 
 ROBOT = params.load_robot()
 # Table I's K' (the head offsets below are sized for it), with the simulation profile's additions.
-GAINS = dataclasses.replace(params.load_profile('simulation'), k_gains=params.load_profile('paper').k_gains)
+# The self-collision brake is off: it scales u_t and u_ker near close pairs (its own tests are in
+# test_core_collision_brake.py), and these check the paper's formulas.
+GAINS = dataclasses.replace(
+    params.load_profile('simulation'), k_gains=params.load_profile('paper').k_gains, collision_brake_m=0.0
+)
 # The paper's (11) without the bound on |u_ker| that this package adds.
 UNBOUNDED = dataclasses.replace(GAINS, null_space_rate_limit_rad_s=0.0)
 N = ROBOT.n_joints

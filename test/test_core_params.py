@@ -46,6 +46,7 @@ def test_paper_profile_has_none_of_the_additions():
     assert g.max_sweeps == 1
     assert not g.cam_waits_for_input_limit
     assert not g.shift_on_cam_tail
+    assert g.collision_brake_m == 0.0
 
 
 # The simulation profile departs from the paper profile only in these keys (each marked in the YAML).
@@ -59,6 +60,7 @@ SIMULATION_CHANGES = {
     'cam_waits_for_input_limit',
     'shift_on_cam_tail',
     'selection',  # fast (issue 12); the paper compares every candidate
+    'collision_brake_m',  # the self-collision brake (issue 12), off in the paper profile
 }
 
 

@@ -68,7 +68,9 @@ class CamCurve:
 
 
 def cam_speed(terms, gains) -> np.ndarray:
-    """Rate factor of the cam's progress per state: ``k_t``, times ``k_u`` (30) if enabled.
+    """Rate factor of the cam's progress per state: ``k_t k_c``, times ``k_u`` (30) if enabled.
+
+    ``k_c`` is the self-collision brake (:mod:`snake_shape_ros.core.joint_input`), 1 when off.
 
     Parameters
     ----------
@@ -78,5 +80,5 @@ def cam_speed(terms, gains) -> np.ndarray:
         ``cam_waits_for_input_limit`` switches the ``k_u`` factor.
     """
     if gains.cam_waits_for_input_limit:
-        return terms.k_t * terms.k_u
-    return terms.k_t
+        return terms.k_t * terms.k_c * terms.k_u
+    return terms.k_t * terms.k_c

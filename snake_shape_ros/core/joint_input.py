@@ -25,6 +25,28 @@ Beyond the paper, ``null_space_rate_limit_rad_s`` bounds the null-space motion:
 sample after a switch would saturate ``u`` (30) and make it jump.  The direction of ``P eta`` is
 kept, and ``u_ker`` stays zero at the switching times.  0 turns the bound off.
 
+Beyond the paper, the **self-collision brake** (``collision_brake_m`` = d_s > 0) keeps the
+self-distances that the phase can change from closing faster than ``d_dot = -gamma (d - d_s)``
+(``gamma`` = ``collision_brake_rate``), a barrier in the sense of a control barrier function.
+In phase n' the head is held and the wheels ahead of the SCP are grounded, so the centres
+``p_0 .. p_{n'-1}`` stand still and every pair ``(i, j)`` with ``i >= n'`` (``j <= i - 3``) is one
+the input can close.  ``V_c`` cannot guard them all: its gradient lies in the null space, but
+the SCP itself swings ``p_{n'}`` (and the last phase has no ``V_c`` pair at all), and with few
+rear joints the tracking input outruns the null space.  Per pair, with
+``r_t = d_dot(u_t)`` and ``r_ker = d_dot(u_ker)`` (exact, from the centre rates of
+:func:`model.fill_centre_velocities`):
+
+- ``u_ker`` is scaled by ``s_ker = min_p min(1, gamma max(d_p - d_s, 0) / -r_ker,p)`` over the
+  pairs it closes (usually 1: V_c itself pushes them apart);
+- ``u_t`` is scaled by the brake ``k_c = min_p min(1, max(0, gamma (d_p - d_s) + s_ker r_ker,p)
+  / -r_t,p)`` over the pairs it closes, so ``k_c r_t + s_ker r_ker >= -gamma (d - d_s)``.
+
+``k_c`` multiplies ``u_t`` (and the head rate it asks for) as ``k_t`` of (28) does, so the cam
+waits with it (:func:`cam.cam_speed`); (30) then scales the sum by ``k_u <= 1``, which keeps the
+inequality.  While the brake holds the SCP, the null space is free to push the pair apart (V_c),
+and the mode selection, which predicts with this very input, sees the braked progress in
+V_scp (25).  ``0`` turns the brake off (the paper profile).
+
 The controller calls this with a batch of one; the mode selection with one state per candidate.
 :func:`joint_input_batch` is the kernel (numba) that both run.  It releases the GIL, so that a
 selection in a worker thread (the controller node) does not hold back the control loop.
@@ -60,6 +82,8 @@ class InputTerms:
         Tracking weight (28).
     k_u : numpy.ndarray, shape (M,)
         Input scaling factor (30), 1 when ``max |u| <= u_limit`` without it.
+    k_c : numpy.ndarray, shape (M,)
+        Self-collision brake on the tracking input (module docstring), 1 when off or free.
     centres : numpy.ndarray, shape (M, n + 1, 2)
         Link centres [m].
     theta : numpy.ndarray, shape (M, n + 1)
@@ -72,6 +96,7 @@ class InputTerms:
     margin: np.ndarray
     k_t: np.ndarray
     k_u: np.ndarray
+    k_c: np.ndarray
     centres: np.ndarray
     theta: np.ndarray
 
@@ -119,6 +144,60 @@ def _solve_spd(gram, rhs, size):
         rhs[i] = value / gram[i, i]
 
 
+@njit(cache=True)
+def _separation_rates(centres, vel_t, vel_n, i, j):
+    """``d_{i,j}`` [m] and its rates under the two centre velocity fields [m/s]."""
+    dx = centres[i, 0] - centres[j, 0]
+    dy = centres[i, 1] - centres[j, 1]
+    dist = max(math.sqrt(dx * dx + dy * dy), 1e-12)
+    rate_t = (dx * (vel_t[i, 0] - vel_t[j, 0]) + dy * (vel_t[i, 1] - vel_t[j, 1])) / dist
+    rate_n = (dx * (vel_n[i, 0] - vel_n[j, 0]) + dy * (vel_n[i, 1] - vel_n[j, 1])) / dist
+    return dist, rate_t, rate_n
+
+
+@njit(cache=True)
+def collision_brake(
+    theta, u_track, u_null, centres, pair_i, pair_j, distance, rate, half_link_length, vel_t, vel_n
+):
+    """Brake ``k_c`` of the tracking input and scale ``s_ker`` of the null-space input (module docstring).
+
+    Parameters
+    ----------
+    theta, centres : numpy.ndarray, shapes (n + 1,) and (n + 1, 2)
+        Link yaws [rad] and centres [m].
+    u_track, u_null : numpy.ndarray, shape (n,)
+        ``u_t`` and ``u_ker`` [rad/s].
+    pair_i, pair_j : numpy.ndarray of int, shape (P,)
+        The pairs the phase can close.
+    distance, rate : float
+        ``d_s`` [m] and ``gamma`` [1/s].
+    vel_t, vel_n : numpy.ndarray, shape (n + 1, 2)
+        Scratch space for the centre rates.
+
+    Returns
+    -------
+    k_c, s_ker : float
+        In [0, 1]: ``k_c r_t + s_ker r_ker >= -gamma (d - d_s)`` for every pair.
+    """
+    model.fill_centre_velocities(theta, u_track, half_link_length, vel_t)
+    model.fill_centre_velocities(theta, u_null, half_link_length, vel_n)
+    null_scale = 1.0
+    for p in range(pair_i.shape[0]):
+        dist, _, rate_n = _separation_rates(centres, vel_t, vel_n, pair_i[p], pair_j[p])
+        allowed = rate * max(dist - distance, 0.0)
+        if -rate_n * null_scale > allowed:
+            null_scale = allowed / -rate_n
+    brake = 1.0
+    for p in range(pair_i.shape[0]):
+        dist, rate_t, rate_n = _separation_rates(centres, vel_t, vel_n, pair_i[p], pair_j[p])
+        if rate_t >= 0.0:
+            continue
+        slack = rate * (dist - distance) + null_scale * rate_n
+        if -rate_t * brake > slack:
+            brake = max(slack, 0.0) / -rate_t
+    return brake, null_scale
+
+
 @njit(cache=True, nogil=True)
 def joint_input_batch(
     w,
@@ -134,12 +213,15 @@ def joint_input_batch(
     pair_i,
     pair_j,
     half_link_length,
+    brake_i,
+    brake_j,
     u,
     head_rate,
     value,
     margin,
     k_t,
     k_u_out,
+    k_c_out,
     centres,
     theta,
 ):
@@ -157,17 +239,23 @@ def joint_input_batch(
         Null-space gain (16).
     scp : int
         0-based SCP joint; joints ``scp + 1 ..`` are the rear joints.
-    settings : numpy.ndarray, shape (12,)
+    settings : numpy.ndarray, shape (14,)
         ``phi_limit, k0, K'_x, K'_y, K'_theta, K'_scp, deadband_x, deadband_y, deadband_theta,
-        u_limit, k'_eta, r_max``.
+        u_limit, k'_eta, r_max, d_s, gamma`` (the last two: the self-collision brake).
     weights, pair_i, pair_j, half_link_length
         The cost (see :func:`cost_and_gradient`).
-    u, head_rate, value, margin, k_t, k_u_out, centres, theta : numpy.ndarray
-        Outputs, shapes (M, n), (M, 3), (M,), (M,), (M,), (M,), (M, n + 1, 2), (M, n + 1).
+    brake_i, brake_j : numpy.ndarray of int, shape (P,)
+        Pairs of the self-collision brake (``i >= n'``).
+    u, head_rate, value, margin, k_t, k_u_out, k_c_out, centres, theta : numpy.ndarray
+        Outputs, shapes (M, n), (M, 3), (M,), (M,), (M,), (M,), (M,), (M, n + 1, 2), (M, n + 1).
     """
     count, n = phi.shape
     phi_limit, k0 = settings[0], settings[1]
     u_limit, k_eta_max, rate_max = settings[9], settings[10], settings[11]
+    brake_distance, brake_rate = settings[12], settings[13]
+    u_null = np.zeros(n)
+    vel_t = np.empty((n + 1, 2))
+    vel_n = np.empty((n + 1, 2))
     a = np.empty((n, 3))
     b = np.empty((n, n))
     eta = np.empty(n)
@@ -269,7 +357,32 @@ def joint_input_batch(
                 if 2.0 * k_eta_max * norm > rate_max:
                     scale = rate_max / (2.0 * k_eta_max * norm)
             for j in range(n):
-                u[s, j] -= k_eta * scale * eta[j]
+                u_null[j] = -k_eta * scale * eta[j]
+        else:
+            u_null[:] = 0.0
+
+        # The self-collision brake k_c on u_t, and s_ker on u_ker (module docstring).
+        brake = 1.0
+        null_scale = 1.0
+        if brake_distance > 0.0 and brake_i.shape[0] > 0:
+            brake, null_scale = collision_brake(
+                th,
+                u[s],
+                u_null,
+                centres[s],
+                brake_i,
+                brake_j,
+                brake_distance,
+                brake_rate,
+                half_link_length,
+                vel_t,
+                vel_n,
+            )
+        k_c_out[s] = brake
+        for j in range(n):
+            u[s, j] = brake * u[s, j] + null_scale * u_null[j]
+        for p in range(3):
+            head_rate[s, p] *= brake
 
         # (29)-(30): one factor for the whole input keeps A w_dot = B u.
         peak = 0.0
@@ -313,6 +426,8 @@ class JointInput:
         self.phase = phase
         self.scp = phase - 1
         self.cost = CostFunction(model, CostWeights.from_params(gains), phase)
+        # The brake's pairs: every centre from the SCP's own link p_{n'} back moves in phase n'.
+        self.brake_i, self.brake_j = geometry.collision_pairs(model.n, first_rear=phase)
         # The kernel's settings vector; see joint_input_batch for the order.
         self._settings = np.array(
             [
@@ -325,6 +440,8 @@ class JointInput:
                 gains.u_limit_rad_s,
                 gains.k_eta,
                 gains.null_space_rate_limit_rad_s,
+                gains.collision_brake_m,
+                gains.collision_brake_rate,
             ],
             dtype=float,
         )
@@ -364,6 +481,7 @@ class JointInput:
             margin=np.empty(count),
             k_t=np.empty(count),
             k_u=np.empty(count),
+            k_c=np.empty(count),
             centres=np.empty((count, n + 1, 2)),
             theta=np.empty((count, n + 1)),
         )
@@ -381,12 +499,15 @@ class JointInput:
             self.cost.pair_i,
             self.cost.pair_j,
             self.model.l,
+            self.brake_i,
+            self.brake_j,
             terms.u,
             terms.head_rate,
             terms.value,
             terms.margin,
             terms.k_t,
             terms.k_u,
+            terms.k_c,
             terms.centres,
             terms.theta,
         )

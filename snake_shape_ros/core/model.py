@@ -87,6 +87,33 @@ def fill_centre_jacobian(theta, half_link_length, jac):
 
 
 @njit(cache=True)
+def fill_centre_velocities(theta, u, half_link_length, velocity):
+    """Write ``p_i_dot`` (n + 1, 2) of one state for joint rates ``u`` (n,), the head held [m/s].
+
+    ``p_i_dot = p_{i-1}_dot - l (omega_{i-1} n_{i-1} + omega_i n_i)`` with
+    ``omega_m = u_1 + ... + u_m`` (``omega_0 = 0``) and ``n_m = (-sin th_m, cos th_m)``: the
+    centre Jacobian (:meth:`SnakeModel.centre_jacobian`) times ``u`` in O(n).  A rigid motion
+    of the whole body changes no self-distance, so these rates give ``d_{i,j}_dot`` exactly.
+    """
+    velocity[0, 0] = 0.0
+    velocity[0, 1] = 0.0
+    omega_prev = 0.0
+    normal_prev_x = -np.sin(theta[0])
+    normal_prev_y = np.cos(theta[0])
+    for i in range(1, theta.shape[0]):
+        omega = omega_prev + u[i - 1]
+        normal_x = -np.sin(theta[i])
+        normal_y = np.cos(theta[i])
+        step_x = omega_prev * normal_prev_x + omega * normal_x
+        step_y = omega_prev * normal_prev_y + omega * normal_y
+        velocity[i, 0] = velocity[i - 1, 0] - half_link_length * step_x
+        velocity[i, 1] = velocity[i - 1, 1] - half_link_length * step_y
+        omega_prev = omega
+        normal_prev_x = normal_x
+        normal_prev_y = normal_y
+
+
+@njit(cache=True)
 def fill_grounded_normal(a, grounded, normal, adj):
     """M = A_σᵀ A_σ over the grounded rows of ``a`` (n, 3), its adjugate, and det(M).
 
