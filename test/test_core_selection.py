@@ -107,6 +107,33 @@ def test_fast_selection_is_feasible_and_near_exhaustive(trial):
     assert exhaustive.cost[fast.index] <= 1.25 * exhaustive.cost[exhaustive.index]
 
 
+class _Counting(FastModeSelector):
+    """Notes the batch size and the steps of every prediction."""
+
+    def predict(self, joint_input, candidates, *args, **kwargs):
+        steps = kwargs.get('steps', args[4] if len(args) > 4 else None)
+        self.calls.append((candidates.shape[0], steps or self.steps))
+        return super().predict(joint_input, candidates, *args, **kwargs)
+
+
+def test_fast_selection_work_does_not_depend_on_the_screen():
+    """n = 8 fits the budget: every selection predicts all candidates coarsely, then keep fully."""
+    from snake_shape_ros.benchmark import draw_shapes
+
+    survivors, work = set(), set()
+    for trial in range(6):
+        phi, _ = draw_shapes(0, trial, ROBOT)
+        candidates, law, cam = _phase1(phi)
+        selector = _Counting(MODEL, GAINS, ROBOT)
+        selector.calls = []
+        selector.select(law, candidates, W, phi, W, cam)
+        survivors.add(int((selector.screen(candidates, W, phi) >= GAINS.stability_margin_m).sum()))
+        assert selector.calls[0] == (len(candidates), selector.max_coarse_steps)
+        work.add(tuple(selector.calls))
+    assert len(survivors) > 1  # the screens differ ...
+    assert len(work) == 1  # ... the work does not
+
+
 def test_fast_selection_local_search_over_a_large_table():
     # A budget below the survivors switches the coarse stage to the local search.
     candidates, law, cam = _phase1(FIG5_PHI0)

@@ -23,7 +23,11 @@ Two selectors solve it behind the same ``select`` contract (``selection`` parame
      the same for every candidate, so the support margins of all lift patterns come from one
      sort of the contact points.  A candidate unstable now is infeasible; it is dropped.
   2. *Coarse prediction*: the survivors are predicted with ``coarse_steps`` Euler steps over
-     ``Delta T`` instead of ``Delta T / prediction_step_s``.  When there are more survivors
+     ``Delta T`` instead of ``Delta T / prediction_step_s``.  When every candidate fits the
+     budget at the most coarse steps (n <= 10 at the default budget), every candidate is
+     predicted, not only the survivors, so that a selection's work does not depend on how many
+     the screen kept (its CPU time stays within 2x the median); the ranking is over the
+     survivors all the same.  When there are more survivors
      than ``coarse_budget``, a local search over lift patterns replaces the full sweep: from the
      best patterns found so far (a beam of ``keep``), every pattern one wheel away is predicted,
      until no new pattern enters the beam or the budget is spent.
@@ -303,7 +307,14 @@ class FastModeSelector(ModeSelector):
         def coarse(rows, steps):
             return self.predict(joint_input, candidates[rows], w, phi, w_d, cam, steps, self.mean_gain)
 
-        if survivors.size <= self.keep:
+        if candidates.shape[0] * self.max_coarse_steps <= self.coarse_budget:
+            # Constant work per phase (n <= 10 at the default budget): every candidate gets the
+            # coarse prediction, however many the screen kept, and only the survivors are ranked.
+            everyone = np.arange(candidates.shape[0])
+            rough = coarse(everyone, self.max_coarse_steps)
+            order = np.lexsort((rough.cost[survivors], self.violation(rough)[survivors] > 0.0))
+            ranked = survivors[order]
+        elif survivors.size <= self.keep:
             ranked = survivors
         elif steps >= self.min_coarse_steps:
             rough = coarse(survivors, steps)
