@@ -24,7 +24,7 @@ controller:
       k_eta: 2.0                   # k'_eta of (16)
       null_space_rate_limit_rad_s: 1.0   # |u_ker| bound near singular shapes (not in the paper)
       collision_brake_m: 0.1801    # self-collision brake, d_s: pairs the phase moves keep d_dot >= -rate (d - d_s); 0.1 mm above the 0.18 m criterion (not in the paper)
-      collision_brake_rate: 2.0    # [1/s]
+      collision_brake_rate: 10.0   # [1/s]; 2 /s bound far from d_s and made u chatter (n = 12 trial 71: 0.83 rad/s steps)
       k_gains: [4.0, 4.0, 4.0, 2.0]   # K'_sigma = diag(x0, y0, theta0, SCP); Table I diag(1, 1, 0.5, 2)
       u_limit_rad_s: 0.7853981633974483   # pi/4
       eps_p_rad: 0.005             # convergence test (18); not in the paper
@@ -68,7 +68,7 @@ controller:
       k_eta: 1.0
       null_space_rate_limit_rad_s: 0.0   # off: in pybullet at 0.2 s it made the final shape worse
       collision_brake_m: 0.0       # off: the experiment profile keeps its pybullet-measured behaviour
-      collision_brake_rate: 2.0
+      collision_brake_rate: 10.0
       k_gains: [1.0, 1.0, 0.5, 0.5]
       u_limit_rad_s: 0.7853981633974483
       eps_p_rad: 0.005
@@ -115,7 +115,7 @@ controller:
       k_eta: 2.0
       null_space_rate_limit_rad_s: 0.0
       collision_brake_m: 0.0       # off: not in the paper
-      collision_brake_rate: 2.0
+      collision_brake_rate: 10.0
       k_gains: [1.0, 1.0, 0.5, 2.0]
       u_limit_rad_s: 0.7853981633974483
       eps_p_rad: 0.005

@@ -245,7 +245,7 @@ class ShapeControlParams:
         2.0,
     )
     collision_brake_rate: float = _field(
-        2.0, 'self-collision brake: approach rate gain, d_dot >= -rate (d - d_s) [1/s]', 0.01, 100.0
+        10.0, 'self-collision brake: approach rate gain, d_dot >= -rate (d - d_s) [1/s]', 0.01, 100.0
     )
     k_gains: list = _field([1.0, 1.0, 0.5, 2.0], "K'_sigma diagonal (x0, y0, theta0, SCP) [1/s]", 0.0, 100.0)
     u_limit_rad_s: float = _field(math.pi / 4, 'u_limit, joint rate limit (30) [rad/s]', 0.01, 10.0)
