@@ -237,6 +237,16 @@ class ShapeControlParams:
     null_space_rate_limit_rad_s: float = _field(
         1.0, 'bound of |u_ker| at the peak of k_eta (16), 0 = none (not in the paper) [rad/s]', 0.0, 10.0
     )
+    collision_brake_m: float = _field(
+        0.0,
+        'self-collision brake: the distance d_s that the pairs the phase moves keep, '
+        'd_dot >= -rate (d - d_s) on the tracking input; 0 = off (not in the paper) [m]',
+        0.0,
+        2.0,
+    )
+    collision_brake_rate: float = _field(
+        10.0, 'self-collision brake: approach rate gain, d_dot >= -rate (d - d_s) [1/s]', 0.01, 100.0
+    )
     input_step_limit_rad_s2: float = _field(
         0.0,
         'bound of the change of u per sample over the sampling time, by one common scale of u '
