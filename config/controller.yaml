@@ -13,7 +13,7 @@ controller:
     # speed-ups (each marked; `paper` below is Table I without them).
     simulation:
       sampling_time_s: 0.02
-      switching_period_s: 2.0      # Delta T (Table I: 3 s). 3 s with this cam let trial 147 reach d_min 0.081 m; 2 s keeps 0.18 m
+      switching_period_s: 1.0      # Delta T (Table I: 3 s): with the input step bound, 1 s cut the median from 78 to 66 s (3 s had let trial 147 reach d_min 0.081 m)
       c_phi_rad: 0.7853981633974483   # pi/4, activation angle of V_L
       d0_m: 0.27                   # activation distance of V_c
       a_l: 2.1
@@ -29,8 +29,8 @@ controller:
       k_gains: [4.0, 4.0, 4.0, 2.0]   # K'_sigma = diag(x0, y0, theta0, SCP); Table I diag(1, 1, 0.5, 2)
       u_limit_rad_s: 0.7853981633974483   # pi/4
       eps_p_rad: 0.005             # convergence test (18); not in the paper
-      cam_min_duration_s: 1.5      # cam curve of the next SCP's reference; not in the paper
-      cam_peak_rate_rad_s: 0.4
+      cam_min_duration_s: 1.0      # cam curve of the next SCP's reference; not in the paper
+      cam_peak_rate_rad_s: 0.6     # 0.75 made 5 samples pass a joint limit and 2 switch steps > 0.05 rad/s
       cam_waits_for_input_limit: true   # the cam slows while (30) scales u down (not in the paper)
       shift_on_cam_tail: true      # shift once (18) holds and the cam tail is slow (not in the paper)
       prediction_step_s: 0.3       # Euler step of the mode-selection prediction (21)-(25)

@@ -59,6 +59,8 @@ SIMULATION_CHANGES = {
     'input_step_limit_rad_s2',
     'hold_compensation',
     'max_reliefs_per_phase',
+    'cam_min_duration_s',  # 1 s / 0.6 rad/s (issue 13); the paper names no cam
+    'cam_peak_rate_rad_s',
     'cam_waits_for_input_limit',
     'shift_on_cam_tail',
     'selection',  # fast (issue 12); the paper compares every candidate

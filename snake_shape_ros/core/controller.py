@@ -126,8 +126,8 @@ def check_shape(robot, model: SnakeModel, phi, what: str) -> np.ndarray:
 
 # The step bound (input_step_limit_rad_s2): samples ahead over which it looks for a turn of u,
 # and the share of the bound a turn may take (the rest is for slowing down).
-LOOKAHEAD_SAMPLES = 15
-TURN_SHARE = 0.6
+LOOKAHEAD_SAMPLES = 10
+TURN_SHARE = 0.8
 
 
 @dataclass
@@ -453,7 +453,7 @@ class ShapeController:
         if g.input_step_limit_rad_s2 > 0.0:
             last = goal.last_u if goal.last_u is not None else np.zeros(self.n)
             max_step = g.input_step_limit_rad_s2 * g.sampling_time_s
-            cap = 0.0 if goal.braking else self._speed_cap(goal, w_eval, phi_eval, terms, k_eta, max_step)
+            cap = 0.0 if goal.braking else self._speed_cap(goal, w_eval, phi_eval, terms, t_s - t_k, max_step)
             scale = input_step_scale(u, last, max_step, cap)
             u, head_rate = scale * u, scale * head_rate
         goal.last_u = u
@@ -465,12 +465,12 @@ class ShapeController:
         out.selection = selection
         return out
 
-    def _speed_cap(self, goal, w, phi, terms, k_eta, max_step) -> float:
+    def _speed_cap(self, goal, w, phi, terms, since_switch, max_step) -> float:
         """Return the common scale of u that lets u take the turns ahead within ``max_step``.
 
         The input at the states that the present u reaches over the next ``LOOKAHEAD_SAMPLES``
-        samples (one batch of the same kernel, the cam run on, ``k_eta`` held) shows how fast u
-        turns and brakes along the path.  At a common scale ``k`` a turn per sample scales
+        samples (the same kernel, the cam and k_eta (16) run on) shows how fast u turns and
+        brakes along the path.  At a common scale ``k`` a turn per sample scales
         with ``k^2`` (the path is run ``k`` times faster, and u is ``k`` times smaller), so
         sample i ahead wants
         ``k_i = sqrt(TURN_SHARE max_step / turn_i)``; slowing down takes at most
@@ -484,15 +484,25 @@ class ShapeController:
         cam = goal.cam
         progress = cam.progress + ahead[:, 0] * dt * float(cam_speed(terms, g)[0]) / cam.duration
         scp_ref, scp_rate = cam.reference(progress)
-        path = self.inputs[self.scp](
+        states = (
             w[None] + ahead * dt * terms.head_rate[0][None],
             phi[None] + ahead * dt * u[None],
             goal.lifted[None],
             goal.w_d,
             scp_ref,
             scp_rate,
-            k_eta,
-        ).u
+        )
+        # u_ker of (11) is linear in k_eta (16), which rises and falls within a period: the
+        # input before (30) at k_eta = 0 and 1 gives it at every sample's own k_eta.
+        law = self.inputs[self.scp]
+        tracking = law(*states, 0.0)
+        unit = law(*states, 1.0)
+        u_t = tracking.u / tracking.k_u[:, None]
+        u_ker = unit.u / unit.k_u[:, None] - u_t
+        k_eta = null_space_gain(since_switch + ahead * dt, g.switching_period_s, g.k_eta)
+        path = u_t + k_eta * u_ker
+        peak = np.abs(path).max(axis=1, keepdims=True)
+        path = path * np.minimum(1.0, g.u_limit_rad_s / np.maximum(peak, 1e-12))
         turns = np.abs(np.diff(np.vstack([u[None], path]), axis=0)).max(axis=1)
         with np.errstate(divide='ignore'):
             wanted = np.sqrt(TURN_SHARE * max_step / turns)
