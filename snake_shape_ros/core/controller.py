@@ -45,8 +45,9 @@ Beyond the paper (which names deadlock avoidance as future work):
   more than ``a dt`` in one sample (:func:`~snake_shape_ros.core.joint_input.input_step_scale`).
   A scale cannot follow u round a sharp turn at speed, so the step looks ahead: it evaluates
   the same input at the states that the present u reaches over the next
-  ``LOOKAHEAD_SAMPLES`` samples (one batch, the cam run on), and slows down in time for the
-  turns and brakes it finds (a turn per sample grows with the square of the speed).  A new
+  ``LOOKAHEAD_SAMPLES`` samples (two batches, the cam and k_eta (16) run on), and slows down
+  in time for the turns and brakes it finds (a turn per sample grows with the square of the
+  speed).  A new
   SCP's cam starts from rest, so a phase shift, the goal's end and a relief phase wait while
   ``max |u| > a dt`` (the rear joints may still follow the old SCP's feedback several times
   faster than the SCP): a shift or the end waits for the next switching time; a due relief
@@ -470,12 +471,12 @@ class ShapeController:
 
         The input at the states that the present u reaches over the next ``LOOKAHEAD_SAMPLES``
         samples (the same kernel, the cam and k_eta (16) run on) shows how fast u turns and
-        brakes along the path.  At a common scale ``k`` a turn per sample scales
-        with ``k^2`` (the path is run ``k`` times faster, and u is ``k`` times smaller), so
-        sample i ahead wants
-        ``k_i = sqrt(TURN_SHARE max_step / turn_i)``; slowing down takes at most
+        brakes along the path.  At a common scale ``k`` a turn per sample scales with ``k^2``
+        (the path is run ``k`` times faster, and u is ``k`` times smaller), so sample i ahead
+        wants ``k_i = sqrt(TURN_SHARE max_step / turn_i)``; slowing down takes at most
         ``(1 - TURN_SHARE) max_step`` per sample, so the scale now may exceed ``k_i`` by what
-        i - 1 samples of slowing remove.
+        i - 1 samples of slowing remove.  The self-collision brake's share of ``u_ker`` is
+        taken as linear in k_eta here (it rarely binds).
         """
         g = self.gains
         dt = g.sampling_time_s
