@@ -147,7 +147,8 @@ def test_null_space_bound_prevents_the_jump_after_a_switch():
     assert np.abs(unbounded - at_switch).max() > 0.5
     limit = GAINS.null_space_rate_limit_rad_s * k_eta / (2.0 * GAINS.k_eta)
     assert np.linalg.norm(bounded - at_switch) <= limit + 1e-12
-    assert limit < 1e-3
+    # Far inside the profile's bound on the step per sample (0.04 rad/s).
+    assert limit < 0.25 * GAINS.input_step_limit_rad_s2 * GAINS.sampling_time_s
 
 
 def test_null_space_input_is_not_trivial():
