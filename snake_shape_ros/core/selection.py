@@ -26,8 +26,8 @@ Two selectors solve it behind the same ``select`` contract (``selection`` parame
      ``Delta T`` instead of ``Delta T / prediction_step_s``.  When every candidate fits the
      budget at the most coarse steps (n <= 10 at the default budget), every candidate is
      predicted, not only the survivors, so that a selection's work does not depend on how many
-     the screen kept (its CPU time stays within 2x the median); the ranking is over the
-     survivors all the same.  When there are more survivors
+     the screen kept (the spread of CPU time that remains is the machine's, not the work's);
+     the ranking is over the survivors all the same.  When there are more survivors
      than ``coarse_budget``, a local search over lift patterns replaces the full sweep: from the
      best patterns found so far (a beam of ``keep``), every pattern one wheel away is predicted,
      until no new pattern enters the beam or the budget is spent.
