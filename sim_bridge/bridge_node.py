@@ -483,8 +483,6 @@ class SimBridgeNode(Node):
             with self._cond:
                 if self._stop:
                     return
-                commands = self._take_commands()
-            self._apply(*commands)
             elapsed = time.monotonic() - wall0
             if elapsed > 1.0:
                 self.stats['rtf'] = (self.plant.step_count - step0) / self.rate_hz / elapsed

@@ -450,23 +450,26 @@ class ShapeController:
             w_eval[None], phi_eval[None], goal.lifted[None], goal.w_d, float(scp_ref), float(scp_rate), k_eta
         )
         u, head_rate = terms.u[0], terms.head_rate[0]
+        speed = float(cam_speed(terms, g)[0])
         scale = 1.0
         if g.input_step_limit_rad_s2 > 0.0:
             last = goal.last_u if goal.last_u is not None else np.zeros(self.n)
             max_step = g.input_step_limit_rad_s2 * g.sampling_time_s
-            cap = 0.0 if goal.braking else self._speed_cap(goal, w_eval, phi_eval, terms, t_s - t_k, max_step)
+            cap = 0.0
+            if not goal.braking:
+                cap = self._speed_cap(goal, w_eval, phi_eval, terms, speed, t_s - t_k, max_step)
             scale = input_step_scale(u, last, max_step, cap)
             u, head_rate = scale * u, scale * head_rate
         goal.last_u = u
         goal.last_head_rate = head_rate
-        goal.cam.advance(g.sampling_time_s if dt == 0.0 else dt, scale * float(cam_speed(terms, g)[0]))
+        goal.cam.advance(g.sampling_time_s if dt == 0.0 else dt, scale * speed)
         if self.selection_worker is not None:
             self._select_ahead(elapsed, w, phi, u, head_rate)
         out = self._output(w, phi, u, elapsed)
         out.selection = selection
         return out
 
-    def _speed_cap(self, goal, w, phi, terms, since_switch, max_step) -> float:
+    def _speed_cap(self, goal, w, phi, terms, cam_rate, since_switch, max_step) -> float:
         """Return the common scale of u that lets u take the turns ahead within ``max_step``.
 
         The input at the states that the present u reaches over the next ``LOOKAHEAD_SAMPLES``
@@ -483,7 +486,7 @@ class ShapeController:
         u = terms.u[0]
         ahead = np.arange(1, LOOKAHEAD_SAMPLES + 1, dtype=float)[:, None]
         cam = goal.cam
-        progress = cam.progress + ahead[:, 0] * dt * float(cam_speed(terms, g)[0]) / cam.duration
+        progress = cam.progress + ahead[:, 0] * dt * cam_rate / cam.duration
         scp_ref, scp_rate = cam.reference(progress)
         states = (
             w[None] + ahead * dt * terms.head_rate[0][None],
