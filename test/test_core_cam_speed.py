@@ -18,7 +18,7 @@ GAINS = params.load_profile('simulation')
 W = np.array([0.0, 0.0, math.pi])
 
 
-def terms(k_t, k_u, k_c=(1.0, 1.0)):
+def terms(k_t, k_u, k_cam=(1.0, 1.0)):
     empty = np.zeros((2, 1))
     return InputTerms(
         u=empty,
@@ -27,7 +27,8 @@ def terms(k_t, k_u, k_c=(1.0, 1.0)):
         margin=np.zeros(2),
         k_t=np.asarray(k_t, dtype=float),
         k_u=np.asarray(k_u, dtype=float),
-        k_c=np.asarray(k_c, dtype=float),
+        k_c=np.zeros(2),  # the brake of u_t itself: the cam does not wait for it, only for k_cam
+        k_cam=np.asarray(k_cam, dtype=float),
         centres=empty,
         theta=empty,
     )
@@ -42,7 +43,7 @@ def test_cam_speed_is_k_t_times_k_u_when_it_waits_for_the_input_limit():
 
 
 def test_cam_waits_for_the_self_collision_brake():
-    t = terms([1.0, 0.5], [0.25, 1.0], k_c=[0.5, 0.0])
+    t = terms([1.0, 0.5], [0.25, 1.0], k_cam=[0.5, 0.0])
     waits = dataclasses.replace(GAINS, cam_waits_for_input_limit=True)
     np.testing.assert_allclose(cam_speed(t, waits), [0.125, 0.0])
     plain = dataclasses.replace(GAINS, cam_waits_for_input_limit=False)

@@ -143,7 +143,7 @@ def last_phase_run(gains):
         terms = one(joint_input, phi, lifted, float(ref), float(rate), w=w)
         phi = phi + dt * terms.u[0]
         w = w + dt * terms.head_rate[0]
-        cam.advance(dt, float(terms.k_t[0] * terms.k_c[0]))
+        cam.advance(dt, float(terms.k_t[0] * terms.k_cam[0]))
         d_min = min(d_min, float(geometry.min_self_distance(MODEL.link_centres(w, phi))))
     return d_min, abs(phi[-1] - ARC_GOAL)
 

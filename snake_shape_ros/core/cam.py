@@ -68,9 +68,10 @@ class CamCurve:
 
 
 def cam_speed(terms, gains) -> np.ndarray:
-    """Rate factor of the cam's progress per state: ``k_t k_c``, times ``k_u`` (30) if enabled.
+    """Rate factor of the cam's progress per state: ``k_t k_cam``, times ``k_u`` (30) if enabled.
 
-    ``k_c`` is the self-collision brake (:mod:`snake_shape_ros.core.joint_input`), 1 when off.
+    ``k_cam`` is the self-collision brake of the SCP's feedforward
+    (:mod:`snake_shape_ros.core.joint_input`), 1 when off or when ``u_t`` is not braked.
 
     Parameters
     ----------
@@ -80,5 +81,5 @@ def cam_speed(terms, gains) -> np.ndarray:
         ``cam_waits_for_input_limit`` switches the ``k_u`` factor.
     """
     if gains.cam_waits_for_input_limit:
-        return terms.k_t * terms.k_c * terms.k_u
-    return terms.k_t * terms.k_c
+        return terms.k_t * terms.k_cam * terms.k_u
+    return terms.k_t * terms.k_cam

@@ -41,11 +41,24 @@ rear joints the tracking input outruns the null space.  Per pair, with
 - ``u_t`` is scaled by the brake ``k_c = min_p min(1, max(0, gamma (d_p - d_s) + s_ker r_ker,p)
   / -r_t,p)`` over the pairs it closes, so ``k_c r_t + s_ker r_ker >= -gamma (d - d_s)``.
 
-``k_c`` multiplies ``u_t`` (and the head rate it asks for) as ``k_t`` of (28) does, so the cam
-waits with it (:func:`cam.cam_speed`); (30) then scales the sum by ``k_u <= 1``, which keeps the
-inequality.  While the brake holds the SCP, the null space is free to push the pair apart (V_c),
-and the mode selection, which predicts with this very input, sees the braked progress in
-V_scp (25).  ``0`` turns the brake off (the paper profile).
+``k_c`` multiplies ``u_t`` (and the head rate it asks for) as ``k_t`` of (28) does; (30) then
+scales the sum by ``k_u <= 1``, which keeps the inequality.  ``0`` turns the brake off (the
+paper profile).  Two escapes keep the brake from holding a body that could get on:
+
+- *the null space moves the pair apart* (:func:`steer_apart`): ``V`` does not always do it
+  (``V_L`` of a rear joint near its limit can outweigh ``V_c`` and turn that joint into the
+  pair), so before the brake, ``u_ker``'s component along ``P dd_p/dphi`` of the pair most in
+  need is raised, within ``u_ker``'s own bound, until the pair allows the whole ``u_t``: the
+  least change of ``u_ker`` that does it.  The mode selection, which predicts with this very
+  input, then sees the progress of a mode that frees such a joint (seed 0 trial 31 at
+  n = 10 and 12 held at d_s until DEADLOCK without it);
+- *the cam waits only for a closing SCP*: the cam's progress is slowed by ``k_cam``, the brake
+  of the SCP's feedforward alone (the SCP at the cam's rate, the rear joints following it),
+  not by ``k_c`` (:func:`cam.cam_speed`).  At the start of a phase the cam is at rest and
+  ``u_t`` is only feedback; with a pair on ``d_s`` a closing rate of 1e-8 m/s from it made
+  ``k_c`` zero, and a cam waiting for ``k_c`` never moved, however much its way opened the pair.
+
+The mode selection sees the braked progress in V_scp (25).
 Beyond the paper, ``input_step_limit_rad_s2`` (a) bounds how far u moves from one sample to
 the next: the controller applies ``k_a u`` with a ``k_a`` in [0, 1] such that
 ``max_j |k_a u_j - u_prev_j| <= a dt`` (:func:`input_step_scale`; the controller's look-ahead
@@ -92,6 +105,9 @@ class InputTerms:
         Input scaling factor (30), 1 when ``max |u| <= u_limit`` without it.
     k_c : numpy.ndarray, shape (M,)
         Self-collision brake on the tracking input (module docstring), 1 when off or free.
+    k_cam : numpy.ndarray, shape (M,)
+        The brake's factor of the cam's progress (module docstring): ``k_c`` of the SCP's
+        feedforward alone, 1 when ``u_t`` is not braked.
     centres : numpy.ndarray, shape (M, n + 1, 2)
         Link centres [m].
     theta : numpy.ndarray, shape (M, n + 1)
@@ -105,6 +121,7 @@ class InputTerms:
     k_t: np.ndarray
     k_u: np.ndarray
     k_c: np.ndarray
+    k_cam: np.ndarray
     centres: np.ndarray
     theta: np.ndarray
 
@@ -153,6 +170,36 @@ def _solve_spd(gram, rhs, size):
 
 
 @njit(cache=True)
+def _remove_row_space(b, rows, size, vector, gram, scratch):
+    """``vector -= X^T (X X^T)^-1 X vector`` in place, ``X`` = the rows ``rows[:size]`` of ``b``.
+
+    ``b`` is lower triangular (B'~ of (7)), so row ``r`` has ``r + 1`` entries.  What is left is
+    the projection (I - B~_sigma^+ B~_sigma) of (11).  ``gram`` (n, n) and ``scratch`` (n,) are
+    overwritten.
+    """
+    n = vector.shape[0]
+    for p in range(size):
+        row_p = rows[p]
+        total = 0.0
+        for j in range(row_p + 1):
+            total += b[row_p, j] * vector[j]
+        scratch[p] = total
+        for q in range(p + 1):
+            row_q = rows[q]
+            dot = 0.0
+            for j in range(min(row_p, row_q) + 1):
+                dot += b[row_p, j] * b[row_q, j]
+            gram[p, q] = dot
+            gram[q, p] = dot
+    _solve_spd(gram, scratch, size)
+    for j in range(n):
+        value = vector[j]
+        for p in range(size):
+            value -= b[rows[p], j] * scratch[p]
+        vector[j] = value
+
+
+@njit(cache=True)
 def _separation_rates(centres, vel_t, vel_n, i, j):
     """``d_{i,j}`` [m] and its rates under the two centre velocity fields [m/s]."""
     dx = centres[i, 0] - centres[j, 0]
@@ -164,9 +211,99 @@ def _separation_rates(centres, vel_t, vel_n, i, j):
 
 
 @njit(cache=True)
-def collision_brake(
-    theta, u_track, u_null, centres, pair_i, pair_j, distance, rate, half_link_length, vel_t, vel_n
+def steer_apart(
+    theta, u_track, u_null, centres, barrier, b, rows, size, gram, scratch, jac_c, limit, vel_t, vel_n
 ):
+    """Change ``u_null`` along the null-space direction that moves the pair most in need apart.
+
+    The pair ``p`` that needs it most, ``need = -gamma (d_p - d_s) - r_t,p - r_ker,p > 0`` (the
+    shortfall that would brake ``u_t``), with ``g = d d_p / d phi`` and ``P`` the projector of
+    (11) (the constrained rows ``rows[:size]`` of ``b``): ``u_ker``'s component ``c`` along the unit
+    vector ``e = P g / |P g|`` moves the pair at ``c |P g|``; it is raised to
+    ``min(c + need / |P g|, limit)``, the least change of ``u_ker`` (a control-barrier QP's answer
+    for one pair) after which ``r_t,p + r_ker,p >= -gamma (d_p - d_s)``, so that ``k_c`` = 1 for
+    that pair.  ``limit`` is ``u_ker``'s own bound (zero at the switching times).  Nothing changes
+    when no pair needs it or the null space cannot move it (``P g`` = 0: the SCP's own link, or
+    no lifted rear wheel).
+
+    Parameters
+    ----------
+    theta, centres, u_track, u_null, barrier
+        As :func:`collision_brake`; ``u_null`` is changed in place.
+    b, rows, size
+        ``B'~`` of (7) and its constrained rows (grounded wheels and the SCP).
+    gram, scratch, jac_c, vel_t, vel_n : numpy.ndarray
+        Scratch space, shapes (n, n), (n,), (n + 1, 2, n), (n + 1, 2), (n + 1, 2).
+    limit : float
+        Largest ``|u_push|`` [rad/s].
+    """
+    pair_i, pair_j, distance, rate, half_link_length = barrier
+    n = u_null.shape[0]
+    if limit <= 0.0:
+        return
+    model.fill_centre_velocities(theta, u_track, half_link_length, vel_t)
+    model.fill_centre_velocities(theta, u_null, half_link_length, vel_n)
+    worst = -1
+    need = 0.0
+    for p in range(pair_i.shape[0]):
+        dist, rate_t, rate_n = _separation_rates(centres, vel_t, vel_n, pair_i[p], pair_j[p])
+        shortfall = -rate * (dist - distance) - rate_t - rate_n
+        if rate_t < 0.0 and shortfall > need:
+            need = shortfall
+            worst = p
+    if worst < 0:
+        return
+    i, j = pair_i[worst], pair_j[worst]
+    model.fill_centre_jacobian(theta, half_link_length, jac_c)
+    dx = centres[i, 0] - centres[j, 0]
+    dy = centres[i, 1] - centres[j, 1]
+    dist = max(math.sqrt(dx * dx + dy * dy), 1e-12)
+    direction = np.empty(n)
+    for k in range(n):
+        direction[k] = (
+            dx * (jac_c[i, 0, k] - jac_c[j, 0, k]) + dy * (jac_c[i, 1, k] - jac_c[j, 1, k])
+        ) / dist
+    _remove_row_space(b, rows, size, direction, gram, scratch)
+    norm = 0.0
+    along = 0.0
+    for k in range(n):
+        norm += direction[k] * direction[k]
+    norm = math.sqrt(norm)
+    if norm < 1e-6:
+        return
+    for k in range(n):
+        direction[k] /= norm
+        along += u_null[k] * direction[k]
+    # u_ker's component c along the unit P g moves the pair at c |P g|: raise it to what the
+    # pair needs, within the limit.
+    wanted = min(along + need / norm, limit)
+    if wanted <= along:
+        return
+    for k in range(n):
+        u_null[k] += (wanted - along) * direction[k]
+
+
+@njit(cache=True)
+def feedforward_brake(theta, b, scp, scp_rate, u_feed, u_null, centres, barrier, vel_t, vel_n):
+    """``k_cam``: the brake of the SCP's feedforward alone, ``u_t`` for ``v_scp = scp_rate``, no feedback.
+
+    ``b`` is ``B'~`` of (7) (the SCP's row ``e_scp``); the joints ahead of the SCP stand still and
+    the rear joints follow it.  ``u_feed`` (n,) is scratch space; the rest as :func:`collision_brake`.
+    """
+    n = u_feed.shape[0]
+    for r in range(n):
+        if r < scp:
+            u_feed[r] = 0.0
+            continue
+        total = scp_rate if r == scp else 0.0
+        for j in range(scp, r):
+            total -= b[r, j] * u_feed[j]
+        u_feed[r] = total / b[r, r]
+    return collision_brake(theta, u_feed, u_null, centres, barrier, vel_t, vel_n)[0]
+
+
+@njit(cache=True)
+def collision_brake(theta, u_track, u_null, centres, barrier, vel_t, vel_n):
     """Brake ``k_c`` of the tracking input and scale ``s_ker`` of the null-space input (module docstring).
 
     Parameters
@@ -175,10 +312,9 @@ def collision_brake(
         Link yaws [rad] and centres [m].
     u_track, u_null : numpy.ndarray, shape (n,)
         ``u_t`` and ``u_ker`` [rad/s].
-    pair_i, pair_j : numpy.ndarray of int, shape (P,)
-        The pairs the phase can close.
-    distance, rate : float
-        ``d_s`` [m] and ``gamma`` [1/s].
+    barrier : tuple
+        ``(pair_i, pair_j, d_s, gamma, l)``: the pairs the phase can close (int arrays (P,)),
+        ``d_s`` [m], ``gamma`` [1/s] and the half link length [m].
     vel_t, vel_n : numpy.ndarray, shape (n + 1, 2)
         Scratch space for the centre rates.
 
@@ -187,6 +323,7 @@ def collision_brake(
     k_c, s_ker : float
         In [0, 1]: ``k_c r_t + s_ker r_ker >= -gamma (d - d_s)`` for every pair.
     """
+    pair_i, pair_j, distance, rate, half_link_length = barrier
     model.fill_centre_velocities(theta, u_track, half_link_length, vel_t)
     model.fill_centre_velocities(theta, u_null, half_link_length, vel_n)
     null_scale = 1.0
@@ -230,6 +367,7 @@ def joint_input_batch(
     k_t,
     k_u_out,
     k_c_out,
+    k_cam_out,
     centres,
     theta,
 ):
@@ -254,14 +392,15 @@ def joint_input_batch(
         The cost (see :func:`cost_and_gradient`).
     brake_i, brake_j : numpy.ndarray of int, shape (P,)
         Pairs of the self-collision brake (``i >= n'``).
-    u, head_rate, value, margin, k_t, k_u_out, k_c_out, centres, theta : numpy.ndarray
-        Outputs, shapes (M, n), (M, 3), (M,), (M,), (M,), (M,), (M,), (M, n + 1, 2), (M, n + 1).
+    u, head_rate, value, margin, k_t, k_u_out, k_c_out, k_cam_out, centres, theta : numpy.ndarray
+        Outputs, shapes (M, n), (M, 3), (M,), (M,), (M,), (M,), (M,), (M,), (M, n + 1, 2), (M, n + 1).
     """
     count, n = phi.shape
     phi_limit, k0 = settings[0], settings[1]
     u_limit, k_eta_max, rate_max = settings[9], settings[10], settings[11]
     brake_distance, brake_rate = settings[12], settings[13]
     u_null = np.zeros(n)
+    u_feed = np.zeros(n)
     vel_t = np.empty((n + 1, 2))
     vel_n = np.empty((n + 1, 2))
     a = np.empty((n, 3))
@@ -332,33 +471,15 @@ def joint_input_batch(
             jac_a,
             jac_c,
         )
+        size = 0
         if k_eta > 0.0:
             # u_ker (11): eta minus its part in the row space of the constrained rows
             # X = D B'~ (grounded wheels and the SCP), X^T (X X^T)^-1 X eta.
-            size = 0
             for r in range(n):
                 if grounded[r] or r == scp:
                     rows[size] = r
                     size += 1
-            for p in range(size):
-                row_p = rows[p]
-                total = 0.0
-                for j in range(row_p + 1):
-                    total += b[row_p, j] * eta[j]
-                x_eta[p] = total
-                for q in range(p + 1):
-                    row_q = rows[q]
-                    dot = 0.0
-                    for j in range(min(row_p, row_q) + 1):
-                        dot += b[row_p, j] * b[row_q, j]
-                    gram[p, q] = dot
-                    gram[q, p] = dot
-            _solve_spd(gram, x_eta, size)
-            for j in range(n):
-                eta_j = eta[j]
-                for p in range(size):
-                    eta_j -= b[rows[p], j] * x_eta[p]
-                eta[j] = eta_j
+            _remove_row_space(b, rows, size, eta, gram, x_eta)
             scale = 1.0
             if rate_max > 0.0:
                 norm = math.sqrt(np.sum(eta * eta))
@@ -372,21 +493,39 @@ def joint_input_batch(
         # The self-collision brake k_c on u_t, and s_ker on u_ker (module docstring).
         brake = 1.0
         null_scale = 1.0
+        cam_brake = 1.0
         if brake_distance > 0.0 and brake_i.shape[0] > 0:
-            brake, null_scale = collision_brake(
-                th,
-                u[s],
-                u_null,
-                centres[s],
-                brake_i,
-                brake_j,
-                brake_distance,
-                brake_rate,
-                half_link_length,
-                vel_t,
-                vel_n,
-            )
+            barrier = (brake_i, brake_j, brake_distance, brake_rate, half_link_length)
+            if k_eta > 0.0:
+                # The null space may move a pair apart that V (the joint limits against V_c, say)
+                # would leave closing: the brake's escape (module docstring).
+                limit = (rate_max if rate_max > 0.0 else u_limit) * k_eta / (2.0 * k_eta_max)
+                steer_apart(
+                    th,
+                    u[s],
+                    u_null,
+                    centres[s],
+                    barrier,
+                    b,
+                    rows,
+                    size,
+                    gram,
+                    x_eta,
+                    jac_c,
+                    limit,
+                    vel_t,
+                    vel_n,
+                )
+            brake, null_scale = collision_brake(th, u[s], u_null, centres[s], barrier, vel_t, vel_n)
+            if brake < 1.0:
+                # The cam waits only when the SCP's own motion towards its goal closes a pair: a
+                # braked feedback (a residual head or SCP error) must not hold the reference.
+                feed = weight * scp_rate[s]
+                cam_brake = feedforward_brake(
+                    th, b, scp, feed, u_feed, u_null, centres[s], barrier, vel_t, vel_n
+                )
         k_c_out[s] = brake
+        k_cam_out[s] = cam_brake
         for j in range(n):
             u[s, j] = brake * u[s, j] + null_scale * u_null[j]
         for p in range(3):
@@ -536,6 +675,7 @@ class JointInput:
             k_t=np.empty(count),
             k_u=np.empty(count),
             k_c=np.empty(count),
+            k_cam=np.empty(count),
             centres=np.empty((count, n + 1, 2)),
             theta=np.empty((count, n + 1)),
         )
@@ -562,6 +702,7 @@ class JointInput:
             terms.k_t,
             terms.k_u,
             terms.k_c,
+            terms.k_cam,
             terms.centres,
             terms.theta,
         )

@@ -1,0 +1,178 @@
+"""Tell whether the rear joints can still reach a benchmark trial's target without a self-collision.
+
+Usage::
+
+    python -m snake_shape_ros.tools.reachability --joints 16 --trial 0 --phases 14 13 \
+        --grid 121 45 --out doc/results/reachability_n16_trial0.json
+
+From phase i on, the method keeps joints 1 .. i-1 on their targets (the head is held and their
+wheels are grounded), so what is left is a path of joints i .. n, in the slice of the
+configuration space with the joints ahead on their targets, from the state at the start of
+phase i to the target.  The trial is run on the kinematic simulator up to the start of each
+phase of ``--phases`` (the first step of that phase, not a relief phase) and its joint angles
+are kept.  The slice is gridded (``--grid`` points per joint over the joint range, one value
+per phase) and the smallest self-distance of the pairs that those joints move (``i >= n'``) is
+computed in every cell; the cells with ``d >= threshold`` are labelled into connected
+components (neighbours along every diagonal, the generous choice).  When the state and the
+target lie in different components at a threshold, every path between them passes a pair
+closer than that threshold (up to the grid's resolution, given as the step [rad]).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+
+from snake_shape_ros import cli, params
+from snake_shape_ros.benchmark import draw_shapes
+from snake_shape_ros.core import geometry
+from snake_shape_ros.core.controller import ShapeController
+from snake_shape_ros.core.precompile import load_kernels
+from snake_shape_ros.core.simulator import simulate
+
+
+class _ReachedError(Exception):
+    """Every requested phase has started: stop the run."""
+
+
+def phase_start_states(robot, gains, seed: int, trial: int, phases) -> dict:
+    """Joint angles at the first control step of each main phase in ``phases`` [rad]."""
+    controller = ShapeController(robot, gains)
+    wanted = set(int(p) for p in phases)
+    states = {}
+    step = controller.step
+
+    def recording_step(t, w, phi):
+        out = step(t, w, phi)
+        if out.phase in wanted and out.phase not in states and not out.relief:
+            states[out.phase] = np.array(phi, dtype=float)
+            if len(states) == len(wanted):
+                raise _ReachedError
+        return out
+
+    controller.step = recording_step
+    phi0, target = draw_shapes(seed, trial, robot)
+    try:
+        simulate(controller, phi0, target, record=False)
+    except _ReachedError:
+        pass
+    return states
+
+
+def slice_distances(model, target, first: int, grid: int, limit: float) -> np.ndarray:
+    """Smallest self-distance [m] of the pairs ``i >= first`` over the grid of joints ``first .. n``."""
+    n = target.size
+    free = np.arange(first - 1, n)
+    axes = np.linspace(-limit, limit, grid)
+    pair_i, pair_j = geometry.collision_pairs(n, first_rear=first)
+    cells = grid**free.size
+    out = np.empty(cells)
+    chunk = 20000
+    for start in range(0, cells, chunk):
+        index = np.arange(start, min(cells, start + chunk))
+        phi = np.tile(target, (index.size, 1))
+        phi[:, free] = axes[np.stack(np.unravel_index(index, (grid,) * free.size), axis=1)]
+        centres = model.link_centres(np.zeros((index.size, 3)), phi)
+        gaps = centres[:, pair_i] - centres[:, pair_j]
+        out[index] = np.hypot(gaps[..., 0], gaps[..., 1]).min(axis=1)
+    return out.reshape((grid,) * free.size)
+
+
+def analyse(model, robot, target, state, phase: int, grid: int, thresholds) -> dict:
+    """Label the connected components of the slice of ``phase`` at each threshold (module docstring)."""
+    limit = robot.phi_limit_rad
+    distances = slice_distances(model, target, phase, grid, limit)
+    free = slice(phase - 1, None)
+
+    def cell(phi):
+        return tuple(np.rint((phi[free] + limit) / (2.0 * limit) * (grid - 1)).astype(int))
+
+    start, goal = cell(state), cell(target)
+    structure = ndimage.generate_binary_structure(distances.ndim, distances.ndim)
+    rows = []
+    for threshold in thresholds:
+        labels, count = ndimage.label(distances >= threshold, structure=structure)
+        rows.append(
+            {
+                'threshold_m': float(threshold),
+                'free_share': float((distances >= threshold).mean()),
+                'components': int(count),
+                'connected': bool(labels[start] > 0 and labels[start] == labels[goal]),
+                'target_component_share': float((labels == labels[goal]).mean()) if labels[goal] else 0.0,
+            }
+        )
+    return {
+        'phase': phase,
+        'free_joints': list(range(phase, target.size + 1)),
+        'grid': grid,
+        'grid_step_rad': 2.0 * limit / (grid - 1),
+        'state': state.tolist(),
+        'joints_ahead_error_max_rad': float(
+            np.abs(state[: phase - 1] - target[: phase - 1]).max(initial=0.0)
+        ),
+        'd_at_state_cell_m': float(distances[start]),
+        'd_at_target_cell_m': float(distances[goal]),
+        'thresholds': rows,
+    }
+
+
+def build_parser() -> cli.ArgumentParser:
+    """Command-line options."""
+    parser = cli.ArgumentParser(prog='reachability', description=__doc__.split('\n\n')[0])
+    parser.add_argument('--joints', type=int, default=16)
+    parser.add_argument('--trial', type=int, default=0)
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--profile', default='simulation', choices=params.PROFILES)
+    parser.add_argument('--phases', type=int, nargs='+', default=[14, 13])
+    parser.add_argument('--grid', type=int, nargs='+', default=[121, 45], help='points per joint, per phase')
+    parser.add_argument('--thresholds', type=float, nargs='+', default=[0.18, 0.16, 0.14, 0.12, 0.10, 0.08])
+    parser.add_argument('--out', default='reachability.json')
+    return parser
+
+
+def main(args=None) -> int:
+    """Run, write the JSON, print it."""
+    options = build_parser().parse_args(args)
+    if len(options.grid) != len(options.phases):
+        print('reachability: give one --grid per --phases entry', file=sys.stderr)
+        return 2
+    load_kernels()
+    robot = params.robot_with_joints(params.load_robot(), options.joints)
+    gains = params.load_profile(options.profile)
+    controller = ShapeController(robot, gains)
+    _, target = draw_shapes(options.seed, options.trial, robot)
+    centres = controller.model.link_centres(np.zeros(3), target)
+    pair_i, pair_j = geometry.collision_pairs(options.joints, first_rear=3)
+    gaps = np.hypot(*(centres[pair_i] - centres[pair_j]).T)
+    closest = int(np.argmin(gaps))
+    states = phase_start_states(robot, gains, options.seed, options.trial, options.phases)
+    result = {
+        'n': options.joints,
+        'seed': options.seed,
+        'trial': options.trial,
+        'profile': options.profile,
+        'target': target.tolist(),
+        'target_closest_pair': [int(pair_i[closest]), int(pair_j[closest]), float(gaps[closest])],
+        'phases': [],
+    }
+    for phase, grid in zip(options.phases, options.grid, strict=True):
+        if phase not in states:
+            print(f'reachability: the run never started phase {phase}', file=sys.stderr)
+            continue
+        print(f'phase {phase}: {grid}^{options.joints - phase + 1} cells', file=sys.stderr, flush=True)
+        result['phases'].append(
+            analyse(controller.model, robot, target, states[phase], phase, grid, options.thresholds)
+        )
+    out = Path(options.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=1) + '\n', encoding='utf-8')
+    print(json.dumps(result, indent=1))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
