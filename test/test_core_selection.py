@@ -69,6 +69,11 @@ def test_unstable_modes_are_refused():
     assert sel.index != index
 
 
+# Below 99 candidates x 5 coarse steps: n = 8 then takes the screening, coarse-to-fine path
+# instead of the exhaustive selection of a small table.
+SMALL_BUDGET = 400
+
+
 def _phase1(phi):
     candidates = modes.candidate_modes(ROBOT.n_joints, 1)
     law = JointInput(MODEL, GAINS, ROBOT.phi_limit_rad, 1)
@@ -81,7 +86,7 @@ def test_fast_selection_matches_exhaustive_when_it_predicts_every_survivor():
     # fast choice is exhaustive's exactly, with the same cost.
     candidates, law, cam = _phase1(FIG5_PHI0)
     exhaustive = ModeSelector(MODEL, GAINS, ROBOT).select(law, candidates, W, FIG5_PHI0, W, cam)
-    fast = FastModeSelector(MODEL, GAINS, ROBOT, keep=len(candidates)).select(
+    fast = FastModeSelector(MODEL, GAINS, ROBOT, keep=len(candidates), coarse_budget=SMALL_BUDGET).select(
         law, candidates, W, FIG5_PHI0, W, cam
     )
     assert fast.index == exhaustive.index
@@ -99,7 +104,9 @@ def test_fast_selection_is_feasible_and_near_exhaustive(trial):
     phi, _ = draw_shapes(0, trial, ROBOT)
     candidates, law, cam = _phase1(phi)
     exhaustive = ModeSelector(MODEL, GAINS, ROBOT).select(law, candidates, W, phi, W, cam)
-    fast = FastModeSelector(MODEL, GAINS, ROBOT).select(law, candidates, W, phi, W, cam)
+    fast = FastModeSelector(MODEL, GAINS, ROBOT, coarse_budget=SMALL_BUDGET).select(
+        law, candidates, W, phi, W, cam
+    )
     assert fast.predicted.sum() < len(candidates)  # it did not predict everything fully
     assert fast.feasible[fast.index] and exhaustive.feasible[fast.index]
     # Its cost is the exhaustive prediction's (same code), and the exhaustive one is cheapest.
@@ -116,8 +123,8 @@ class _Counting(FastModeSelector):
         return super().predict(joint_input, candidates, *args, **kwargs)
 
 
-def test_fast_selection_work_does_not_depend_on_the_screen():
-    """n = 8 fits the budget: every selection predicts all candidates coarsely, then keep fully."""
+def test_a_small_table_is_selected_exhaustively_with_the_same_work():
+    """n = 8 fits the budget over the full horizon: the exhaustive selection, one batch of all."""
     from snake_shape_ros.benchmark import draw_shapes
 
     survivors, work = set(), set()
@@ -126,12 +133,14 @@ def test_fast_selection_work_does_not_depend_on_the_screen():
         candidates, law, cam = _phase1(phi)
         selector = _Counting(MODEL, GAINS, ROBOT)
         selector.calls = []
-        selector.select(law, candidates, W, phi, W, cam)
+        fast = selector.select(law, candidates, W, phi, W, cam)
+        exhaustive = ModeSelector(MODEL, GAINS, ROBOT).select(law, candidates, W, phi, W, cam)
+        assert fast.index == exhaustive.index and fast.predicted.all()
+        np.testing.assert_array_equal(fast.cost, exhaustive.cost)
         survivors.add(int((selector.screen(candidates, W, phi) >= GAINS.stability_margin_m).sum()))
-        assert selector.calls[0] == (len(candidates), selector.max_coarse_steps)
         work.add(tuple(selector.calls))
     assert len(survivors) > 1  # the screens differ ...
-    assert len(work) == 1  # ... the work does not
+    assert work == {((len(candidates), selector.steps),)}  # ... the work does not
 
 
 def test_fast_selection_local_search_over_a_large_table():
@@ -152,7 +161,7 @@ def test_nothing_stable_now_takes_the_least_violation():
     candidates = np.array([[True] * 5 + [False] * 3, [True] * 4 + [False, True, False, False]])
     law = JointInput(MODEL, GAINS, ROBOT.phi_limit_rad, 1)
     cam = CamCurve.plan(0.0, 0.2, GAINS.cam_min_duration_s, GAINS.cam_peak_rate_rad_s)
-    fast = FastModeSelector(MODEL, GAINS, ROBOT).select(law, candidates, W, phi, W, cam)
+    fast = FastModeSelector(MODEL, GAINS, ROBOT, coarse_budget=1).select(law, candidates, W, phi, W, cam)
     exhaustive = ModeSelector(MODEL, GAINS, ROBOT).select(law, candidates, W, phi, W, cam)
     assert not fast.any_feasible and not exhaustive.any_feasible
     assert fast.index == exhaustive.index

@@ -19,15 +19,17 @@ Two selectors solve it behind the same ``select`` contract (``selection`` parame
   The candidates grow as about ``2^(n - n')``: 99 in phase 1 for n = 8, 32,647 for n = 16.
 - :class:`FastModeSelector` (``fast``): the same prediction, spent where it matters.
 
+  0. *Small tables*: when every candidate fits the coarse budget over the full horizon (and at
+     the most coarse steps), it selects as the exhaustive one does, with the same work at
+     every switching time (n <= 10 in the ``simulation`` profile).  With Delta T = 1 s a full
+     prediction has 3 Euler steps, fewer than a coarse one, so predicting every candidate
+     coarsely and the best fully cost more than the exhaustive selection (n = 8: 99 coarse
+     predictions of 5 steps and 16 full ones against 99 full ones).
   1. *Exact screening at t_k*: (22) must already hold at ``t_k``, and the state at ``t_k`` is
      the same for every candidate, so the support margins of all lift patterns come from one
      sort of the contact points.  A candidate unstable now is infeasible; it is dropped.
   2. *Coarse prediction*: the survivors are predicted with ``coarse_steps`` Euler steps over
-     ``Delta T`` instead of ``Delta T / prediction_step_s``.  When every candidate fits the
-     budget at the most coarse steps (n <= 10 at the default budget), every candidate is
-     predicted, not only the survivors, so that a selection's work does not depend on how many
-     the screen kept (the spread of CPU time that remains is the machine's, not the work's);
-     the ranking is over the survivors all the same.  When there are more survivors
+     ``Delta T`` instead of ``Delta T / prediction_step_s``.  When there are more survivors
      than ``coarse_budget``, a local search over lift patterns replaces the full sweep: from the
      best patterns found so far (a beam of ``keep``), every pattern one wheel away is predicted,
      until no new pattern enters the beam or the budget is spent.
@@ -292,6 +294,10 @@ class FastModeSelector(ModeSelector):
 
     def select(self, joint_input, candidates, w, phi, w_d, cam) -> Selection:
         """Choose the mode for the next switching period (arguments as :meth:`ModeSelector.select`)."""
+        if candidates.shape[0] * max(self.steps, self.max_coarse_steps) <= self.coarse_budget:
+            # Every candidate fits the budget over the full horizon: the exhaustive selection
+            # itself, the same work at every switching time (module docstring).
+            return super().select(joint_input, candidates, w, phi, w_d, cam)
         started = time.perf_counter(), time.thread_time()
         margin_now = self.screen(candidates, w, phi)
         survivors = np.flatnonzero(margin_now >= self.gains.stability_margin_m)
@@ -307,14 +313,7 @@ class FastModeSelector(ModeSelector):
         def coarse(rows, steps):
             return self.predict(joint_input, candidates[rows], w, phi, w_d, cam, steps, self.mean_gain)
 
-        if candidates.shape[0] * self.max_coarse_steps <= self.coarse_budget:
-            # Constant work per phase (n <= 10 at the default budget): every candidate gets the
-            # coarse prediction, however many the screen kept, and only the survivors are ranked.
-            everyone = np.arange(candidates.shape[0])
-            rough = coarse(everyone, self.max_coarse_steps)
-            order = np.lexsort((rough.cost[survivors], self.violation(rough)[survivors] > 0.0))
-            ranked = survivors[order]
-        elif survivors.size <= self.keep:
+        if survivors.size <= self.keep:
             ranked = survivors
         elif steps >= self.min_coarse_steps:
             rough = coarse(survivors, steps)
