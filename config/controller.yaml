@@ -36,6 +36,7 @@ controller:
       prediction_step_s: 0.3       # Euler step of the mode-selection prediction (21)-(25)
       stability_margin_m: 0.005    # COG must be this far inside the support polygon (22)
       min_grounded_wheels: 3
+      transition_support: false   # lifts are instantaneous in the kinematic model
       mode_table: all              # all | paper_table_ii
       selection: fast              # fast | exhaustive (the reference): see core/selection.py
       selection_keep: 16           # fast: candidates predicted over the full horizon per round
@@ -56,9 +57,11 @@ controller:
       time_limit_s: 600.0
       head_pose: [0.0, 0.0, 3.141592653589793]   # w_d of Table I, the simulator's head pose
     # Paper Section VI experiment: 0.2 s sampling, a_c = 67, K' = diag(1, 1, 0.5, 0.5), k'_eta = 1.
+    # Issue 13 made it faster (Fig. 5 through pybullet in 54 s, was 99 s): the values marked
+    # below, chosen over pybullet runs in the ideal and the hardware realism (README).
     experiment:
       sampling_time_s: 0.2
-      switching_period_s: 3.0
+      switching_period_s: 2.0      # Table I: 3 s
       c_phi_rad: 0.7853981633974483
       d0_m: 0.27
       a_l: 2.1
@@ -68,19 +71,20 @@ controller:
       k0_rad: 0.7853981633974483
       k_eta: 1.0
       null_space_rate_limit_rad_s: 0.0   # off: in pybullet at 0.2 s it made the final shape worse
-      collision_brake_m: 0.0       # off: the experiment profile keeps its pybullet-measured behaviour
-      collision_brake_rate: 10.0
-      input_step_limit_rad_s2: 0.0
+      collision_brake_m: 0.1801    # the faster cam took fig5_initial -> arc_90_left to d_min 0.177 m without it
+      collision_brake_rate: 2.5    # [1/s]; 0.5 / dt, so that one 0.2 s sample cannot overshoot d_s
+      input_step_limit_rad_s2: 2.0   # as the simulation profile: at most 0.4 rad/s per 0.2 s sample
       k_gains: [1.0, 1.0, 0.5, 0.5]
-      u_limit_rad_s: 0.7853981633974483
+      u_limit_rad_s: 0.5           # Table I: pi/4; 0.5 cut the hardware-realism wheel slip peak from 0.031 to 0.012 m/s
       eps_p_rad: 0.005
-      cam_min_duration_s: 3.0      # the faster cams of issue 13 left 0.09-0.12 rad final joint error in pybullet
-      cam_peak_rate_rad_s: 0.2
-      cam_waits_for_input_limit: false
-      shift_on_cam_tail: false
+      cam_min_duration_s: 1.0      # was 3 s / 0.2 rad/s; faster cams left 0.03-0.17 rad in pybullet until transition_support
+      cam_peak_rate_rad_s: 0.4
+      cam_waits_for_input_limit: true
+      shift_on_cam_tail: true
       prediction_step_s: 0.3
       stability_margin_m: 0.005
       min_grounded_wheels: 3
+      transition_support: true    # a lift takes 0.3 s: the wheels grounded in both modes carry the body meanwhile (not in the paper)
       mode_table: all
       selection: fast
       selection_keep: 16
@@ -88,7 +92,8 @@ controller:
       # On the robot a mode predicted to tip over or to pass a joint limit is not applied: the
       # body holds (u = 0, every wheel down) until a candidate is feasible again.
       infeasible_policy: hold
-      head_deadband_m: 0.006       # mm-scale head errors from wheel-lift transients are left alone:
+      head_deadband_m: 0.012       # head errors from slip and lift transients are left alone up to 12 mm (was 6 mm:
+      # in the hardware realism the head sat at 6 mm and its correction moved finished joints 0.03-0.04 rad)
       head_deadband_rad: 0.02      # correcting them would move finished joints (not in the paper)
       final_tolerance_rad: 0.01
       max_sweeps: 1
@@ -129,6 +134,7 @@ controller:
       prediction_step_s: 0.3
       stability_margin_m: 0.005
       min_grounded_wheels: 3
+      transition_support: false   # not in the paper
       mode_table: all
       selection: exhaustive        # the paper compares J over every candidate (21)
       selection_keep: 16           # unused with exhaustive; every profile holds every field

@@ -58,10 +58,10 @@ class ComparedSelector:
         self.reference = reference
         self.records = []
 
-    def select(self, joint_input, candidates, w, phi, w_d, cam):
+    def select(self, joint_input, candidates, w, phi, w_d, cam, current_lifted=None):
         """Select with both; record the comparison."""
-        chosen = self.selector.select(joint_input, candidates, w, phi, w_d, cam)
-        best = self.reference.select(joint_input, candidates, w, phi, w_d, cam)
+        chosen = self.selector.select(joint_input, candidates, w, phi, w_d, cam, current_lifted)
+        best = self.reference.select(joint_input, candidates, w, phi, w_d, cam, current_lifted)
         exact = best.cost[best.index]
         # The fast one's cost of its choice, from the exhaustive prediction (same code).
         cost = best.cost[chosen.index]

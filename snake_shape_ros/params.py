@@ -268,6 +268,11 @@ class ShapeControlParams:
     prediction_step_s: float = _field(0.1, 'Euler step of the mode-selection prediction [s]', 1e-3, 5.0)
     stability_margin_m: float = _field(0.005, 'COG distance inside the support polygon (22) [m]', 0.0, 0.5)
     min_grounded_wheels: int = _field(3, 'fewest grounded wheels of a candidate mode', 3, 32)
+    transition_support: bool = _field(
+        False,
+        '(22) holds at t_k also on the wheels grounded in both the present and the candidate mode, '
+        'the support while the lifts move (not in the paper)',
+    )
     mode_table: str = _field(
         'all', 'candidate modes: all, or the paper Table II', choices=('all', 'paper_table_ii')
     )

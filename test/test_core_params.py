@@ -48,6 +48,7 @@ def test_paper_profile_has_none_of_the_additions():
     assert not g.cam_waits_for_input_limit
     assert not g.shift_on_cam_tail
     assert g.collision_brake_m == 0.0
+    assert not g.transition_support
 
 
 # The simulation profile departs from the paper profile only in these keys (each marked in the YAML).
@@ -80,10 +81,15 @@ def test_experiment_profile_section_vi():
     assert g.a_c == pytest.approx(67.0)
     assert g.k_gains == pytest.approx([1.0, 1.0, 0.5, 0.5])
     assert g.k_eta == pytest.approx(1.0)
-    # The rest as Table I.
+    # The rest as Table I, but Delta T 2 s and u_limit 0.5 rad/s (issue 13: Fig. 5 through
+    # pybullet in 54 s; the robot's cam and rates are faster, its input steps bounded).
     paper = params.load_profile('paper')
-    for name in ('switching_period_s', 'c_phi_rad', 'd0_m', 'a_l', 'a_s', 'k0_rad', 'u_limit_rad_s'):
+    for name in ('c_phi_rad', 'd0_m', 'a_l', 'a_s', 'k0_rad'):
         assert getattr(g, name) == pytest.approx(getattr(paper, name)), name
+    assert g.switching_period_s == pytest.approx(2.0)
+    assert g.u_limit_rad_s == pytest.approx(0.5)
+    assert g.input_step_limit_rad_s2 > 0.0
+    assert g.transition_support
 
 
 def test_unknown_profile():

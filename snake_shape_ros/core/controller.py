@@ -52,6 +52,11 @@ Beyond the paper (which names deadlock avoidance as future work):
   ``max |u| > a dt`` (the rear joints may still follow the old SCP's feedback several times
   faster than the SCP): a shift or the end waits for the next switching time; a due relief
   phase brakes the body to rest and is pushed at the next switching time.  Not in the paper.
+- **Transition support** (``transition_support``): a switch's lifts and lowerings take a few
+  tenths of a second on the robot, and a wheel may leave the ground before another touches it,
+  so the selection also asks (22) at ``t_k`` of the wheels grounded in both the present mode
+  and the candidate (:meth:`~snake_shape_ros.core.selection.ModeSelector.transition_margins`).
+  Not in the paper.
 - Progress is watched: with no phase shift and no new best SCP error for
   ``deadlock_timeout_s`` the goal ends DEADLOCK, and ``time_limit_s`` ends it TIMEOUT.
 """
@@ -518,8 +523,10 @@ class ShapeController:
     def _submit_selection(self, w, phi, cam) -> _PendingSelection:
         """Start a selection for the present SCP in the worker."""
         scp = self.scp
+        goal = self._goal
+        current = None if goal.lifted is None else goal.lifted.copy()
         future = self.selection_worker.submit(
-            self.selector.select, self.inputs[scp], self.candidates[scp], w, phi, self._goal.w_d, cam
+            self.selector.select, self.inputs[scp], self.candidates[scp], w, phi, goal.w_d, cam, current
         )
         return _PendingSelection(scp, self._goal.cam, future)
 
@@ -528,7 +535,7 @@ class ShapeController:
         goal = self._goal
         if self.selection_worker is None:
             selection = self.selector.select(
-                self.inputs[self.scp], self.candidates[self.scp], w, phi, goal.w_d, goal.cam
+                self.inputs[self.scp], self.candidates[self.scp], w, phi, goal.w_d, goal.cam, goal.lifted
             )
             self._apply_selection(selection)
             return selection

@@ -8,7 +8,11 @@ controller runs) and the head error dynamics (13), and picks
     s.t.       statically stable on [t_k, t_{k+1}]                                 (22)
                |phi_i(t)| <= phi_limit on [t_k, t_{k+1}]                          (23)
 
-with ``V_scp = 1 / |phi^_{n'}(t_{k+1}) - phi_{n'}(t_k)|`` (25), the deadlock term.  The
+with ``V_scp = 1 / |phi^_{n'}(t_{k+1}) - phi_{n'}(t_k)|`` (25), the deadlock term.  With
+``transition_support`` (not in the paper), (22) must also hold at ``t_k`` for the support of the
+wheels grounded in both the present mode and the candidate: on a robot a lift or a lowering
+takes a few tenths of a second, and while they move only those wheels surely carry the body
+(pybullet, Fig. 5: a switch that left three front pairs grounded tipped the head 16 mm).  The
 candidates are one batch: a step of the prediction is one call of the input law for all of
 them.  When no candidate meets (22)-(23), the one with the smallest violation is taken and the
 selection says so (``feasible`` is False).
@@ -136,6 +140,25 @@ class ModeSelector:
         """Stability margin (22) [m] of a batch of states, shape (M,)."""
         return stability.support_margins(centres, theta, lifted, self.track)
 
+    def screen(self, candidates, w, phi) -> np.ndarray:
+        """Support margin (22) [m] of every candidate at ``t_k``, shape (N_modes,)."""
+        w = np.asarray(w, dtype=float)
+        theta = self.model.link_yaws(w, phi)
+        centres = self.model.link_centres(w, phi)
+        return stability.support_margins_shared(centres, theta, candidates, self.track)
+
+    def transition_margins(self, candidates, w, phi, current_lifted) -> np.ndarray | None:
+        """Margin (22) [m] at ``t_k`` of the wheels grounded in both modes, shape (N_modes,).
+
+        None when ``transition_support`` is off or the present pattern is unknown.  A wheel
+        lifted in the present mode or in the candidate does not count: during the switch it is
+        on its way up, or not down yet.
+        """
+        if not self.gains.transition_support or current_lifted is None:
+            return None
+        during = np.logical_or(candidates, np.asarray(current_lifted, dtype=bool)[None, :])
+        return self.screen(during, w, phi)
+
     def predict(
         self, joint_input, candidates, w, phi, w_d, cam, steps: int | None = None, mean_gain: bool = False
     ) -> Prediction:
@@ -200,7 +223,15 @@ class ModeSelector:
 
     def _choose(self, candidates, rows, prediction: Prediction, margin_now, started) -> Selection:
         # ``started`` is (perf_counter, thread_time) at the start of the selection.
-        """Take the cheapest feasible of the predicted ``rows``, else the one that violates least."""
+        """Take the cheapest feasible of the predicted ``rows``, else the one that violates least.
+
+        ``margin_now`` is every candidate's margin (22) at ``t_k``, the transition's included; a
+        prediction's own first step is the same state, so the minimum changes nothing else.
+        """
+        margin_now = np.asarray(margin_now, dtype=float)
+        prediction = Prediction(
+            prediction.cost, np.minimum(prediction.worst_margin, margin_now[rows]), prediction.worst_limit
+        )
         feasible = self.feasible(prediction)
         if feasible.any():
             best = int(np.argmin(np.where(feasible, prediction.cost, np.inf)))
@@ -227,7 +258,7 @@ class ModeSelector:
             predicted=predicted,
         )
 
-    def select(self, joint_input, candidates, w, phi, w_d, cam) -> Selection:
+    def select(self, joint_input, candidates, w, phi, w_d, cam, current_lifted=None) -> Selection:
         """Choose the mode for the next switching period.
 
         Parameters
@@ -242,11 +273,17 @@ class ModeSelector:
             Desired head pose.
         cam : CamCurve
             The SCP reference; its progress is copied, not changed.
+        current_lifted : numpy.ndarray of bool, shape (n,), optional
+            The lift pattern in force at ``t_k``, for ``transition_support``.
         """
         started = time.perf_counter(), time.thread_time()
         prediction = self.predict(joint_input, candidates, w, phi, w_d, cam)
         rows = np.arange(candidates.shape[0])
-        return self._choose(candidates, rows, prediction, prediction.worst_margin, started)
+        margin_now = prediction.worst_margin
+        during = self.transition_margins(candidates, w, phi, current_lifted)
+        if during is not None:
+            margin_now = np.minimum(margin_now, during)
+        return self._choose(candidates, rows, prediction, margin_now, started)
 
 
 class FastModeSelector(ModeSelector):
@@ -283,17 +320,13 @@ class FastModeSelector(ModeSelector):
         self.min_coarse_steps = int(min_coarse_steps)
         self.max_coarse_steps = int(max_coarse_steps)
 
-    def screen(self, candidates, w, phi) -> np.ndarray:
-        """Support margin (22) [m] of every candidate at ``t_k``, shape (N_modes,)."""
-        w = np.asarray(w, dtype=float)
-        theta = self.model.link_yaws(w, phi)
-        centres = self.model.link_centres(w, phi)
-        return stability.support_margins_shared(centres, theta, candidates, self.track)
-
-    def select(self, joint_input, candidates, w, phi, w_d, cam) -> Selection:
+    def select(self, joint_input, candidates, w, phi, w_d, cam, current_lifted=None) -> Selection:
         """Choose the mode for the next switching period (arguments as :meth:`ModeSelector.select`)."""
         started = time.perf_counter(), time.thread_time()
         margin_now = self.screen(candidates, w, phi)
+        during = self.transition_margins(candidates, w, phi, current_lifted)
+        if during is not None:
+            margin_now = np.minimum(margin_now, during)
         survivors = np.flatnonzero(margin_now >= self.gains.stability_margin_m)
         if survivors.size == 0:
             # Nothing is stable now: the least unstable, predicted, for the smallest violation.
