@@ -327,7 +327,7 @@ class FastModeSelector(ModeSelector):
         if candidates.shape[0] * max(self.steps, self.max_coarse_steps) <= self.coarse_budget:
             # Every candidate fits the budget over the full horizon: the exhaustive selection
             # itself, the same work at every switching time (module docstring).
-            return super().select(joint_input, candidates, w, phi, w_d, cam)
+            return super().select(joint_input, candidates, w, phi, w_d, cam, current_lifted)
         started = time.perf_counter(), time.thread_time()
         margin_now = self.screen(candidates, w, phi)
         during = self.transition_margins(candidates, w, phi, current_lifted)

@@ -51,11 +51,12 @@ class RecordingSelector:
         self.in_run_cpu_s = []
         self.in_run_gc = []  # garbage collections (of generation 2) during each selection
 
-    def select(self, joint_input, candidates, w, phi, w_d, cam):
+    def select(self, joint_input, candidates, w, phi, w_d, cam, current_lifted=None):
         """Select with the wrapped selector; record the call and its CPU time in phase 1."""
-        call = (joint_input, candidates, np.array(w), np.array(phi), np.array(w_d), copy.copy(cam))
+        lifted = None if current_lifted is None else np.array(current_lifted)
+        call = (joint_input, candidates, np.array(w), np.array(phi), np.array(w_d), copy.copy(cam), lifted)
         before = _collections()
-        chosen = self.selector.select(joint_input, candidates, w, phi, w_d, cam)
+        chosen = self.selector.select(joint_input, candidates, w, phi, w_d, cam, current_lifted)
         if joint_input.phase == 1:
             self.calls.append(call)
             self.in_run_cpu_s.append(chosen.cpu_time_s)
@@ -85,11 +86,11 @@ def measure(
         )
     rows = []
     for index, call in enumerate(recorder.calls):
-        joint_input, candidates, w, phi, w_d, cam = call
+        joint_input, candidates, w, phi, w_d, cam, lifted = call
         cpu = []
         for _ in range(repeats):
             started = time.thread_time()
-            chosen = selector.select(joint_input, candidates, w, phi, w_d, copy.copy(cam))
+            chosen = selector.select(joint_input, candidates, w, phi, w_d, copy.copy(cam), lifted)
             cpu.append(time.thread_time() - started)
         stable = (
             int((selector.screen(candidates, w, phi) >= gains.stability_margin_m).sum())
