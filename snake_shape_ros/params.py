@@ -286,7 +286,11 @@ class ShapeControlParams:
         16, 'fast selection: candidates predicted over the full horizon per round', 1, 4096
     )
     selection_budget: int = _field(
-        6000, 'fast selection: coarse prediction budget, candidates x Euler steps', 100, 10**7
+        6000,
+        'fast selection: coarse prediction budget, candidates x Euler steps; a table that fits it '
+        'over the full horizon is selected exhaustively',
+        100,
+        10**7,
     )
     infeasible_policy: str = _field(
         'least_violating',
