@@ -147,7 +147,9 @@ def test_preemption_ends_the_old_goal(harness):
     assert status == GoalStatus.STATUS_ABORTED
     assert result.error_code == R.PREEMPTED and 'preempted' in result.message
     assert h.spin(2.0, lambda: len(feedback) >= 2), 'the new goal runs'
-    assert feedback[-1].phase == 1
+    # Its clock started anew.  The body has barely left FIG5_PHI0, so the first phases may
+    # already meet (18) and shift at once (shift_on_cam_tail).
+    assert feedback[-1].elapsed_s < 2.5 and 1 <= feedback[-1].phase <= 8
     h.cancel(second)
     assert h.result(second)[1].error_code == R.CANCELED
 
@@ -314,6 +316,8 @@ def test_naive_method_moves_every_joint_with_every_wheel_down(harness):
     assert feedback and not any(any(fb.lifted) for fb in feedback), 'the baseline never lifts a wheel'
     first = h.yaw_since(0)
     assert np.isclose(np.max(np.abs(first)), U_LIMIT), 'all joints at once at u_limit'
-    assert 2.0 < result.elapsed_s < 4.0  # the largest error 1.72 rad at pi/4 rad/s
+    # The largest error, 1.72 rad, at u_limit; plus start-up ticks and the last short step.
+    expected = np.max(np.abs(np.subtract(FIG5_TARGET, FIG5_PHI0))) / U_LIMIT
+    assert expected - 0.5 < result.elapsed_s < expected + 1.5
     print(f'naive: head error max {result.head_position_error_max * 1e3:.1f} mm')
     assert result.head_position_error_max > 0.02, 'the wheels slip: the head drifts (Fig. 7(a))'

@@ -109,7 +109,7 @@ def _check_bag_agrees_with_csv(bag_path, csv_path):
     and head poses are best-effort sensor data: on a loaded machine either subscriber may lose a
     sample, and its row then holds the newest earlier one, at most one lockstep chunk (0.2 s)
     older.  So they must agree exactly on at least 90 % of the rows, and on every row within
-    what the joints can move in a chunk (u_limit 0.785 rad/s x 0.2 s) and the head's error band.
+    what the joints can move in a chunk (u_limit x 0.2 s) and the head's error band.
     The bag's goal starts at the first ACTIVE status, while the monitor records from just before
     it sends the goal to just after the result: the CSV may have a few more rows at either end
     (idle periods), none in between.
@@ -141,7 +141,8 @@ def _check_bag_agrees_with_csv(bag_path, csv_path):
     rows = np.searchsorted(t_csv, t_bag)
     assert np.array_equal(t_csv[np.minimum(rows, len(t_csv) - 1)], t_bag), 'bag rows the CSV lacks'
     assert rows[-1] - rows[0] == len(rows) - 1, 'CSV rows missing from the bag inside the goal'
-    assert len(rows) > 400 and len(t_csv) - len(rows) <= 10
+    # Fig. 5 takes about 54 s of sim time at 0.2 s: some 270 rows.
+    assert len(rows) > 200 and len(t_csv) - len(rows) <= 10
     np.testing.assert_allclose(bag['u'], csv['u'][rows], rtol=1e-8, atol=1e-8)
     for key in ('grounded', 'phase', 'mode'):
         np.testing.assert_array_equal(bag[key], csv[key][rows], err_msg=key)

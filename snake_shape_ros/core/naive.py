@@ -1,6 +1,6 @@
 """The naive baseline of the paper's Fig. 7(a): every joint to its target at once, every wheel down.
 
-Each joint turns toward its target at ``u_limit`` (pi/4 rad/s) and stops on it; no wheel is
+Each joint turns toward its target at the profile's ``u_limit`` and stops on it; no wheel is
 lifted and the wheel constraints are ignored.  With every wheel grounded the constraints cannot
 all hold, so the wheels slip and the head drifts: :meth:`SnakeModel.head_velocity` is the slip
 model (least lateral slip).  It has the same interface as :class:`ShapeController`, so the
