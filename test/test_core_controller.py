@@ -156,3 +156,36 @@ def test_selection_in_a_worker_never_holds_back_a_step():
         out = late.step(k * dt, w, phi0)
     assert out.selection is not None  # ready at t_1: applied on time
     assert len(worker.jobs) == jobs + 1  # from the selection ahead, none started at t_1
+
+
+def test_a_late_selection_waits_with_every_wheel_down_when_lifting_the_scp_alone_would_tip():
+    import dataclasses
+
+    gains = params.load_profile('experiment')
+    assert gains.transition_support
+    robot = params.load_robot()
+    late = ShapeController(robot, gains)
+    worker = _LateWorker()
+    late.selection_worker = worker
+    w = np.array(gains.head_pose)
+    phi0 = np.array(FIG5_PHI0)
+    late.start(0.0, w, phi0, FIG5_TARGET)
+    # As if the mode in force had wheel pairs 2-6 up: lifting pair 1 while they come down
+    # leaves pairs 7-8 alone under the body.
+    present = np.array([False, True, True, True, True, True, False, False])
+    margin = late.selector.transition_margins(np.eye(8, dtype=bool)[:1], w, phi0, present)[0]
+    assert margin < gains.stability_margin_m
+    late._goal.lifted = present.copy()
+    first = late.step(0.0, w, phi0)
+    assert first.selection is None and len(worker.jobs) == 1
+    assert not first.lifted.any() and np.all(first.u == 0.0)
+    worker.finish_all()
+    second = late.step(gains.sampling_time_s, w, phi0)
+    assert second.selection is not None and second.lifted[0]
+    assert np.abs(second.u).max() > 0.0
+    # With the check off, the SCP's wheel goes up at once, as before.
+    off = ShapeController(robot, dataclasses.replace(gains, transition_support=False))
+    off.selection_worker = _LateWorker()
+    off.start(0.0, w, phi0, FIG5_TARGET)
+    off._goal.lifted = present.copy()
+    np.testing.assert_array_equal(off.step(0.0, w, phi0).lifted, np.eye(8, dtype=bool)[0])

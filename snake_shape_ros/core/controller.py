@@ -233,6 +233,10 @@ class _Goal:
     message: str = ''
     mode_feasible: bool = True
     holding: bool = False
+    # With a selection worker, after a phase shift: lifting only the new SCP's wheel would leave
+    # an unstable support while the old mode's wheels come down (transition_support), so every
+    # wheel is down and u = 0 until the selection is applied.
+    waiting_down: bool = False
     # A relief phase is due but u is still moving: brake to rest, push it at the next t_k.
     braking: bool = False
     infeasible_selections: int = 0
@@ -288,8 +292,9 @@ class ShapeController:
         # inside the step (the kinematic simulator and the benchmark).  With one, a selection
         # starts one sample before its switching time from the predicted state, and the step
         # at t_k applies it when done; a selection still running (or started late, after a
-        # phase shift at t_k) leaves the previous mode on, or only the new SCP lifted, until a
-        # later step finds it done.  So a long selection never holds back a command.
+        # phase shift at t_k) leaves the previous mode on, or only the new SCP lifted (every
+        # wheel down and u = 0 when that would tip the body), until a later step finds it done.
+        # So a long selection never holds back a command.
         self.selection_worker = None
 
     # ------------------------------------------------------------------ validation
@@ -437,7 +442,7 @@ class ShapeController:
         timeout = self._time_limit_output(t_s, w, phi, elapsed)
         if timeout is not None:
             return timeout
-        if goal.holding:  # the cam waits; the next switching time selects again
+        if goal.holding or goal.waiting_down:  # the cam waits (for a feasible or a pending selection)
             goal.last_u, goal.last_head_rate = np.zeros(self.n), np.zeros(3)
             out = self._output(w, phi, np.zeros(self.n), elapsed)
             out.selection = selection
@@ -542,19 +547,28 @@ class ShapeController:
         ahead, goal.ahead = goal.ahead, None
         if ahead is not None and ahead.scp == self.scp and ahead.cam is goal.cam:
             goal.pending = ahead
-        else:
-            # A phase shift or relief at t_k that the selection ahead could not know: select
-            # now, from the measured state.
+            return self._collect_selection()
+        # A phase shift or relief at t_k that the selection ahead could not know: select now,
+        # from the measured state.  A mode in force that lifts the new SCP's wheel stays on
+        # until the selection is done.
+        if goal.lifted is not None and goal.lifted[self.scp - 1]:
             goal.pending = self._submit_selection(w, phi, copy.copy(goal.cam))
-        selection = self._collect_selection()
-        if selection is None and (goal.lifted is None or not goal.lifted[self.scp - 1]):
-            # Until it is done: only the new SCP's wheel lifted.  Every other wheel holds its
-            # constraint, so u (the tracking input, u_ker = 0) moves nothing sideways.
-            goal.lifted = np.zeros(self.n, dtype=bool)
-            goal.lifted[self.scp - 1] = True
-            rows = np.flatnonzero((self.candidates[self.scp] == goal.lifted).all(axis=1))
-            goal.mode_index = int(rows[0]) if rows.size else 0  # row 0 of candidate_modes
-        return selection
+            return self._collect_selection()
+        # Otherwise, until it is done, only the new SCP's wheel is lifted: every other wheel
+        # holds its constraint, so u (the tracking input, u_ker = 0) moves nothing sideways.
+        # When that switch would tip the body (transition_support), every wheel is down and
+        # u = 0 instead.  The selection starts from this pattern, which it will switch from.
+        interim = np.zeros(self.n, dtype=bool)
+        interim[self.scp - 1] = True
+        during = self.selector.transition_margins(interim[None], w, phi, goal.lifted)
+        goal.waiting_down = during is not None and during[0] < self.gains.stability_margin_m
+        if goal.waiting_down:
+            interim[:] = False
+        goal.lifted = interim
+        rows = np.flatnonzero((self.candidates[self.scp] == goal.lifted).all(axis=1))
+        goal.mode_index = int(rows[0]) if rows.size else 0  # row 0 of candidate_modes
+        goal.pending = self._submit_selection(w, phi, copy.copy(goal.cam))
+        return None
 
     def _collect_selection(self) -> Selection | None:
         """Apply the worker's selection once it is done; None while it runs (or when stale)."""
@@ -572,6 +586,7 @@ class ShapeController:
     def _apply_selection(self, selection: Selection) -> None:
         """Take the selected mode, or hold when none is feasible and the policy says so."""
         goal = self._goal
+        goal.waiting_down = False
         goal.mode_index = selection.index
         goal.mode_feasible = selection.any_feasible
         goal.infeasible_selections += int(not goal.mode_feasible)
