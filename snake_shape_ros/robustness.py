@@ -47,6 +47,7 @@ import json
 import multiprocessing
 import os
 import platform
+import signal
 import sys
 import time
 from pathlib import Path
@@ -155,6 +156,8 @@ _slot = {}
 
 
 def _init_worker(counter, base_domain: int) -> None:
+    # SIGTERM from the matrix (or anyone) ends the run like Ctrl-C: its finally blocks stop the nodes.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     with counter.get_lock():
         _slot['domain'] = base_domain + counter.value
         counter.value += 1
@@ -391,6 +394,9 @@ def main(args=None) -> int:
     started = time.monotonic()
     rows = []
     context = multiprocessing.get_context('spawn')
+    # SIGTERM ends the matrix like Ctrl-C; the workers are told too (below), since a terminal's
+    # Ctrl-C reaches the whole process group but a SIGTERM only this process.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     counter = context.Value('i', 0)
     try:
         with concurrent.futures.ProcessPoolExecutor(
@@ -400,19 +406,26 @@ def main(args=None) -> int:
             initargs=(counter, options.domain_id),
         ) as pool:
             futures = {pool.submit(run_one, job): job for job in jobs}
-            for done, future in enumerate(concurrent.futures.as_completed(futures), 1):
-                row = future.result()
-                rows.append(row)
-                print(
-                    f'[{done}/{len(jobs)} {time.monotonic() - started:5.0f} s] {row["condition"]:22s} '
-                    f'{row["pair"]:7s} {row.get("result", "?"):15s} head '
-                    f'{1e3 * row.get("head_pos_err_max_m", np.nan):6.1f} mm '
-                    f'{row.get("head_yaw_err_max_rad", np.nan):.3f} rad  final '
-                    f'{row.get("final_joint_err_max_rad", np.nan):.3f} rad  slip '
-                    f'{row.get("wheel_slip_m", np.nan):.3f} m  wall {row["wall_s"]:4.0f} s',
-                    file=sys.stderr,
-                    flush=True,
-                )
+            try:
+                for done, future in enumerate(concurrent.futures.as_completed(futures), 1):
+                    row = future.result()
+                    rows.append(row)
+                    print(
+                        f'[{done}/{len(jobs)} {time.monotonic() - started:5.0f} s] {row["condition"]:22s} '
+                        f'{row["pair"]:7s} {row.get("result", "?"):15s} head '
+                        f'{1e3 * row.get("head_pos_err_max_m", np.nan):6.1f} mm '
+                        f'{row.get("head_yaw_err_max_rad", np.nan):.3f} rad  final '
+                        f'{row.get("final_joint_err_max_rad", np.nan):.3f} rad  slip '
+                        f'{row.get("wheel_slip_m", np.nan):.3f} m  wall {row["wall_s"]:4.0f} s',
+                        file=sys.stderr,
+                        flush=True,
+                    )
+            except KeyboardInterrupt:
+                for future in futures:
+                    future.cancel()
+                for worker in multiprocessing.active_children():
+                    worker.terminate()  # SIGTERM: each run stops its nodes, then the worker ends
+                raise
     except KeyboardInterrupt:
         print('\nrobustness: interrupted; the runs stopped their processes', file=sys.stderr)
         return 130

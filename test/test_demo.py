@@ -88,9 +88,9 @@ def test_demo_fig5_succeeds_with_the_head_held(tmp_path, ros_domain, processes):
     assert summary['joint_limit_violations'] == 0
     assert summary['d_min_m'] >= ROBOT.self_collision_distance_m
     # The issue asks for 0.02 rad (the paper's real robot ended 0.18 rad off).  Measured here:
-    # 0.007-0.013 rad over seven demo runs.  Lockstep is paced by messages, so their timing
-    # varies the path a little (one earlier run on a loaded machine went above 0.02); the bound
-    # leaves that room.
+    # 0.001-0.004 rad over six runs of the issue-13 profile (0.007-0.013 rad before it).
+    # Lockstep is paced by messages, so their timing varies the path a little; the bound leaves
+    # that room.
     assert summary['final_joint_err_max_rad'] <= 0.03
     for name in ('proposed_time_response.png', 'proposed_top_view.png', 'proposed_log.csv', 'proposed.mcap'):
         assert (tmp_path / name).stat().st_size > 1000, name
