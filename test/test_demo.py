@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 from mcap.reader import make_reader
+from process_tree import alive, children
 
 from snake_shape_ros import params
 from snake_shape_ros.bag_reader import read_bag
@@ -19,24 +20,6 @@ from snake_shape_ros.core import geometry
 from snake_shape_ros.runlog import RunLog
 
 ROBOT = params.load_robot()
-
-
-def _children(pid: int) -> list[int]:
-    """Direct children of ``pid`` from /proc (by parent id, never by name)."""
-    found = []
-    for task in Path(f'/proc/{pid}/task').glob('*'):
-        children = (task / 'children').read_text().split()
-        found += [int(c) for c in children]
-    return found
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    status = Path(f'/proc/{pid}/status')
-    return status.exists() and 'zombie' not in status.read_text()
 
 
 @contextlib.contextmanager
@@ -51,10 +34,10 @@ def _demo_process(processes, command):
     try:
         yield demo
     finally:
-        nodes = _children(demo.pid) if demo.poll() is None else []
+        nodes = children(demo.pid) if demo.poll() is None else []
         processes.stop_all(timeout_s=30.0)
         for pid in nodes:
-            if _alive(pid):
+            if alive(pid):
                 os.killpg(pid, signal.SIGKILL)
 
 
@@ -169,7 +152,7 @@ def test_demo_stops_everything_when_the_controller_dies(tmp_path, ros_domain, pr
         deadline = time.monotonic() + 60.0
         nodes = {}
         while time.monotonic() < deadline and len(nodes) < 2:
-            for pid in _children(demo.pid):
+            for pid in children(demo.pid):
                 cmdline = Path(f'/proc/{pid}/cmdline').read_bytes().replace(b'\0', b' ').decode()
                 for name in ('controller_node', 'bridge_node'):
                     if name in cmdline:
@@ -189,7 +172,7 @@ def test_demo_stops_everything_when_the_controller_dies(tmp_path, ros_domain, pr
         assert demo.returncode == 1
         assert 'exited' in err
         for pid in nodes.values():
-            assert not _alive(pid), f'process {pid} left running'
+            assert not alive(pid), f'process {pid} left running'
 
 
 def test_demo_rejects_bad_angles():

@@ -5,40 +5,8 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
-
-def _descendants(pid: int) -> set[int]:
-    """Every process below ``pid``, from /proc (by parent id, never by name)."""
-    found, todo = set(), [pid]
-    while todo:
-        parent = todo.pop()
-        for task in Path(f'/proc/{parent}/task').glob('*'):
-            try:
-                children = [int(c) for c in (task / 'children').read_text().split()]
-            except OSError:
-                continue
-            for child in children:
-                if child not in found:
-                    found.add(child)
-                    todo.append(child)
-    return found
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    status = Path(f'/proc/{pid}/status')
-    return status.exists() and 'zombie' not in status.read_text()
-
-
-def _cmdline(pid: int) -> str:
-    try:
-        return Path(f'/proc/{pid}/cmdline').read_bytes().replace(b'\0', b' ').decode()
-    except OSError:
-        return ''
+from process_tree import alive, cmdline, descendants
 
 
 def test_sigterm_stops_the_workers_and_their_nodes(tmp_path, ros_domain, processes):
@@ -65,26 +33,26 @@ def test_sigterm_stops_the_workers_and_their_nodes(tmp_path, ros_domain, process
     try:
         # Wait until the worker's run has both nodes up, then terminate the matrix only.
         while time.monotonic() < deadline and len(nodes) < 2 and matrix.poll() is None:
-            for pid in _descendants(matrix.pid):
-                line = _cmdline(pid)
+            for pid in descendants(matrix.pid):
+                line = cmdline(pid)
                 for name in ('controller_node', 'bridge_node'):
                     if name in line:
                         nodes[name] = pid
             time.sleep(0.2)
         assert set(nodes) == {'controller_node', 'bridge_node'}, nodes
-        below = _descendants(matrix.pid)
+        below = descendants(matrix.pid)
         os.kill(matrix.pid, signal.SIGTERM)
         _out, err = matrix.communicate(timeout=60)
         assert matrix.returncode == 130, err[-2000:]
         assert 'interrupted' in err
         stop_by = time.monotonic() + 20.0
-        while time.monotonic() < stop_by and any(_alive(p) for p in below):
+        while time.monotonic() < stop_by and any(alive(p) for p in below):
             time.sleep(0.2)
-        assert not [p for p in below if _alive(p)], 'processes left running after SIGTERM'
+        assert not [p for p in below if alive(p)], 'processes left running after SIGTERM'
     finally:
-        for pid in _descendants(matrix.pid) if matrix.poll() is None else ():
-            if _alive(pid):
+        for pid in descendants(matrix.pid) if matrix.poll() is None else ():
+            if alive(pid):
                 os.kill(pid, signal.SIGKILL)
         for pid in nodes.values():
-            if _alive(pid):
+            if alive(pid):
                 os.killpg(pid, signal.SIGKILL)
