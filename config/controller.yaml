@@ -45,6 +45,9 @@ controller:
       infeasible_policy: least_violating
       head_deadband_m: 0.0         # no dead zone on the head feedback in the kinematic simulation
       head_deadband_rad: 0.0
+      shape_guard_rad: 0.0         # shape guard off (not in the paper): see core/controller.py
+      shape_guard_deadband_m: 0.0
+      shape_guard_deadband_rad: 0.0
       final_tolerance_rad: 0.01    # refinement sweep (not in the paper): see core/controller.py
       max_sweeps: 1
       hold_compensation: true      # u at the middle of the hold interval (not in the paper)
@@ -90,6 +93,11 @@ controller:
       infeasible_policy: hold
       head_deadband_m: 0.006       # mm-scale head errors from wheel-lift transients are left alone:
       head_deadband_rad: 0.02      # correcting them would move finished joints (not in the paper)
+      # Shape guard (not in the paper): once a finished joint is 0.01 rad off, the head feedback
+      # leaves errors up to 15 mm / 0.04 rad alone (the issue's head target: 2 cm / 0.05 rad).
+      shape_guard_rad: 0.01
+      shape_guard_deadband_m: 0.015
+      shape_guard_deadband_rad: 0.04
       final_tolerance_rad: 0.01
       max_sweeps: 1
       hold_compensation: true      # u at the middle of the hold interval (not in the paper)
@@ -136,6 +144,9 @@ controller:
       infeasible_policy: least_violating   # as the paper's selection would
       head_deadband_m: 0.0
       head_deadband_rad: 0.0
+      shape_guard_rad: 0.0
+      shape_guard_deadband_m: 0.0
+      shape_guard_deadband_rad: 0.0
       final_tolerance_rad: 0.01
       max_sweeps: 1
       hold_compensation: false

@@ -292,6 +292,19 @@ class ShapeControlParams:
         0.0, 'dead zone of the head position feedback: smaller errors are left alone [m]', 0.0, 0.1
     )
     head_deadband_rad: float = _field(0.0, 'dead zone of the head yaw feedback [rad]', 0.0, 0.5)
+    shape_guard_rad: float = _field(
+        0.0,
+        'shape guard: once a joint an earlier phase finished is this far off its target, the head '
+        'feedback takes the guard dead zones for the rest of the goal; 0 = off (not in the paper) [rad]',
+        0.0,
+        1.0,
+    )
+    shape_guard_deadband_m: float = _field(
+        0.0, 'shape guard: dead zone of the head position feedback once the guard is on [m]', 0.0, 0.1
+    )
+    shape_guard_deadband_rad: float = _field(
+        0.0, 'shape guard: dead zone of the head yaw feedback once the guard is on [rad]', 0.0, 0.5
+    )
     final_tolerance_rad: float = _field(
         0.01,
         'refinement: after the last phase, joints further than this from target get another sweep [rad]',

@@ -52,6 +52,16 @@ Beyond the paper (which names deadlock avoidance as future work):
   ``max |u| > a dt`` (the rear joints may still follow the old SCP's feedback several times
   faster than the SCP): a shift or the end waits for the next switching time; a due relief
   phase brakes the body to rest and is pushed at the next switching time.  Not in the paper.
+- **Shape guard** (``shape_guard_rad``): with the wheels ahead of the SCP grounded, the head
+  can only be corrected by moving the joints that earlier phases finished, and on a real body
+  the front's wheels slip (the head turns as one piece with the finished links), so every
+  correction of the head leaves finished joints off their targets.  Measured on the pybullet
+  bridge (``hardware``, Fig. 5, one process): with the head feedback's dead zones the finished
+  joints ended 19 mrad off; with no head feedback after phase 1, 3 mrad, the head 7.2 mm /
+  0.037 rad off.  So once a finished joint (1 .. i-1 in phase i) is ``shape_guard_rad`` off,
+  the head feedback takes the wider dead zones ``shape_guard_deadband_m`` and
+  ``shape_guard_deadband_rad`` for the rest of the goal: the head budget is spent instead of
+  the shape's, and the head is still corrected beyond them.  Not in the paper.
 - Progress is watched: with no phase shift and no new best SCP error for
   ``deadlock_timeout_s`` the goal ends DEADLOCK, and ``time_limit_s`` ends it TIMEOUT.
 """
@@ -170,6 +180,8 @@ class ControlOutput:
         The running phase is a relief phase (deadlock recovery), not a main phase.
     infeasible_selections, relief_phases : int
         Selections without a feasible candidate, and relief phases pushed, in this goal.
+    shape_guard : bool
+        The shape guard is on (the head feedback has the guard's dead zones).
     """
 
     u: np.ndarray
@@ -193,6 +205,7 @@ class ControlOutput:
     relief: bool = False
     infeasible_selections: int = 0
     relief_phases: int = 0
+    shape_guard: bool = False
 
     @property
     def selection_time_s(self) -> float:
@@ -232,6 +245,8 @@ class _Goal:
     braking: bool = False
     infeasible_selections: int = 0
     relief_phases: int = 0
+    # The shape guard is on: the head feedback takes the guard's dead zones.
+    guarded: bool = False
     # With a selection worker: the selection started one sample before the next switching
     # time (ahead), and the one whose result the present period waits for (pending).
     ahead: _PendingSelection | None = None
@@ -278,6 +293,11 @@ class ShapeController:
             else:
                 self.candidates[phase] = modes.candidate_modes(self.n, phase, gains.min_grounded_wheels)
         self.inputs = {p: JointInput(self.model, gains, robot.phi_limit_rad, p) for p in range(1, self.n + 1)}
+        # The same laws with the shape guard's dead zones of the head feedback.
+        self.guarded_inputs = {
+            p: law.with_head_deadband(gains.shape_guard_deadband_m, gains.shape_guard_deadband_rad)
+            for p, law in self.inputs.items()
+        }
         self._goal: _Goal | None = None
         # An executor (``submit``) to run the mode selection off the control loop; None runs it
         # inside the step (the kinematic simulator and the benchmark).  With one, a selection
@@ -355,6 +375,19 @@ class ShapeController:
         """The joint (1..n) that is the SCP now: the main phase's, or a relief phase's."""
         goal = self._goal
         return goal.reliefs[-1][0] if goal.reliefs else goal.phase
+
+    def _law(self, scp: int) -> JointInput:
+        """Return the input law of SCP ``scp``, with the shape guard's dead zones once it is on."""
+        return (self.guarded_inputs if self._goal.guarded else self.inputs)[scp]
+
+    def _update_guard(self, phi) -> None:
+        """Turn the shape guard on once a joint that an earlier phase finished is off its target."""
+        goal = self._goal
+        limit = self.gains.shape_guard_rad
+        if goal.guarded or limit <= 0.0 or goal.phase < 2:
+            return
+        finished = np.abs(phi[: goal.phase - 1] - goal.target[: goal.phase - 1])
+        goal.guarded = bool(finished.max() >= limit)
 
     def _enter(self, scp: int, desired: float, phi, t_s: float) -> None:
         """Make joint ``scp`` the SCP with a cam from its present angle to ``desired``."""
@@ -438,6 +471,7 @@ class ShapeController:
             out.selection = selection
             return out
 
+        self._update_guard(phi)
         t_k = goal.t0 + period * g.switching_period_s
         k_eta = null_space_gain(t_s - t_k, g.switching_period_s, g.k_eta)
         scp_ref, scp_rate = goal.cam.reference()
@@ -446,7 +480,7 @@ class ShapeController:
             half = 0.5 * g.sampling_time_s
             w_eval = w + half * goal.last_head_rate
             phi_eval = phi + half * goal.last_u
-        terms = self.inputs[self.scp](
+        terms = self._law(self.scp)(
             w_eval[None], phi_eval[None], goal.lifted[None], goal.w_d, float(scp_ref), float(scp_rate), k_eta
         )
         u, head_rate = terms.u[0], terms.head_rate[0]
@@ -498,7 +532,7 @@ class ShapeController:
         )
         # u_ker of (11) is linear in k_eta (16), which rises and falls within a period: the
         # input before (30) at k_eta = 0 and 1 gives it at every sample's own k_eta.
-        law = self.inputs[self.scp]
+        law = self._law(self.scp)
         tracking = law(*states, 0.0)
         unit = law(*states, 1.0)
         u_t = tracking.u / tracking.k_u[:, None]
@@ -519,7 +553,7 @@ class ShapeController:
         """Start a selection for the present SCP in the worker."""
         scp = self.scp
         future = self.selection_worker.submit(
-            self.selector.select, self.inputs[scp], self.candidates[scp], w, phi, self._goal.w_d, cam
+            self.selector.select, self._law(scp), self.candidates[scp], w, phi, self._goal.w_d, cam
         )
         return _PendingSelection(scp, self._goal.cam, future)
 
@@ -528,7 +562,7 @@ class ShapeController:
         goal = self._goal
         if self.selection_worker is None:
             selection = self.selector.select(
-                self.inputs[self.scp], self.candidates[self.scp], w, phi, goal.w_d, goal.cam
+                self._law(self.scp), self.candidates[self.scp], w, phi, goal.w_d, goal.cam
             )
             self._apply_selection(selection)
             return selection
@@ -701,4 +735,5 @@ class ShapeController:
             relief=bool(goal.reliefs),
             infeasible_selections=goal.infeasible_selections,
             relief_phases=goal.relief_phases,
+            shape_guard=goal.guarded,
         )

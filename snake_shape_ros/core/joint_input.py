@@ -62,6 +62,7 @@ selection in a worker thread (the controller node) does not hold back the contro
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -499,6 +500,13 @@ class JointInput:
             ],
             dtype=float,
         )
+
+    def with_head_deadband(self, band_m: float, band_rad: float) -> JointInput:
+        """Return this input law with other dead zones of the head feedback [m], [rad] (the shape guard)."""
+        other = copy.copy(self)
+        other._settings = self._settings.copy()
+        other._settings[6:9] = (band_m, band_m, band_rad)
+        return other
 
     def __call__(self, w, phi, lifted, w_d, scp_ref, scp_rate, k_eta: float) -> InputTerms:
         """Evaluate (9)-(11), (27)-(30) for a batch of states.
