@@ -1,0 +1,28 @@
+"""The one-process diagnostic run (tools/plant_run): the per-phase table of the finished joints."""
+
+import json
+
+import numpy as np
+
+from snake_shape_ros.tools import plant_run
+
+
+def test_a_short_run_tabulates_the_finished_joints(tmp_path):
+    out = tmp_path / 'run.json'
+    assert plant_run.main(['--pair', 'short', '--stop-phase', '3', '--out', str(out)]) == 0
+    summary = json.loads(out.read_text())
+    assert summary['result'] == 'STOPPED' and summary['realism'] == 'hardware'
+    rows = {row['phase']: row for row in summary['phases']}
+    assert len(rows[2]['finished_change_mrad']) == 1 and rows[2]['duration_s'] >= 3.0
+    # Phase 1 finished joint 1: in phase 2 it stays within a few counts of where it was.
+    assert abs(rows[2]['finished_change_mrad'][0]) < 5.0
+    assert summary['head_pos_err_max_m'] < 0.01 and np.isfinite(summary['final_joint_err_max_rad'])
+
+
+def test_gains_are_typed_and_unknown_fields_refused(capsys):
+    gains = plant_run._replace_gains(
+        plant_run.params.load_profile('experiment'), 'head_deadband_rad=1.0,max_sweeps=2'
+    )
+    assert gains.head_deadband_rad == 1.0 and gains.max_sweeps == 2 and isinstance(gains.max_sweeps, int)
+    assert plant_run.main(['--gains', 'no_such_gain=1']) == 2
+    assert 'no_such_gain' in capsys.readouterr().err
