@@ -25,9 +25,12 @@ Pairs: ``fig5`` (the paper's Fig. 5 goal); ``sec5_k``, trial k of the Section V 
 ``sec5f_k``, the same draw with each joint's change capped at 0.3 rad (fast); ``short``, a small
 change (the ``--quick`` CI subset and the doubled conditions).
 
-The default plan (16 runs, about 1100 s of sim time): ``ideal``, ``hardware`` and ``real_time``
-on ``fig5``; every ``x2_*``, ``low_friction`` and ``lift_tilt`` on ``short``; ``hardware`` on
-every ``sec5f_k``.
+The default plan (15 runs, about 1100 s of sim time): ``ideal``, ``hardware`` and ``real_time``
+on ``fig5``; every ``x2_*`` and ``low_friction`` on ``short``; ``hardware`` on every ``sec5f_k``
+(``lift_tilt``, beyond the issue's conditions, runs by name or in ``--full``).
+Scheduling: the real-time runs go first, one at a time with nothing else of the matrix beside
+them (their physics must keep up with the wall clock); then the lockstep runs, whose results
+do not depend on the machine's speed, ``--jobs`` at a time, longest first.
 ``--full`` runs every condition on ``fig5`` and every ``sec5_k`` (72 runs, hours).  ``--quick``:
 ``ideal`` and ``hardware`` on ``short`` (the CI subset).  ``--pairs`` / ``--conditions`` run the
 product of the ones named.
@@ -134,8 +137,9 @@ def plan(kind: str, condition_names, pair_names) -> list[tuple[str, str]]:
     """Return the (condition, pair) runs of ``kind`` ('default', 'full', 'quick').
 
     The default plan is cut to the 15 min of issue 11 (measured in the README): Fig. 5 under
-    the conditions with targets, the ``short`` pair under every doubled condition (and
-    ``lift_tilt``), and the fast Section V pairs under ``hardware``.
+    the conditions with targets, the ``short`` pair under every doubled condition (not
+    ``lift_tilt``, which is beyond the issue's list), and the fast Section V pairs under
+    ``hardware``.
     """
     if kind == 'quick':
         return [(c, 'short') for c in ('ideal', 'hardware')]
@@ -143,7 +147,7 @@ def plan(kind: str, condition_names, pair_names) -> list[tuple[str, str]]:
         sec5 = [p for p in pair_names if p.startswith('sec5_')]
         return [(c, p) for c in condition_names for p in [FIG5, *sec5]]
     targeted = [c for c in ('ideal', 'hardware', 'real_time') if c in condition_names]
-    doubled = [c for c in condition_names if conditions_doubled(c)]
+    doubled = [c for c in condition_names if conditions_doubled(c) and c != 'lift_tilt']
     runs = [(c, FIG5) for c in targeted]
     runs += [(c, 'short') for c in doubled]
     runs += [('hardware', p) for p in pair_names if p.startswith('sec5f_')]
@@ -213,6 +217,23 @@ def run_one(job: dict) -> dict:
         row['result'] = WALL_LIMIT  # the matrix stopped it, not the controller
     row['runaway'] = bool(row.get('head_pos_err_max_m', 0.0) > RUNAWAY_HEAD_M)
     return row
+
+
+def stages(jobs: list[dict], workers: int) -> list[tuple[int, list[dict]]]:
+    """Return the runs as (workers, jobs) stages: real time alone first, then lockstep, longest first.
+
+    A real-time run's physics has to keep up with the wall clock, so nothing else of the matrix
+    runs beside it; lockstep results do not depend on the machine's speed, so those run
+    ``workers`` at a time, the longest first (the sum of the joint changes stands for the
+    length) so that the last to finish is a short one.
+    """
+
+    def length(job):
+        return float(np.abs(np.subtract(job['target'], job['initial'])).sum())
+
+    real_time = [j for j in jobs if not j['lockstep']]
+    lockstep = sorted((j for j in jobs if j['lockstep']), key=length, reverse=True)
+    return [(n, part) for n, part in ((1, real_time), (workers, lockstep)) if part]
 
 
 def meets_targets(row: dict) -> bool:
@@ -310,6 +331,20 @@ def plot(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
+def _print_row(row: dict, done: int, total: int, since_s: float) -> None:
+    """Print the progress line of a finished run."""
+    print(
+        f'[{done}/{total} {since_s:5.0f} s] {row["condition"]:22s} '
+        f'{row["pair"]:7s} {row.get("result", "?"):15s} head '
+        f'{1e3 * row.get("head_pos_err_max_m", np.nan):6.1f} mm '
+        f'{row.get("head_yaw_err_max_rad", np.nan):.3f} rad  final '
+        f'{row.get("final_joint_err_max_rad", np.nan):.3f} rad  slip '
+        f'{row.get("wheel_slip_m", np.nan):.3f} m  wall {row["wall_s"]:4.0f} s',
+        file=sys.stderr,
+        flush=True,
+    )
+
+
 def build_parser() -> cli.ArgumentParser:
     """Command-line options."""
     parser = cli.ArgumentParser(prog='robustness', description=__doc__.split('\n\n')[0])
@@ -393,26 +428,18 @@ def main(args=None) -> int:
     context = multiprocessing.get_context('spawn')
     counter = context.Value('i', 0)
     try:
-        with concurrent.futures.ProcessPoolExecutor(
-            max_workers=options.jobs,
-            mp_context=context,
-            initializer=_init_worker,
-            initargs=(counter, options.domain_id),
-        ) as pool:
-            futures = {pool.submit(run_one, job): job for job in jobs}
-            for done, future in enumerate(concurrent.futures.as_completed(futures), 1):
-                row = future.result()
-                rows.append(row)
-                print(
-                    f'[{done}/{len(jobs)} {time.monotonic() - started:5.0f} s] {row["condition"]:22s} '
-                    f'{row["pair"]:7s} {row.get("result", "?"):15s} head '
-                    f'{1e3 * row.get("head_pos_err_max_m", np.nan):6.1f} mm '
-                    f'{row.get("head_yaw_err_max_rad", np.nan):.3f} rad  final '
-                    f'{row.get("final_joint_err_max_rad", np.nan):.3f} rad  slip '
-                    f'{row.get("wheel_slip_m", np.nan):.3f} m  wall {row["wall_s"]:4.0f} s',
-                    file=sys.stderr,
-                    flush=True,
-                )
+        for workers, part in stages(jobs, options.jobs):
+            with concurrent.futures.ProcessPoolExecutor(
+                max_workers=workers,
+                mp_context=context,
+                initializer=_init_worker,
+                initargs=(counter, options.domain_id),
+            ) as pool:
+                futures = {pool.submit(run_one, job): job for job in part}
+                for future in concurrent.futures.as_completed(futures):
+                    row = future.result()
+                    rows.append(row)
+                    _print_row(row, len(rows), len(jobs), time.monotonic() - started)
     except KeyboardInterrupt:
         print('\nrobustness: interrupted; the runs stopped their processes', file=sys.stderr)
         return 130

@@ -43,13 +43,31 @@ def test_the_default_plan_covers_every_condition_and_pair_kind_once():
     pairs = list(robustness.shape_pairs(ROBOT))
     runs = robustness.plan('default', conditions, pairs)
     assert {c for c, p in runs if p == robustness.FIG5} == {'ideal', 'hardware', 'real_time'}
-    doubled = {c for c in conditions if c.startswith('x2_')} | {'low_friction', 'lift_tilt'}
-    assert {c for c, p in runs if p == 'short'} == doubled
+    doubled = {c for c in conditions if c.startswith('x2_')} | {'low_friction'}
+    assert {c for c, p in runs if p == 'short'} == doubled  # lift_tilt is beyond the list
+    assert 'lift_tilt' not in {c for c, _ in runs}
     assert all(robustness.conditions()[c]['doubled'] for c in doubled)
     fast = {p for p in pairs if p.startswith('sec5f_')}
     assert len(fast) >= 5 and {p for c, p in runs if c == 'hardware'} == {robustness.FIG5} | fast
     full = robustness.plan('full', conditions, pairs)
     assert len(full) == len(conditions) * (1 + len([p for p in pairs if p.startswith('sec5_')]))
+
+
+def test_real_time_runs_alone_first_then_lockstep_longest_first():
+    pairs = robustness.shape_pairs(ROBOT)
+    conds = robustness.conditions()
+    runs = robustness.plan('default', list(conds), list(pairs))
+    jobs = [{'condition': c, 'pair': p, 'initial': pairs[p][0], 'target': pairs[p][1]} for c, p in runs]
+    for job in jobs:
+        job['lockstep'] = conds[job['condition']]['lockstep']
+    stages = robustness.stages(jobs, 2)
+    assert [workers for workers, _ in stages] == [1, 2]
+    assert [j['condition'] for j in stages[0][1]] == ['real_time']
+    lockstep = stages[1][1]
+    assert len(lockstep) == len(jobs) - 1 and all(j['lockstep'] for j in lockstep)
+    lengths = [np.abs(np.subtract(j['target'], j['initial'])).sum() for j in lockstep]
+    assert lengths == sorted(lengths, reverse=True) and lockstep[0]['pair'] == robustness.FIG5
+    assert robustness.stages([j for j in jobs if j['lockstep']], 2)[0][0] == 2  # no empty stage
 
 
 def test_targets_summary_and_table():
