@@ -134,6 +134,12 @@ def run(
                 'head_yaw_change_mrad': round(float(1e3 * (yaw[end] - yaw[k[0]])), 1),
             }
         )
+    # The head's yaw over the samples in which no finished joint was commanded (slip only):
+    # the samples that begin with a new lift pattern, and the others.
+    lifted = np.array([r[4].lifted for r in rows])
+    changed = np.r_[False, np.any(lifted[1:] != lifted[:-1], axis=1)][:-1]
+    still = np.array([phases[k] >= 2 and not np.any(u[k, : phases[k] - 1]) for k in range(len(rows) - 1)])
+    turn = np.diff(yaw)
     last = rows[-1][4]
     guard = [i for i, r in enumerate(rows) if r[4].shape_guard]
     return {
@@ -150,6 +156,8 @@ def run(
         'final_joint_err_max_rad': float(np.abs(final_phi - target).max()),
         'shape_guard_on_s': float(guard[0] * dt) if guard else None,
         'phases': table,
+        'slip_yaw_at_lift_changes_mrad': float(1e3 * turn[still & changed].sum()) if len(turn) else 0.0,
+        'slip_yaw_elsewhere_mrad': float(1e3 * turn[still & ~changed].sum()) if len(turn) else 0.0,
     }
 
 
@@ -193,6 +201,10 @@ def main(args=None) -> int:
         f'{s["head_yaw_err_max_rad"]:.3f} rad, final joint error {s["final_joint_err_max_rad"]:.4f} rad '
         f'{np.round(1e3 * np.array(s["final_joint_err_rad"]), 1).tolist()} mrad, shape guard on at '
         f'{s["shape_guard_on_s"]} s'
+    )
+    print(
+        f'head yaw, no finished joint commanded: {s["slip_yaw_at_lift_changes_mrad"]:.1f} mrad in the '
+        f'samples that begin with a new lift pattern, {s["slip_yaw_elsewhere_mrad"]:.1f} mrad in the others'
     )
     print('phase | s | finished joints: change [mrad] | of it commanded [mrad] | head yaw change [mrad]')
     for row in summary['phases']:
