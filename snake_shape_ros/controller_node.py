@@ -160,6 +160,7 @@ class _Goal:
     step_time_max_s: float = 0.0  # wall time of the slowest controller step (mode selection)
     infeasible_selections: int = 0
     relief_phases: int = 0
+    shape_guard: bool = False
 
     @property
     def key(self) -> bytes:
@@ -624,6 +625,7 @@ class ShapeControllerNode(Node):
         goal.head_yaw_error_max = max(goal.head_yaw_error_max, abs(float(out.head_yaw_error)))
         goal.elapsed_s = float(out.elapsed_s)
         self._report_selection(goal, out)
+        self._report_shape_guard(goal, out)
         goal.handle.publish_feedback(
             ChangeShape.Feedback(
                 phase=int(out.phase),
@@ -674,6 +676,18 @@ class ShapeControllerNode(Node):
             f'phase {out.phase}: no candidate mode meets the stability and joint-limit constraints '
             f'(22)-(23) (best predicted stability margin {margin * 1e3:.1f} mm, '
             f'{goal.infeasible_selections} in this goal); {action}'
+        )
+
+    def _report_shape_guard(self, goal: _Goal, out) -> None:
+        """Log the step at which the shape guard turns on (wider head dead zones for the goal)."""
+        if goal.shape_guard or not getattr(out, 'shape_guard', False):
+            return
+        goal.shape_guard = True
+        g = self._gains
+        self.get_logger().info(
+            f'phase {out.phase}: a finished joint is {g.shape_guard_rad:.3f} rad or more off target: shape '
+            f'guard on, the head feedback leaves errors up to {1e3 * g.shape_guard_deadband_m:.0f} mm / '
+            f'{g.shape_guard_deadband_rad:.3f} rad alone for the rest of the goal'
         )
 
     def _publish_commands(self, u, lifted) -> None:
