@@ -138,7 +138,9 @@ def run(
     # the samples that begin with a new lift pattern, and the others.
     lifted = np.array([r[4].lifted for r in rows])
     changed = np.r_[False, np.any(lifted[1:] != lifted[:-1], axis=1)][:-1]
-    still = np.array([phases[k] >= 2 and not np.any(u[k, : phases[k] - 1]) for k in range(len(rows) - 1)])
+    still = np.array(
+        [phases[k] >= 2 and np.abs(u[k, : phases[k] - 1]).max() < 1e-9 for k in range(len(rows) - 1)]
+    )
     turn = np.diff(yaw)
     last = rows[-1][4]
     guard = [i for i, r in enumerate(rows) if r[4].shape_guard]
