@@ -56,12 +56,13 @@ Beyond the paper (which names deadlock avoidance as future work):
   can only be corrected by moving the joints that earlier phases finished, and on a real body
   the front's wheels slip (the head turns as one piece with the finished links), so every
   correction of the head leaves finished joints off their targets.  Measured on the pybullet
-  bridge (``hardware``, Fig. 5, one process): with the head feedback's dead zones the finished
-  joints ended 19 mrad off; with no head feedback after phase 1, 3 mrad, the head 7.2 mm /
-  0.037 rad off.  So once a finished joint (1 .. i-1 in phase i) is ``shape_guard_rad`` off,
-  the head feedback takes the wider dead zones ``shape_guard_deadband_m`` and
-  ``shape_guard_deadband_rad`` for the rest of the goal: the head budget is spent instead of
-  the shape's, and the head is still corrected beyond them.  Not in the paper.
+  bridge (``hardware``, Fig. 5, one process, ``tools/plant_run``): with the head feedback's dead
+  zones the finished joints ended 19 mrad off; with no head feedback (1 m / 1 rad dead zones),
+  3 mrad, the head 7.2 mm / 0.037 rad off.  So once a finished joint (1 .. i-1 in phase i) is
+  ``shape_guard_rad`` off, the head feedback takes the wider dead zones
+  ``shape_guard_deadband_m`` and ``shape_guard_deadband_rad`` for the rest of the goal: the
+  head budget is spent instead of the shape's, and the head is still corrected beyond them.
+  Not in the paper.
 - Progress is watched: with no phase shift and no new best SCP error for
   ``deadlock_timeout_s`` the goal ends DEADLOCK, and ``time_limit_s`` ends it TIMEOUT.
 """
