@@ -31,12 +31,17 @@ def test_the_guard_law_differs_only_in_the_dead_zones():
     law = JointInput(SnakeModel.from_params(ROBOT), EXPERIMENT, ROBOT.phi_limit_rad, 2)
     guarded = law.with_head_deadband(0.015, 0.04)
     k = np.array(EXPERIMENT.k_gains[:3])
-    # Outside both yaw zones (0.02 and 0.04 rad) and inside the guard's 15 mm but outside 6 mm.
-    w = W_D + np.array([0.01, 0.0, 0.05])
-    np.testing.assert_allclose(head_rate(law, w), -k * [0.01 - 0.006, 0.0, 0.05 - 0.02], atol=1e-12)
+    band_m, band_rad = EXPERIMENT.head_deadband_m, EXPERIMENT.head_deadband_rad
+    assert band_m < 0.015 and band_rad < 0.04
+    # x between the two position zones, the yaw beyond both.
+    x = 0.5 * (band_m + 0.015)
+    w = W_D + np.array([x, 0.0, 0.05])
+    np.testing.assert_allclose(head_rate(law, w), -k * [x - band_m, 0.0, 0.05 - band_rad], atol=1e-12)
     np.testing.assert_allclose(head_rate(guarded, w), -k * [0.0, 0.0, 0.05 - 0.04], atol=1e-12)
     # The original keeps its own zones, and both are otherwise the same law.
-    np.testing.assert_allclose(head_rate(law, W_D + [0.0, 0.0, 0.03]), [0.0, 0.0, -k[2] * 0.01], atol=1e-12)
+    inside = W_D + [0.0, 0.0, band_rad + 0.01]
+    np.testing.assert_allclose(head_rate(law, inside), [0.0, 0.0, -k[2] * 0.01], atol=1e-12)
+    np.testing.assert_allclose(head_rate(guarded, inside), 0.0, atol=1e-12)
     np.testing.assert_allclose(head_rate(guarded, W_D), head_rate(law, W_D), atol=1e-12)
 
 

@@ -13,7 +13,8 @@ def test_a_short_run_tabulates_the_finished_joints(tmp_path):
     summary = json.loads(out.read_text())
     assert summary['result'] == 'STOPPED' and summary['realism'] == 'hardware'
     rows = {row['phase']: row for row in summary['phases']}
-    assert len(rows[2]['finished_change_mrad']) == 1 and rows[2]['duration_s'] >= 3.0
+    period = plant_run.params.load_profile('experiment').switching_period_s  # a phase lasts one at least
+    assert len(rows[2]['finished_change_mrad']) == 1 and rows[2]['duration_s'] >= period - 1e-9
     # Phase 1 finished joint 1: in phase 2 it stays within a few counts of where it was.
     assert abs(rows[2]['finished_change_mrad'][0]) < 5.0
     assert summary['head_pos_err_max_m'] < 0.01 and np.isfinite(summary['final_joint_err_max_rad'])
