@@ -98,9 +98,12 @@ controller:
       head_deadband_m: 0.012       # head errors from slip and lift transients are left alone up to 12 mm (was 6 mm:
       # in the hardware realism the head sat at 6 mm and its correction moved finished joints 0.03-0.04 rad)
       head_deadband_rad: 0.02      # correcting them would move finished joints (not in the paper)
-      # Shape guard (not in the paper): once a finished joint is 0.01 rad off, the head feedback
+      # Shape guard (not in the paper): once a finished joint is 0.015 rad off, the head feedback
       # leaves errors up to 15 mm / 0.04 rad alone (the issue's head target: 2 cm / 0.05 rad).
-      shape_guard_rad: 0.01
+      # 0.01 took Fig. 5 in hardware to 10/10 runs within 0.02 rad on the profile before issue 13;
+      # on this one it turned on in Fig. 5 and left 0.011 rad (without it 0.003-0.006), so 0.015:
+      # a backstop that stayed off in Fig. 5 and sec5f_2 (README, robustness_guard015_check.json).
+      shape_guard_rad: 0.015
       shape_guard_deadband_m: 0.015
       shape_guard_deadband_rad: 0.04
       final_tolerance_rad: 0.01
