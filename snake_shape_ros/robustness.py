@@ -50,6 +50,7 @@ import json
 import multiprocessing
 import os
 import platform
+import signal
 import sys
 import time
 from pathlib import Path
@@ -159,6 +160,8 @@ _slot = {}
 
 
 def _init_worker(counter, base_domain: int) -> None:
+    # SIGTERM from the matrix (or anyone) ends the run like Ctrl-C: its finally blocks stop the nodes.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     with counter.get_lock():
         _slot['domain'] = base_domain + counter.value
         counter.value += 1
@@ -426,6 +429,9 @@ def main(args=None) -> int:
     started = time.monotonic()
     rows = []
     context = multiprocessing.get_context('spawn')
+    # SIGTERM ends the matrix like Ctrl-C; the workers are told too (below), since a terminal's
+    # Ctrl-C reaches the whole process group but a SIGTERM only this process.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     counter = context.Value('i', 0)
     try:
         for workers, part in stages(jobs, options.jobs):
@@ -436,10 +442,17 @@ def main(args=None) -> int:
                 initargs=(counter, options.domain_id),
             ) as pool:
                 futures = {pool.submit(run_one, job): job for job in part}
-                for future in concurrent.futures.as_completed(futures):
-                    row = future.result()
-                    rows.append(row)
-                    _print_row(row, len(rows), len(jobs), time.monotonic() - started)
+                try:
+                    for future in concurrent.futures.as_completed(futures):
+                        row = future.result()
+                        rows.append(row)
+                        _print_row(row, len(rows), len(jobs), time.monotonic() - started)
+                except KeyboardInterrupt:
+                    for future in futures:
+                        future.cancel()
+                    for worker in multiprocessing.active_children():
+                        worker.terminate()  # SIGTERM: each run stops its nodes, then the worker ends
+                    raise
     except KeyboardInterrupt:
         print('\nrobustness: interrupted; the runs stopped their processes', file=sys.stderr)
         return 130
