@@ -46,6 +46,9 @@ controller:
       infeasible_policy: least_violating
       head_deadband_m: 0.0         # no dead zone on the head feedback in the kinematic simulation
       head_deadband_rad: 0.0
+      shape_guard_rad: 0.0         # shape guard off (not in the paper): see core/controller.py
+      shape_guard_deadband_m: 0.0
+      shape_guard_deadband_rad: 0.0
       final_tolerance_rad: 0.01    # refinement sweep (not in the paper): see core/controller.py
       max_sweeps: 1
       hold_compensation: true      # u at the middle of the hold interval (not in the paper)
@@ -95,6 +98,14 @@ controller:
       head_deadband_m: 0.012       # head errors from slip and lift transients are left alone up to 12 mm (was 6 mm:
       # in the hardware realism the head sat at 6 mm and its correction moved finished joints 0.03-0.04 rad)
       head_deadband_rad: 0.02      # correcting them would move finished joints (not in the paper)
+      # Shape guard (not in the paper): once a finished joint is 0.015 rad off, the head feedback
+      # leaves errors up to 15 mm / 0.04 rad alone (the issue's head target: 2 cm / 0.05 rad).
+      # 0.01 took Fig. 5 in hardware to 10/10 runs within 0.02 rad on the profile before issue 13;
+      # on this one it turned on in Fig. 5 and left 0.011 rad (without it 0.003-0.006), so 0.015:
+      # a backstop that stayed off in Fig. 5 and sec5f_2 (README, robustness_guard015_check.json).
+      shape_guard_rad: 0.015
+      shape_guard_deadband_m: 0.015
+      shape_guard_deadband_rad: 0.04
       final_tolerance_rad: 0.01
       max_sweeps: 1
       hold_compensation: true      # u at the middle of the hold interval (not in the paper)
@@ -142,6 +153,9 @@ controller:
       infeasible_policy: least_violating   # as the paper's selection would
       head_deadband_m: 0.0
       head_deadband_rad: 0.0
+      shape_guard_rad: 0.0
+      shape_guard_deadband_m: 0.0
+      shape_guard_deadband_rad: 0.0
       final_tolerance_rad: 0.01
       max_sweeps: 1
       hold_compensation: false

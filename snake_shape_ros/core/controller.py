@@ -57,6 +57,17 @@ Beyond the paper (which names deadlock avoidance as future work):
   so the selection also asks (22) at ``t_k`` of the wheels grounded in both the present mode
   and the candidate (:meth:`~snake_shape_ros.core.selection.ModeSelector.transition_margins`).
   Not in the paper.
+- **Shape guard** (``shape_guard_rad``): with the wheels ahead of the SCP grounded, the head
+  can only be corrected by moving the joints that earlier phases finished, and on a real body
+  the front's wheels slip (the head turns as one piece with the finished links), so every
+  correction of the head leaves finished joints off their targets.  Measured on the pybullet
+  bridge (``hardware``, Fig. 5, one process, ``tools/plant_run``): with the head feedback's dead
+  zones the finished joints ended 19 mrad off; with no head feedback (1 m / 1 rad dead zones),
+  3 mrad, the head 7.2 mm / 0.037 rad off.  So once a finished joint (1 .. i-1 in phase i) is
+  ``shape_guard_rad`` off, the head feedback takes the wider dead zones
+  ``shape_guard_deadband_m`` and ``shape_guard_deadband_rad`` for the rest of the goal: the
+  head budget is spent instead of the shape's, and the head is still corrected beyond them.
+  Not in the paper.
 - Progress is watched: with no phase shift and no new best SCP error for
   ``deadlock_timeout_s`` the goal ends DEADLOCK, and ``time_limit_s`` ends it TIMEOUT.
 """
@@ -175,6 +186,8 @@ class ControlOutput:
         The running phase is a relief phase (deadlock recovery), not a main phase.
     infeasible_selections, relief_phases : int
         Selections without a feasible candidate, and relief phases pushed, in this goal.
+    shape_guard : bool
+        The shape guard is on (the head feedback has the guard's dead zones).
     """
 
     u: np.ndarray
@@ -198,6 +211,7 @@ class ControlOutput:
     relief: bool = False
     infeasible_selections: int = 0
     relief_phases: int = 0
+    shape_guard: bool = False
 
     @property
     def selection_time_s(self) -> float:
@@ -241,6 +255,8 @@ class _Goal:
     braking: bool = False
     infeasible_selections: int = 0
     relief_phases: int = 0
+    # The shape guard is on: the head feedback takes the guard's dead zones.
+    guarded: bool = False
     # With a selection worker: the selection started one sample before the next switching
     # time (ahead), and the one whose result the present period waits for (pending).
     ahead: _PendingSelection | None = None
@@ -287,6 +303,11 @@ class ShapeController:
             else:
                 self.candidates[phase] = modes.candidate_modes(self.n, phase, gains.min_grounded_wheels)
         self.inputs = {p: JointInput(self.model, gains, robot.phi_limit_rad, p) for p in range(1, self.n + 1)}
+        # The same laws with the shape guard's dead zones of the head feedback.
+        self.guarded_inputs = {
+            p: law.with_head_deadband(gains.shape_guard_deadband_m, gains.shape_guard_deadband_rad)
+            for p, law in self.inputs.items()
+        }
         self._goal: _Goal | None = None
         # An executor (``submit``) to run the mode selection off the control loop; None runs it
         # inside the step (the kinematic simulator and the benchmark).  With one, a selection
@@ -365,6 +386,19 @@ class ShapeController:
         """The joint (1..n) that is the SCP now: the main phase's, or a relief phase's."""
         goal = self._goal
         return goal.reliefs[-1][0] if goal.reliefs else goal.phase
+
+    def _law(self, scp: int) -> JointInput:
+        """Return the input law of SCP ``scp``, with the shape guard's dead zones once it is on."""
+        return (self.guarded_inputs if self._goal.guarded else self.inputs)[scp]
+
+    def _update_guard(self, phi) -> None:
+        """Turn the shape guard on once a joint that an earlier phase finished is off its target."""
+        goal = self._goal
+        limit = self.gains.shape_guard_rad
+        if goal.guarded or limit <= 0.0 or goal.phase < 2:
+            return
+        finished = np.abs(phi[: goal.phase - 1] - goal.target[: goal.phase - 1])
+        goal.guarded = bool(finished.max() >= limit)
 
     def _enter(self, scp: int, desired: float, phi, t_s: float) -> None:
         """Make joint ``scp`` the SCP with a cam from its present angle to ``desired``."""
@@ -448,6 +482,7 @@ class ShapeController:
             out.selection = selection
             return out
 
+        self._update_guard(phi)
         t_k = goal.t0 + period * g.switching_period_s
         k_eta = null_space_gain(t_s - t_k, g.switching_period_s, g.k_eta)
         scp_ref, scp_rate = goal.cam.reference()
@@ -456,7 +491,7 @@ class ShapeController:
             half = 0.5 * g.sampling_time_s
             w_eval = w + half * goal.last_head_rate
             phi_eval = phi + half * goal.last_u
-        terms = self.inputs[self.scp](
+        terms = self._law(self.scp)(
             w_eval[None], phi_eval[None], goal.lifted[None], goal.w_d, float(scp_ref), float(scp_rate), k_eta
         )
         u, head_rate = terms.u[0], terms.head_rate[0]
@@ -508,7 +543,7 @@ class ShapeController:
         )
         # u_ker of (11) is linear in k_eta (16), which rises and falls within a period: the
         # input before (30) at k_eta = 0 and 1 gives it at every sample's own k_eta.
-        law = self.inputs[self.scp]
+        law = self._law(self.scp)
         tracking = law(*states, 0.0)
         unit = law(*states, 1.0)
         u_t = tracking.u / tracking.k_u[:, None]
@@ -531,7 +566,7 @@ class ShapeController:
         goal = self._goal
         current = None if goal.lifted is None else goal.lifted.copy()
         future = self.selection_worker.submit(
-            self.selector.select, self.inputs[scp], self.candidates[scp], w, phi, goal.w_d, cam, current
+            self.selector.select, self._law(scp), self.candidates[scp], w, phi, goal.w_d, cam, current
         )
         return _PendingSelection(scp, self._goal.cam, future)
 
@@ -540,7 +575,7 @@ class ShapeController:
         goal = self._goal
         if self.selection_worker is None:
             selection = self.selector.select(
-                self.inputs[self.scp], self.candidates[self.scp], w, phi, goal.w_d, goal.cam, goal.lifted
+                self._law(self.scp), self.candidates[self.scp], w, phi, goal.w_d, goal.cam, goal.lifted
             )
             self._apply_selection(selection)
             return selection
@@ -723,4 +758,5 @@ class ShapeController:
             relief=bool(goal.reliefs),
             infeasible_selections=goal.infeasible_selections,
             relief_phases=goal.relief_phases,
+            shape_guard=goal.guarded,
         )
