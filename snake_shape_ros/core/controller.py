@@ -568,7 +568,7 @@ class ShapeController:
         future = self.selection_worker.submit(
             self.selector.select, self._law(scp), self.candidates[scp], w, phi, goal.w_d, cam, current
         )
-        return _PendingSelection(scp, self._goal.cam, future)
+        return _PendingSelection(scp, goal.cam, future)
 
     def _switch_mode(self, w, phi) -> Selection | None:
         """Select the mode of the period starting now (``t_k``); see :attr:`selection_worker`."""
