@@ -11,7 +11,10 @@ Trial k draws its shapes from ``numpy.random.default_rng([seed, k])``: every joi
 trial.  The JSON holds the summary (keys below) and every trial; a Fig. 4-style plot is written
 beside it.  ``mode_selection_s`` is the wall time of one mode selection in phase 1 (the
 selector of the profile, or ``--selection``); ``mode_selection_cpu_s`` is its CPU time (the
-wall time less what other processes took on a shared machine); ``selection_by_phase_s`` gives
+wall time less what other processes took on a shared machine); ``mode_selection_work`` is its
+work (input-law evaluations, :attr:`Selection.work`), which tells the selector's own spread from
+the machine's: on these shared hosts the same work takes up to twice as long from one minute to
+the next.  ``selection_by_phase_s`` gives
 the wall time for every phase; ``control_step_s`` is one computation of u without a selection.
 
 ``--robot FILE`` takes a robot file for another n, ``--joints N`` derives one from it (or from
@@ -97,10 +100,11 @@ def run_trial(job: tuple[int, int]) -> dict:
         controller.selector.records = []
     phi0, target = draw_shapes(seed, trial, _worker['robot'])
     result = simulate(controller, phi0, target, record=False)
-    by_phase, cpu_by_phase = {}, {}
-    for phase, seconds, cpu in result.selection_s:
+    by_phase, cpu_by_phase, work_by_phase = {}, {}, {}
+    for phase, seconds, cpu, work in result.selection_s:
         by_phase.setdefault(str(phase), []).append(seconds)
         cpu_by_phase.setdefault(str(phase), []).append(cpu)
+        work_by_phase.setdefault(str(phase), []).append(work)
     record = {
         'trial': trial,
         'success': result.success,
@@ -121,6 +125,7 @@ def run_trial(job: tuple[int, int]) -> dict:
         'phase_elapsed_s': result.phase_elapsed_s,
         'phase1_selection_s': by_phase.get('1', []),
         'phase1_selection_cpu_s': cpu_by_phase.get('1', []),
+        'phase1_selection_work': work_by_phase.get('1', []),
         'selection_s_by_phase': by_phase,
         'control_step_median_s': float(np.median(result.control_step_s)),
         'control_step_max_s': float(np.max(result.control_step_s)),
@@ -154,7 +159,7 @@ def phase_spread(trials: list[dict]) -> list[dict]:
 
 
 def _selection_figures(times) -> dict:
-    """Median, p99 and max [s] and the count of selection wall times."""
+    """Median, p99 and max and the count of selection times [s] (or of their work)."""
     times = np.asarray(times, dtype=float)
     if times.size == 0:
         return {'median': None, 'p99': None, 'max': None, 'count': 0}
@@ -188,6 +193,7 @@ def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int, setup: dic
     ok = [t for t in trials if t['success']]
     selections = [s for t in trials for s in t['phase1_selection_s']]
     cpu = [s for t in trials for s in t.get('phase1_selection_cpu_s', [])]
+    work = [s for t in trials for s in t.get('phase1_selection_work', [])]
     phases = sorted({int(p) for t in trials for p in t.get('selection_s_by_phase', {})})
     by_phase = {
         str(p): _selection_figures([s for t in trials for s in t['selection_s_by_phase'].get(str(p), [])])
@@ -219,6 +225,7 @@ def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int, setup: dic
             'wall_s': wall_s,
             'mode_selection_s': {**_selection_figures(selections), 'modes': n_modes_phase1},
             'mode_selection_cpu_s': _selection_figures(cpu),
+            'mode_selection_work': _selection_figures(work),
             'selection_by_phase_s': by_phase,
             'control_step_s': {
                 'median': float(np.median([t['control_step_median_s'] for t in trials])),

@@ -55,6 +55,7 @@ def test_summary_has_the_issue_keys():
         'max_lateral_slip_m_s': 1e-4,
         'phase1_selection_s': [0.02, 0.03],
         'phase1_selection_cpu_s': [0.01, 0.02],
+        'phase1_selection_work': [400, 600],
         'selection_s_by_phase': {'1': [0.02, 0.03], '2': [0.004]},
         'control_step_median_s': 3e-4,
         'control_step_max_s': 1e-3,
@@ -90,5 +91,6 @@ def test_summary_has_the_issue_keys():
         'modes': 99,
     }
     assert summary['mode_selection_cpu_s']['median'] == pytest.approx(0.015)
+    assert summary['mode_selection_work']['median'] == 500 and summary['mode_selection_work']['max'] == 600
     assert summary['selection_by_phase_s']['2'] == {'median': 0.004, 'p99': 0.004, 'max': 0.004, 'count': 2}
     assert 'selection_agreement' not in summary  # only with --compare

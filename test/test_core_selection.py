@@ -137,6 +137,8 @@ def test_a_small_table_is_selected_exhaustively_with_the_same_work():
         exhaustive = ModeSelector(MODEL, GAINS, ROBOT).select(law, candidates, W, phi, W, cam)
         assert fast.index == exhaustive.index and fast.predicted.all()
         np.testing.assert_array_equal(fast.cost, exhaustive.cost)
+        # Its work: one input-law evaluation per candidate and state of the horizon.
+        assert fast.work == exhaustive.work == len(candidates) * (selector.steps + 1)
         survivors.add(int((selector.screen(candidates, W, phi) >= GAINS.stability_margin_m).sum()))
         work.add(tuple(selector.calls))
     assert len(survivors) > 1  # the screens differ ...
@@ -146,10 +148,13 @@ def test_a_small_table_is_selected_exhaustively_with_the_same_work():
 def test_fast_selection_local_search_over_a_large_table():
     # A budget below the survivors switches the coarse stage to the local search.
     candidates, law, cam = _phase1(FIG5_PHI0)
-    fast = FastModeSelector(MODEL, GAINS, ROBOT, keep=4, coarse_budget=100).select(
-        law, candidates, W, FIG5_PHI0, W, cam
-    )
+    selector = _Counting(MODEL, GAINS, ROBOT, keep=4, coarse_budget=100)
+    selector.calls = []
+    fast = selector.select(law, candidates, W, FIG5_PHI0, W, cam)
     exhaustive = ModeSelector(MODEL, GAINS, ROBOT).select(law, candidates, W, FIG5_PHI0, W, cam)
+    # The work it reports is that of every prediction it ran, coarse and full.
+    assert len(selector.calls) > 1
+    assert fast.work == sum(count * (steps + 1) for count, steps in selector.calls)
     assert 4 <= fast.predicted.sum() <= 12
     assert fast.feasible[fast.index]
     assert exhaustive.cost[fast.index] <= 1.5 * exhaustive.cost[exhaustive.index]

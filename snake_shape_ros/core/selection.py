@@ -81,6 +81,10 @@ class Selection:
         CPU time of the selecting thread [s] (the wall time less what other processes took).
     predicted : numpy.ndarray of bool, shape (N_modes,)
         Which candidates were predicted over the full horizon (all, for the exhaustive one).
+    work : int
+        Evaluations of the input law (9) the selection made, candidates x states over every
+        prediction it ran: its work, free of the machine's speed (``benchmark`` reports its
+        spread beside the time's).
     """
 
     index: int
@@ -91,6 +95,7 @@ class Selection:
     wall_time_s: float
     cpu_time_s: float = 0.0
     predicted: np.ndarray | None = None
+    work: int = 0
 
     @property
     def any_feasible(self) -> bool:
@@ -137,6 +142,7 @@ class ModeSelector:
         self.phi_limit = robot.phi_limit_rad
         self.track = robot.track_m
         self.steps = max(1, round(gains.switching_period_s / gains.prediction_step_s))
+        self.work = 0  # input-law evaluations since the present selection started
 
     def support_margins(self, centres, theta, lifted) -> np.ndarray:
         """Stability margin (22) [m] of a batch of states, shape (M,)."""
@@ -181,6 +187,7 @@ class ModeSelector:
         scp = joint_input.scp
         scp_start = float(phi[scp])
         progress = np.full(count, cam.progress)
+        self.work += count * (steps + 1)
 
         integral = np.zeros(count)
         worst_margin = np.full(count, np.inf)
@@ -258,6 +265,7 @@ class ModeSelector:
             wall_time_s=time.perf_counter() - started[0],
             cpu_time_s=time.thread_time() - started[1],
             predicted=predicted,
+            work=self.work,
         )
 
     def select(self, joint_input, candidates, w, phi, w_d, cam, current_lifted=None) -> Selection:
@@ -279,6 +287,7 @@ class ModeSelector:
             The lift pattern in force at ``t_k``, for ``transition_support``.
         """
         started = time.perf_counter(), time.thread_time()
+        self.work = 0
         prediction = self.predict(joint_input, candidates, w, phi, w_d, cam)
         rows = np.arange(candidates.shape[0])
         margin_now = prediction.worst_margin
@@ -329,6 +338,7 @@ class FastModeSelector(ModeSelector):
             # itself, the same work at every switching time (module docstring).
             return super().select(joint_input, candidates, w, phi, w_d, cam, current_lifted)
         started = time.perf_counter(), time.thread_time()
+        self.work = 0
         margin_now = self.screen(candidates, w, phi)
         during = self.transition_margins(candidates, w, phi, current_lifted)
         if during is not None:

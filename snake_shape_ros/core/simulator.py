@@ -56,7 +56,8 @@ class SimulationResult:
     control_step_s : list of float
         Wall times of the control steps [s].
     selection_s : list of tuple
-        ``(phase, wall time [s], CPU time [s])`` of every mode selection.
+        ``(phase, wall time [s], CPU time [s], work)`` of every mode selection (``work``:
+        :attr:`Selection.work`).
     log : RunLog or None
         The samples.
     """
@@ -137,7 +138,9 @@ def simulate(
         out = controller.step(t, w, phi)
         step_times.append(time.perf_counter() - started - out.selection_time_s)
         if out.selection is not None:
-            selection_times.append((out.phase, out.selection.wall_time_s, out.selection.cpu_time_s))
+            selection_times.append(
+                (out.phase, out.selection.wall_time_s, out.selection.cpu_time_s, out.selection.work)
+            )
         # The controller measured the self-distance of this state already.
         d_min = min(d_min, out.min_self_distance)
         change = float(np.abs(out.u - u_prev).max())
