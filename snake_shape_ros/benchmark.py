@@ -12,9 +12,10 @@ trial.  The JSON holds the summary (keys below) and every trial; a Fig. 4-style 
 beside it.  ``mode_selection_s`` is the wall time of one mode selection in phase 1 (the
 selector of the profile, or ``--selection``); ``mode_selection_cpu_s`` is its CPU time (the
 wall time less what other processes took on a shared machine); ``mode_selection_work`` is its
-work (input-law evaluations, :attr:`Selection.work`), which tells the selector's own spread from
-the machine's: on these shared hosts the same work takes up to twice as long from one minute to
-the next.  ``selection_by_phase_s`` gives
+work (input-law evaluations, :attr:`Selection.work`) and ``mode_selection_cpu_per_work_s`` the
+CPU time per evaluation: the work's spread is the selector's own, the time per evaluation's is
+the machine's (on these shared hosts the same work took 1.8x as long from one minute to the
+next).  ``selection_by_phase_s`` gives
 the wall time for every phase; ``control_step_s`` is one computation of u without a selection.
 
 ``--robot FILE`` takes a robot file for another n, ``--joints N`` derives one from it (or from
@@ -194,6 +195,13 @@ def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int, setup: dic
     selections = [s for t in trials for s in t['phase1_selection_s']]
     cpu = [s for t in trials for s in t.get('phase1_selection_cpu_s', [])]
     work = [s for t in trials for s in t.get('phase1_selection_work', [])]
+    # CPU time per input-law evaluation: what is left of the spread once the work is divided out.
+    per_work = [
+        c / w
+        for t in trials
+        for c, w in zip(t.get('phase1_selection_cpu_s', []), t.get('phase1_selection_work', []), strict=True)
+        if w > 0
+    ]
     phases = sorted({int(p) for t in trials for p in t.get('selection_s_by_phase', {})})
     by_phase = {
         str(p): _selection_figures([s for t in trials for s in t['selection_s_by_phase'].get(str(p), [])])
@@ -226,6 +234,7 @@ def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int, setup: dic
             'mode_selection_s': {**_selection_figures(selections), 'modes': n_modes_phase1},
             'mode_selection_cpu_s': _selection_figures(cpu),
             'mode_selection_work': _selection_figures(work),
+            'mode_selection_cpu_per_work_s': _selection_figures(per_work),
             'selection_by_phase_s': by_phase,
             'control_step_s': {
                 'median': float(np.median([t['control_step_median_s'] for t in trials])),

@@ -92,5 +92,7 @@ def test_summary_has_the_issue_keys():
     }
     assert summary['mode_selection_cpu_s']['median'] == pytest.approx(0.015)
     assert summary['mode_selection_work']['median'] == 500 and summary['mode_selection_work']['max'] == 600
+    # 0.01 s / 400 and 0.02 s / 600, each trial's pair.
+    assert summary['mode_selection_cpu_per_work_s']['max'] == pytest.approx(0.02 / 600)
     assert summary['selection_by_phase_s']['2'] == {'median': 0.004, 'p99': 0.004, 'max': 0.004, 'count': 2}
     assert 'selection_agreement' not in summary  # only with --compare
