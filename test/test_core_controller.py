@@ -1,6 +1,7 @@
 """Goal validation of the shape controller, and its idle / start behaviour."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -189,3 +190,31 @@ def test_a_late_selection_waits_with_every_wheel_down_when_lifting_the_scp_alone
     off.start(0.0, w, phi0, FIG5_TARGET)
     off._goal.lifted = present.copy()
     np.testing.assert_array_equal(off.step(0.0, w, phi0).lifted, np.eye(8, dtype=bool)[0])
+
+
+def test_success_names_the_joints_the_last_sweep_left_beyond_the_tolerance():
+    """SUCCESS means every phase converged (18); the message tells what the sweeps left off."""
+    import dataclasses
+
+    from snake_shape_ros.core.simulator import simulate
+
+    robot = params.load_robot()
+    start = np.array([0.4, -0.4, 0.4, -0.4, 0.4, -0.4, 0.4, -0.4])
+    target = start - np.sign(start) * 0.1
+    gains = params.load_profile('simulation')
+    # eps_p (0.005 rad) ends each phase, so a tolerance below it leaves joints off, with no sweep.
+    strict = dataclasses.replace(gains, final_tolerance_rad=1e-4, max_sweeps=1)
+    result = simulate(ShapeController(robot, strict), start, target, record=False)
+    assert result.result == ResultCode.SUCCESS
+    assert result.final_joint_err_max_rad > 1e-4
+    match = re.fullmatch(
+        r'every phase converged, but joints ([\d, ]+) are ([\d.]+) rad off at most '
+        r'\(final_tolerance_rad 0\.0001\) after 1 sweep\(s\)',
+        result.message,
+    )
+    assert match, result.message
+    assert all(1 <= int(j) <= robot.n_joints for j in match.group(1).split(', '))
+    assert float(match.group(2)) == pytest.approx(result.final_joint_err_max_rad, abs=5e-4)
+    # With the profile's tolerance the same run reaches it.
+    plain = simulate(ShapeController(robot, gains), start, target, record=False)
+    assert plain.result == ResultCode.SUCCESS and plain.message == 'target shape reached'

@@ -450,7 +450,7 @@ class ShapeController:
         if period != goal.period:
             goal.period = period
             if self._convergence_test(t_s, phi):
-                return self._finish(ResultCode.SUCCESS, 'target shape reached', t_s, w, phi)
+                return self._finish(ResultCode.SUCCESS, self._success_message(phi), t_s, w, phi)
             goal.braking = False
             self._recover_from_stall(t_s, phi)
             goal.scp_at_switch = float(phi[self.scp - 1])
@@ -724,6 +724,24 @@ class ShapeController:
         goal.reliefs_in_phase += 1
         goal.relief_phases += 1
         self._enter(blocking + 1, desired, phi, t_s)
+
+    def _success_message(self, phi) -> str:
+        """Write the SUCCESS message, naming the joints left beyond ``final_tolerance_rad``.
+
+        Every phase converged (18), but the head feedback moves finished joints, and
+        ``max_sweeps`` bounds the refinement; the client reads the residual here and in
+        ``final_joint_error_max`` rather than trusting the code alone.
+        """
+        error = np.abs(np.asarray(phi, dtype=float) - self._goal.target)
+        off = np.flatnonzero(error > self.gains.final_tolerance_rad)
+        if off.size == 0:
+            return 'target shape reached'
+        joints = ', '.join(str(int(j) + 1) for j in off)
+        return (
+            f'every phase converged, but joints {joints} are {float(error.max()):.3f} rad off at most '
+            f'(final_tolerance_rad {self.gains.final_tolerance_rad:g}) after '
+            f'{self._goal.sweep} sweep(s)'
+        )
 
     def _finish(self, code: ResultCode, message: str, t_s: float, w, phi) -> ControlOutput:
         goal = self._goal
