@@ -13,13 +13,17 @@ phase of ``--phases`` (the first step of that phase, not a relief phase) and its
 are kept.  The slice is gridded (``--grid`` points per joint over the joint range, one value
 per phase) and the smallest self-distance of the pairs that those joints move (``i >= n'``) is
 computed in every cell; the cells with ``d >= threshold`` are labelled into connected
-components (neighbours along every diagonal, the generous choice).  When the state and the
-target lie in different components at a threshold, every path between them passes a pair
-closer than that threshold (up to the grid's resolution, given as the step [rad]).
+components (neighbours along every diagonal, the generous choice).  The state and the target
+belong to the components of the free corners of the grid box around each (a target with a pair
+near 0.18 m can have its nearest grid point just below it).  When the state and the target lie
+in different components at a threshold, every path between them passes a pair closer than that
+threshold (up to the grid's resolution, given as the step [rad]).  ``d_at_*_cell_m`` is the
+largest d over those corners.
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 import sys
 from pathlib import Path
@@ -88,21 +92,26 @@ def analyse(model, robot, target, state, phase: int, grid: int, thresholds) -> d
     distances = slice_distances(model, target, phase, grid, limit)
     free = slice(phase - 1, None)
 
-    def cell(phi):
-        return tuple(np.rint((phi[free] + limit) / (2.0 * limit) * (grid - 1)).astype(int))
+    def corners(phi):
+        """Return the 2^k grid points of the box around ``phi``'s free joints (one when it is on the grid)."""
+        index = (phi[free] + limit) / (2.0 * limit) * (grid - 1)
+        ends = [sorted({int(np.floor(x)), int(np.ceil(x))}) for x in np.clip(index, 0, grid - 1)]
+        return [tuple(c) for c in itertools.product(*ends)]
 
-    start, goal = cell(state), cell(target)
+    start, goal = corners(state), corners(target)
     structure = ndimage.generate_binary_structure(distances.ndim, distances.ndim)
     rows = []
     for threshold in thresholds:
         labels, count = ndimage.label(distances >= threshold, structure=structure)
+        start_labels = {int(labels[c]) for c in start} - {0}
+        goal_labels = {int(labels[c]) for c in goal} - {0}
         rows.append(
             {
                 'threshold_m': float(threshold),
                 'free_share': float((distances >= threshold).mean()),
                 'components': int(count),
-                'connected': bool(labels[start] > 0 and labels[start] == labels[goal]),
-                'target_component_share': float((labels == labels[goal]).mean()) if labels[goal] else 0.0,
+                'connected': bool(start_labels & goal_labels),
+                'target_component_share': float(np.isin(labels, list(goal_labels)).mean()),
             }
         )
     return {
@@ -114,8 +123,8 @@ def analyse(model, robot, target, state, phase: int, grid: int, thresholds) -> d
         'joints_ahead_error_max_rad': float(
             np.abs(state[: phase - 1] - target[: phase - 1]).max(initial=0.0)
         ),
-        'd_at_state_cell_m': float(distances[start]),
-        'd_at_target_cell_m': float(distances[goal]),
+        'd_at_state_cell_m': float(max(distances[c] for c in start)),
+        'd_at_target_cell_m': float(max(distances[c] for c in goal)),
         'thresholds': rows,
     }
 
