@@ -2,8 +2,8 @@
 
 Usage::
 
-    python -m snake_shape_ros.tools.reachability --joints 16 --trial 0 --phases 14 13 \
-        --grid 121 45 --out doc/results/reachability_n16_trial0.json
+    python -m snake_shape_ros.tools.reachability --joints 16 --trial 0 --phases 14 13 12 \
+        --grid 121 45 27 --path 0 0 0.18 --out doc/results/reachability_n16_trial0.json
 
 From phase i on, the method keeps joints 1 .. i-1 on their targets (the head is held and their
 wheels are grounded), so what is left is a path of joints i .. n, in the slice of the
@@ -18,7 +18,9 @@ belong to the components of the free corners of the grid box around each (a targ
 near 0.18 m can have its nearest grid point just below it).  When the state and the target lie
 in different components at a threshold, every path between them passes a pair closer than that
 threshold (up to the grid's resolution, given as the step [rad]).  ``d_at_*_cell_m`` is the
-largest d over those corners.
+largest d over those corners.  ``--path`` asks, per phase, for a shortest grid path between
+them through the cells with ``d`` at least that threshold (:func:`grid_path`): its waypoints,
+its ``d`` and how near the rear joints' limits it goes.
 """
 
 from __future__ import annotations
@@ -86,8 +88,58 @@ def slice_distances(model, target, first: int, grid: int, limit: float) -> np.nd
     return out.reshape((grid,) * free.size)
 
 
-def analyse(model, robot, target, state, phase: int, grid: int, thresholds) -> dict:
-    """Label the connected components of the slice of ``phase`` at each threshold (module docstring)."""
+def grid_path(free, distances, starts, goals) -> list[tuple] | None:
+    """Return a shortest path of grid cells from ``starts`` to ``goals`` through ``free`` cells, or None.
+
+    Breadth first from the goal cells (neighbours along every diagonal, as the labelling), then
+    back from the first start cell reached, each step to the neighbour one step nearer the goal
+    with the largest self-distance.
+
+    Parameters
+    ----------
+    free : numpy.ndarray of bool, shape (grid,) * k
+        Cells that may be crossed.
+    distances : numpy.ndarray, shape (grid,) * k
+        Smallest self-distance of every cell [m] (ties between equally short steps).
+    starts, goals : list of tuple
+        Cells (the free corners around the state and the target).
+    """
+    structure = ndimage.generate_binary_structure(free.ndim, free.ndim)
+    steps = np.full(free.shape, -1, dtype=np.int32)
+    front = np.zeros(free.shape, dtype=bool)
+    for cell in goals:
+        if free[cell]:
+            front[cell] = True
+    steps[front] = 0
+    starts = [cell for cell in starts if free[cell]]
+    count = 0
+    while front.any() and not any(steps[cell] >= 0 for cell in starts):
+        count += 1
+        front = ndimage.binary_dilation(front, structure=structure) & free & (steps < 0)
+        steps[front] = count
+    reached = [cell for cell in starts if steps[cell] >= 0]
+    if not reached:
+        return None
+    cell = min(reached, key=lambda c: steps[c])
+    offsets = [o for o in itertools.product((-1, 0, 1), repeat=free.ndim) if any(o)]
+    path = [cell]
+    while steps[cell] > 0:
+        nearer = []
+        for offset in offsets:
+            other = tuple(int(c) for c in np.add(cell, offset))
+            if all(0 <= c < free.shape[0] for c in other) and steps[other] == steps[cell] - 1:
+                nearer.append(other)
+        cell = max(nearer, key=lambda c: distances[c])
+        path.append(cell)
+    return path
+
+
+def analyse(model, robot, target, state, phase: int, grid: int, thresholds, path_threshold=None) -> dict:
+    """Label the connected components of the slice of ``phase`` at each threshold (module docstring).
+
+    With ``path_threshold`` [m], also a shortest grid path from the state to the target through
+    the cells with ``d >= path_threshold`` (:func:`grid_path`), when there is one.
+    """
     limit = robot.phi_limit_rad
     distances = slice_distances(model, target, phase, grid, limit)
     free = slice(phase - 1, None)
@@ -114,7 +166,7 @@ def analyse(model, robot, target, state, phase: int, grid: int, thresholds) -> d
                 'target_component_share': float(np.isin(labels, list(goal_labels)).mean()),
             }
         )
-    return {
+    result = {
         'phase': phase,
         'free_joints': list(range(phase, target.size + 1)),
         'grid': grid,
@@ -127,6 +179,21 @@ def analyse(model, robot, target, state, phase: int, grid: int, thresholds) -> d
         'd_at_target_cell_m': float(max(distances[c] for c in goal)),
         'thresholds': rows,
     }
+    if path_threshold is not None:
+        path = grid_path(distances >= path_threshold, distances, start, goal)
+        axes = np.linspace(-limit, limit, grid)
+        result['path'] = None
+        if path is not None:
+            angles = axes[np.array(path)]
+            result['path'] = {
+                'threshold_m': float(path_threshold),
+                'steps': len(path) - 1,
+                'waypoints_rad': np.round(angles, 4).tolist(),
+                'd_m': [round(float(distances[c]), 4) for c in path],
+                # The joints behind the SCP: how near their limits the path has to go.
+                'rear_abs_max_rad': np.round(np.abs(angles[:, 1:]).max(axis=1), 4).tolist(),
+            }
+    return result
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -139,6 +206,13 @@ def build_parser() -> cli.ArgumentParser:
     parser.add_argument('--phases', type=int, nargs='+', default=[14, 13])
     parser.add_argument('--grid', type=int, nargs='+', default=[121, 45], help='points per joint, per phase')
     parser.add_argument('--thresholds', type=float, nargs='+', default=[0.18, 0.16, 0.14, 0.12, 0.10, 0.08])
+    parser.add_argument(
+        '--path',
+        type=float,
+        nargs='+',
+        default=None,
+        help='per phase: also a shortest grid path through d >= this [m] (0 = none)',
+    )
     parser.add_argument('--out', default='reachability.json')
     return parser
 
@@ -148,6 +222,10 @@ def main(args=None) -> int:
     options = build_parser().parse_args(args)
     if len(options.grid) != len(options.phases):
         print('reachability: give one --grid per --phases entry', file=sys.stderr)
+        return 2
+    paths = options.path or [0.0] * len(options.phases)
+    if len(paths) != len(options.phases):
+        print('reachability: give one --path per --phases entry', file=sys.stderr)
         return 2
     load_kernels()
     robot = params.robot_with_joints(params.load_robot(), options.joints)
@@ -168,13 +246,22 @@ def main(args=None) -> int:
         'target_closest_pair': [int(pair_i[closest]), int(pair_j[closest]), float(gaps[closest])],
         'phases': [],
     }
-    for phase, grid in zip(options.phases, options.grid, strict=True):
+    for phase, grid, path in zip(options.phases, options.grid, paths, strict=True):
         if phase not in states:
             print(f'reachability: the run never started phase {phase}', file=sys.stderr)
             continue
         print(f'phase {phase}: {grid}^{options.joints - phase + 1} cells', file=sys.stderr, flush=True)
         result['phases'].append(
-            analyse(controller.model, robot, target, states[phase], phase, grid, options.thresholds)
+            analyse(
+                controller.model,
+                robot,
+                target,
+                states[phase],
+                phase,
+                grid,
+                options.thresholds,
+                path_threshold=path if path > 0.0 else None,
+            )
         )
     out = Path(options.out)
     out.parent.mkdir(parents=True, exist_ok=True)
