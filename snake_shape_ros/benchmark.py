@@ -196,10 +196,12 @@ def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int, setup: dic
     cpu = [s for t in trials for s in t.get('phase1_selection_cpu_s', [])]
     work = [s for t in trials for s in t.get('phase1_selection_work', [])]
     # CPU time per input-law evaluation: what is left of the spread once the work is divided out.
+    # A trials file from before the work counter (--summarise) has times but no work: skipped.
     per_work = [
         c / w
         for t in trials
-        for c, w in zip(t.get('phase1_selection_cpu_s', []), t.get('phase1_selection_work', []), strict=True)
+        if 'phase1_selection_work' in t
+        for c, w in zip(t['phase1_selection_cpu_s'], t['phase1_selection_work'], strict=True)
         if w > 0
     ]
     phases = sorted({int(p) for t in trials for p in t.get('selection_s_by_phase', {})})
