@@ -36,6 +36,7 @@ controller:
       prediction_step_s: 0.3       # Euler step of the mode-selection prediction (21)-(25)
       stability_margin_m: 0.005    # COG must be this far inside the support polygon (22)
       min_grounded_wheels: 3
+      max_lifted_run: 0   # 0: no limit, as the paper
       transition_support: false   # lifts are instantaneous in the kinematic model
       mode_table: all              # all | paper_table_ii
       selection: fast              # fast | exhaustive (the reference): see core/selection.py
@@ -87,6 +88,7 @@ controller:
       prediction_step_s: 0.3
       stability_margin_m: 0.005
       min_grounded_wheels: 3
+      max_lifted_run: 3   # no four adjacent pairs lifted: the hardware realism slipped the head there (README)
       transition_support: true    # a lift takes 0.3 s: the wheels grounded in both modes carry the body meanwhile (not in the paper)
       mode_table: all
       selection: fast
@@ -145,6 +147,7 @@ controller:
       prediction_step_s: 0.3
       stability_margin_m: 0.005
       min_grounded_wheels: 3
+      max_lifted_run: 0   # 0: no limit (not in the paper)
       transition_support: false   # not in the paper
       mode_table: all
       selection: exhaustive        # the paper compares J over every candidate (21)

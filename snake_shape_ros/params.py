@@ -268,6 +268,13 @@ class ShapeControlParams:
     prediction_step_s: float = _field(0.1, 'Euler step of the mode-selection prediction [s]', 1e-3, 5.0)
     stability_margin_m: float = _field(0.005, 'COG distance inside the support polygon (22) [m]', 0.0, 0.5)
     min_grounded_wheels: int = _field(3, 'fewest grounded wheels of a candidate mode', 3, 32)
+    max_lifted_run: int = _field(
+        0,
+        'longest run of adjacent lifted wheel pairs of a candidate mode, the span the pitch '
+        'servos hold up between two grounded pairs; 0: no limit (not in the paper)',
+        0,
+        32,
+    )
     transition_support: bool = _field(
         False,
         '(22) holds at t_k also on the wheels grounded in both the present and the candidate mode, '

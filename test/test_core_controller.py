@@ -1,5 +1,6 @@
 """Goal validation of the shape controller, and its idle / start behaviour."""
 
+import dataclasses
 import math
 import re
 
@@ -8,6 +9,7 @@ import pytest
 from core_reference import FIG5_PHI0, FIG5_TARGET, centres, min_distance
 
 from snake_shape_ros import params
+from snake_shape_ros.core import modes
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.status import GoalError, ResultCode
 
@@ -120,8 +122,6 @@ class _LateWorker:
 
 
 def test_selection_in_a_worker_never_holds_back_a_step():
-    import dataclasses
-
     gains = dataclasses.replace(params.load_profile('experiment'), selection='fast')
     robot = params.load_robot()
     sync = ShapeController(robot, gains)
@@ -160,8 +160,6 @@ def test_selection_in_a_worker_never_holds_back_a_step():
 
 
 def test_a_late_selection_waits_with_every_wheel_down_when_lifting_the_scp_alone_would_tip():
-    import dataclasses
-
     gains = params.load_profile('experiment')
     assert gains.transition_support
     robot = params.load_robot()
@@ -194,8 +192,6 @@ def test_a_late_selection_waits_with_every_wheel_down_when_lifting_the_scp_alone
 
 def test_success_names_the_joints_the_last_sweep_left_beyond_the_tolerance():
     """SUCCESS means every phase converged (18); the message tells what the sweeps left off."""
-    import dataclasses
-
     from snake_shape_ros.core.simulator import simulate
 
     robot = params.load_robot()
@@ -218,3 +214,15 @@ def test_success_names_the_joints_the_last_sweep_left_beyond_the_tolerance():
     # With the profile's tolerance the same run reaches it.
     plain = simulate(ShapeController(robot, gains), start, target, record=False)
     assert plain.result == ResultCode.SUCCESS and plain.message == 'target shape reached'
+
+
+def test_the_experiment_profile_lifts_no_more_than_three_adjacent_pairs():
+    gains = params.load_profile('experiment')
+    assert gains.max_lifted_run == 3
+    limited = ShapeController(ROBOT, gains)
+    unlimited = ShapeController(ROBOT, dataclasses.replace(gains, max_lifted_run=0))
+    for phase in range(1, ROBOT.n_joints + 1):
+        runs = [modes.longest_lifted_run(row) for row in limited.candidates[phase]]
+        assert max(runs) <= 3
+        longer = [modes.longest_lifted_run(row) for row in unlimited.candidates[phase]]
+        assert len(longer) - len(runs) == sum(run > 3 for run in longer)

@@ -51,6 +51,36 @@ def test_min_grounded_changes_the_count():
         modes.candidate_modes(N, 1, min_grounded=8)
 
 
+def test_longest_lifted_run():
+    assert modes.longest_lifted_run([False] * 4) == 0
+    assert modes.longest_lifted_run([True, False, True, True, False, True]) == 2
+    assert modes.longest_lifted_run([False, True, True, True]) == 3
+
+
+def test_max_run_drops_the_long_lifted_spans_by_hand():
+    # Phase 1 of n = 8 with at most 3 adjacent lifted pairs: of the 99, the 8 with a run of four
+    # or more go.  Counted by hand: LLLL + 4 wheels with >= 3 grounded (5), and LGLLLLGG,
+    # LGGLLLLG, LGGGLLLL.
+    limited = modes.candidate_modes(N, 1, max_run=3)
+    assert len(limited) == 99 - 8
+    assert 'LGGLLLLG' not in {modes.describe(row) for row in limited}
+    assert 'LGGLLLGG' in {modes.describe(row) for row in limited}
+
+
+@pytest.mark.parametrize('phase', range(1, N + 1))
+@pytest.mark.parametrize('max_run', [1, 2, 3])
+def test_max_run_keeps_the_order_and_row_0(phase, max_run):
+    every = modes.candidate_modes(N, phase)
+    limited = modes.candidate_modes(N, phase, max_run=max_run)
+    kept = [row for row in every if 'L' * (max_run + 1) not in modes.describe(row)]
+    np.testing.assert_array_equal(limited, np.array(kept, dtype=bool).reshape(len(kept), N))
+    np.testing.assert_array_equal(limited[0], every[0])  # only the SCP's wheel lifted
+
+
+def test_max_run_zero_is_no_limit():
+    np.testing.assert_array_equal(modes.candidate_modes(N, 1, max_run=0), modes.candidate_modes(N, 1))
+
+
 @pytest.mark.parametrize('phase', [0, N + 1])
 def test_phase_out_of_range(phase):
     with pytest.raises(ValueError):

@@ -106,6 +106,7 @@ def test_unknown_profile():
         ('sampling_time_s', float('nan'), 'sampling_time_s'),
         ('mode_table', 'some', 'mode_table'),
         ('min_grounded_wheels', 2, 'min_grounded_wheels'),
+        ('max_lifted_run', -1, 'max_lifted_run'),
     ],
 )
 def test_out_of_range_values(key, value, words):

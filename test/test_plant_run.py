@@ -27,3 +27,15 @@ def test_gains_are_typed_and_unknown_fields_refused(capsys):
     assert gains.head_deadband_rad == 1.0 and gains.max_sweeps == 2 and isinstance(gains.max_sweeps, int)
     assert plant_run.main(['--gains', 'no_such_gain=1']) == 2
     assert 'no_such_gain' in capsys.readouterr().err
+
+
+def test_head_steps_are_grouped_by_the_longest_lifted_run():
+    # Four samples: the head moves 1 mm under a 1-run mode, 3 mm and 4 mm (3-4-5 triangle:
+    # 5 mm) under a 2-run mode; the last sample's pattern applies to no step.
+    head = np.array([[0.0, 0.0], [0.001, 0.0], [0.001, 0.003], [0.004, 0.007]])
+    lifted = np.array([[True, False, False], [True, True, False], [False, True, True], [True, True, True]])
+    steps = plant_run.head_steps_by_lifted_run(head, lifted)
+    assert steps == {
+        '1': {'samples': 1, 'max_mm': 1.0, 'median_mm': 1.0},
+        '2': {'samples': 2, 'max_mm': 5.0, 'median_mm': 4.0},
+    }

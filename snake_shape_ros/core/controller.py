@@ -301,7 +301,9 @@ class ShapeController:
             if mode_table is not None:
                 self.candidates[phase] = modes.table_modes(mode_table, phase)
             else:
-                self.candidates[phase] = modes.candidate_modes(self.n, phase, gains.min_grounded_wheels)
+                self.candidates[phase] = modes.candidate_modes(
+                    self.n, phase, gains.min_grounded_wheels, gains.max_lifted_run
+                )
         self.inputs = {p: JointInput(self.model, gains, robot.phi_limit_rad, p) for p in range(1, self.n + 1)}
         # The same laws with the shape guard's dead zones of the head feedback.
         self.guarded_inputs = {

@@ -16,7 +16,9 @@ realism profile.
 
 It prints, per phase, what the joints that earlier phases finished did: their measured change,
 the part the controller commanded (the sum of ``u dt``, the head feedback at work) and the
-head's yaw change (ground truth); the rest of a finished joint's change is slip.
+head's yaw change (ground truth); the rest of a finished joint's change is slip.  It also
+prints how far the head moved in one sampling period (ground truth), grouped by the longest run
+of adjacent lifted wheel pairs of the mode in force (``max_lifted_run`` of the profile).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from snake_shape_ros import cli, params
-from snake_shape_ros.core import geometry
+from snake_shape_ros.core import geometry, modes
 
 HEAD_POSE = (0.0, 0.0, math.pi)
 
@@ -142,6 +144,7 @@ def run(
         [phases[k] >= 2 and np.abs(u[k, : phases[k] - 1]).max() < 1e-9 for k in range(len(rows) - 1)]
     )
     turn = np.diff(yaw)
+    head_steps = head_steps_by_lifted_run(truth[:, :2], lifted)
     last = rows[-1][4]
     guard = [i for i, r in enumerate(rows) if r[4].shape_guard]
     return {
@@ -160,6 +163,35 @@ def run(
         'phases': table,
         'slip_yaw_at_lift_changes_mrad': float(1e3 * turn[still & changed].sum()) if len(turn) else 0.0,
         'slip_yaw_elsewhere_mrad': float(1e3 * turn[still & ~changed].sum()) if len(turn) else 0.0,
+        'head_step_by_lifted_run': head_steps,
+    }
+
+
+def head_steps_by_lifted_run(head_xy, lifted) -> dict:
+    """Group the head's motion per sampling period by the longest lifted run of the mode in force.
+
+    Parameters
+    ----------
+    head_xy : numpy.ndarray, shape (T, 2)
+        Head position at the samples [m].
+    lifted : numpy.ndarray of bool, shape (T, n)
+        The lift pattern applied from each sample to the next.
+
+    Returns
+    -------
+    dict
+        ``{run length (str): {'samples', 'max_mm', 'median_mm'}}``, the step from sample k to
+        k + 1 counted under the pattern of sample k.
+    """
+    steps = 1e3 * np.hypot(*np.diff(head_xy, axis=0).T)
+    runs = np.array([modes.longest_lifted_run(row) for row in lifted[:-1]], dtype=int)
+    return {
+        str(run): {
+            'samples': int((runs == run).sum()),
+            'max_mm': round(float(steps[runs == run].max()), 2),
+            'median_mm': round(float(np.median(steps[runs == run])), 3),
+        }
+        for run in sorted(set(runs.tolist()))
     }
 
 
@@ -207,6 +239,13 @@ def main(args=None) -> int:
     print(
         f'head yaw, no finished joint commanded: {s["slip_yaw_at_lift_changes_mrad"]:.1f} mrad in the '
         f'samples that begin with a new lift pattern, {s["slip_yaw_elsewhere_mrad"]:.1f} mrad in the others'
+    )
+    print(
+        'head step per sample by the longest lifted run of the mode: '
+        + ', '.join(
+            f'{run}: {v["samples"]} samples, max {v["max_mm"]:.2f} mm'
+            for run, v in s['head_step_by_lifted_run'].items()
+        )
     )
     print('phase | s | finished joints: change [mrad] | of it commanded [mrad] | head yaw change [mrad]')
     for row in summary['phases']:
