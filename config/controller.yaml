@@ -97,15 +97,14 @@ controller:
       # On the robot a mode predicted to tip over or to pass a joint limit is not applied: the
       # body holds (u = 0, every wheel down) until a candidate is feasible again.
       infeasible_policy: hold
-      head_deadband_m: 0.012       # head errors from slip and lift transients are left alone up to 12 mm (was 6 mm:
-      # in the hardware realism the head sat at 6 mm and its correction moved finished joints 0.03-0.04 rad)
-      head_deadband_rad: 0.02      # correcting them would move finished joints (not in the paper)
-      # Shape guard (not in the paper): once a finished joint is 0.015 rad off, the head feedback
-      # leaves errors up to 15 mm / 0.04 rad alone (the issue's head target: 2 cm / 0.05 rad).
-      # 0.01 took Fig. 5 in hardware to 10/10 runs within 0.02 rad on the profile before issue 13;
-      # on this one it turned on in Fig. 5 and left 0.011 rad (without it 0.003-0.006), so 0.015:
-      # a backstop that stayed off in Fig. 5 and sec5f_2 (README, robustness_guard015_check.json).
-      shape_guard_rad: 0.015
+      # The head feedback acts only outside the head target box (2 cm / 0.05 rad, issue 11): inside
+      # it, slip is left alone, because with the wheels ahead of the SCP grounded every correction
+      # turns finished joints (README: 0.016-0.036 rad with 12 mm / 0.02 rad, 0.004-0.005 with this).
+      head_deadband_m: 0.02        # was 0.012 (and 0.006 before issue 13)
+      head_deadband_rad: 0.05      # was 0.02
+      # Shape guard (not in the paper): once a finished joint is shape_guard_rad off, the head
+      # feedback takes the wider zones below.  Off (0): the zones above are already the target box.
+      shape_guard_rad: 0.0         # was 0.015
       shape_guard_deadband_m: 0.015
       shape_guard_deadband_rad: 0.04
       final_tolerance_rad: 0.01

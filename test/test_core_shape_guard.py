@@ -14,7 +14,16 @@ from snake_shape_ros.core.model import SnakeModel
 
 ROBOT = params.load_robot()
 N = ROBOT.n_joints
-EXPERIMENT = params.load_profile('experiment')
+# The guard as the experiment profile had it before its dead zones became the head target box:
+# 12 mm / 0.02 rad, widened to 15 mm / 0.04 rad once a finished joint is 0.015 rad off.
+EXPERIMENT = dataclasses.replace(
+    params.load_profile('experiment'),
+    head_deadband_m=0.012,
+    head_deadband_rad=0.02,
+    shape_guard_rad=0.015,
+    shape_guard_deadband_m=0.015,
+    shape_guard_deadband_rad=0.04,
+)
 W_D = np.array([0.0, 0.0, math.pi])
 # A straight-ish body far from the limits (k_t = 1) and a mode of phase 2.
 PHI = np.array([0.3, -0.5, 0.4, -0.4, 0.5, -0.3, 0.4, -0.5])
@@ -73,8 +82,9 @@ def test_no_finished_joint_in_phase_1():
     assert not out.shape_guard
 
 
-def test_the_guard_is_off_in_the_paper_and_simulation_profiles():
-    for name in ('paper', 'simulation'):
+def test_the_guard_is_off_in_every_shipped_profile():
+    # experiment: its dead zones are the head target box already (config/controller.yaml).
+    for name in ('paper', 'simulation', 'experiment'):
         gains = params.load_profile(name)
         assert gains.shape_guard_rad == 0.0
         _, out = guard_after(gains, 2, 0.5)
