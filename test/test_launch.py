@@ -19,6 +19,7 @@ from ros_workspace import (
     wait_for_log,
 )
 
+from snake_shape_ros import params
 from snake_shape_ros.dynamixel import control_table as ct
 
 LAUNCH_DIR = REPO / 'launch'
@@ -148,7 +149,10 @@ def test_sim_launch_runs_a_fig5_goal_from_the_cli_and_stops_on_sigint(ros2, work
     assert int(figures['error_code']) == 0, result
     assert float(figures['final_joint_error_max']) < 0.03, result  # demo: 0.007-0.015 rad
     assert float(figures['head_position_error_max']) < 0.05, result  # demo: 13 mm
-    assert 60.0 < float(figures['elapsed_s']) < 200.0, result  # sim time; the paper's ~100 s
+    # Sim time, not wall time: each of the 8 phases lasts one switching period at least (the
+    # pybullet runs of the experiment profile: 48-78 s; the paper's: about 100 s).
+    shortest = len(FIG5_TARGET) * params.load_profile('experiment').switching_period_s
+    assert shortest < float(figures['elapsed_s']) < 200.0, result
 
     stop_launch(proc, log)
 
