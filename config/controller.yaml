@@ -99,7 +99,8 @@ controller:
       infeasible_policy: hold
       # The head feedback acts only outside the head target box (2 cm / 0.05 rad, issue 11): inside
       # it, slip is left alone, because with the wheels ahead of the SCP grounded every correction
-      # turns finished joints (README: 0.016-0.036 rad with 12 mm / 0.02 rad, 0.004-0.005 with this).
+      # turns finished joints (README, sec5f_0 in hardware: final 0.016-0.036 rad with 12 mm / 0.02 rad,
+      # 0.003-0.010 with this; its head yaw 0.039-0.056 rad, once past the box).
       head_deadband_m: 0.02        # was 0.012 (and 0.006 before issue 13)
       head_deadband_rad: 0.05      # was 0.02
       # Shape guard (not in the paper): once a finished joint is shape_guard_rad off, the head
