@@ -168,9 +168,17 @@ def _init_worker(counter, base_domain: int) -> None:
 
 
 def run_one(job: dict) -> dict:
-    """Run one (condition, pair) in this worker; returns its row (never raises)."""
+    """Run one (condition, pair) in this worker; returns its row.
+
+    Raises only ``KeyboardInterrupt`` (Ctrl-C, or SIGTERM from the matrix), after the run's nodes
+    have stopped.  A pool worker goes on to the next job that was already queued to it, so once
+    interrupted this worker starts no further run.
+    """
     from sim_bridge.realism import format_overrides
     from snake_shape_ros import demo
+
+    if _slot.get('interrupted'):
+        raise KeyboardInterrupt
 
     robot = params.load_robot()
     logs = Path(job['logs'])
@@ -210,6 +218,9 @@ def run_one(job: dict) -> dict:
             bridge_params=bridge_params,
         )
         row.update(summary)
+    except KeyboardInterrupt:
+        _slot['interrupted'] = True
+        raise
     except Exception as exc:  # a node that died, a start-up timeout: a row that says so
         row.update(success=False, result='ERROR', message=f'{type(exc).__name__}: {exc}')
     finally:
@@ -226,7 +237,7 @@ def stages(jobs: list[dict], workers: int) -> list[tuple[int, list[dict]]]:
     """Return the runs as (workers, jobs) stages: real time alone first, then lockstep, longest first.
 
     A real-time run's physics has to keep up with the wall clock, so nothing else of the matrix
-    runs beside it; lockstep results do not depend on the machine's speed, so those run
+    runs beside it; lockstep physics does not depend on the machine's speed, so those run
     ``workers`` at a time, the longest first (the sum of the joint changes stands for the
     length) so that the last to finish is a short one.
     """

@@ -18,6 +18,8 @@ def test_sigterm_stops_the_workers_and_their_nodes(tmp_path, ros_domain, process
         'ideal',
         '--pairs',
         'short',
+        '--repeat',
+        '3',  # runs 2 and 3 wait queued to the worker: neither may start after the SIGTERM
         '--jobs',
         '1',
         '--domain-id',
@@ -49,6 +51,8 @@ def test_sigterm_stops_the_workers_and_their_nodes(tmp_path, ros_domain, process
         while time.monotonic() < stop_by and any(alive(p) for p in below):
             time.sleep(0.2)
         assert not [p for p in below if alive(p)], 'processes left running after SIGTERM'
+        started = sorted(path.name for path in (tmp_path / 'logs').iterdir())
+        assert started == ['ideal_short_0'], f'runs started after the SIGTERM: {started}'
     finally:
         for pid in descendants(matrix.pid) if matrix.poll() is None else ():
             if alive(pid):
