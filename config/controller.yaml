@@ -53,6 +53,7 @@ controller:
       final_tolerance_rad: 0.01    # refinement sweep (not in the paper): see core/controller.py
       max_sweeps: 1
       hold_compensation: true      # u at the middle of the hold interval (not in the paper)
+      actuation_delay_s: 0.0        # the kinematic plant moves at once
       relief_margin_rad: 0.15      # deadlock recovery (not in the paper): see core/controller.py
       relief_min_progress_rad: 0.05
       relief_swing_rad: 1.5707963267948966
@@ -111,6 +112,10 @@ controller:
       final_tolerance_rad: 0.01
       max_sweeps: 1
       hold_compensation: true      # u at the middle of the hold interval (not in the paper)
+      # From a measured state to the motion its input makes (core/controller.py):
+      # joint states 5 ms late plus half their 10 ms period, 5 ms command latency and the
+      # MX-106 velocity loop's 30 ms time constant (config/realism.yaml, hardware).
+      actuation_delay_s: 0.045
       relief_margin_rad: 0.15      # deadlock recovery (not in the paper): see core/controller.py
       relief_min_progress_rad: 0.05
       relief_swing_rad: 1.5707963267948966
@@ -162,6 +167,7 @@ controller:
       final_tolerance_rad: 0.01
       max_sweeps: 1
       hold_compensation: false
+      actuation_delay_s: 0.0
       relief_margin_rad: 0.15
       relief_min_progress_rad: 0.05
       relief_swing_rad: 1.5707963267948966

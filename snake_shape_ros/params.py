@@ -331,6 +331,13 @@ class ShapeControlParams:
     hold_compensation: bool = _field(
         True, 'evaluate u at the middle of the hold interval, predicted from the last input'
     )
+    actuation_delay_s: float = _field(
+        0.0,
+        'hold compensation: the delay from a measured state to the motion its input makes (joint-state '
+        'and command latency, velocity-loop time constant), added to the half sample [s]',
+        0.0,
+        1.0,
+    )
     relief_margin_rad: float = _field(
         0.15, 'deadlock recovery: a rear joint this close to its limit may block the SCP [rad]', 0.0, 1.0
     )

@@ -226,3 +226,44 @@ def test_the_experiment_profile_lifts_no_more_than_three_adjacent_pairs():
         assert max(runs) <= 3
         longer = [modes.longest_lifted_run(row) for row in unlimited.candidates[phase]]
         assert len(longer) - len(runs) == sum(run > 3 for run in longer)
+
+
+class _RecordingLaw:
+    """An input law that records the states it is evaluated at, then evaluates the real one."""
+
+    def __init__(self, law):
+        self.law = law
+        self.w = []
+        self.phi = []
+
+    def __getattr__(self, name):  # the selector reads the law's model, cost and settings
+        return getattr(self.law, name)
+
+    def __call__(self, w, phi, *args):
+        self.w.append(np.array(w))
+        self.phi.append(np.array(phi))
+        return self.law(w, phi, *args)
+
+
+@pytest.mark.parametrize('delay', [0.0, 0.045])
+def test_hold_compensation_evaluates_the_input_where_the_delayed_motion_will_be(delay):
+    # No input step bound: its look-ahead would evaluate the law at further states.
+    gains = dataclasses.replace(
+        GAINS, hold_compensation=True, actuation_delay_s=delay, input_step_limit_rad_s2=0.0
+    )
+    ctrl = ShapeController(ROBOT, gains)
+    law = ctrl.inputs[1] = _RecordingLaw(ctrl.inputs[1])
+    dt = gains.sampling_time_s
+    w, phi = np.array([0.0, 0.0, math.pi]), FIG5_PHI0.copy()
+    ctrl.start(0.0, w, phi, FIG5_TARGET)
+    outputs = []
+    for k in range(4):  # within the first switching period: one mode, phase 1, no selection after t_0
+        law.phi.clear()
+        measured = phi.copy()
+        outputs.append(ctrl.step(k * dt, w, phi))
+        phi = phi + dt * outputs[-1].u
+    last_u = outputs[2].u
+    assert np.abs(last_u).max() > 1e-3  # the cam has started: the check below means something
+    assert len(law.phi) == 1 and law.phi[0].shape == (1, 8)
+    # One Euler step of phi_dot = u over half the hold interval plus the actuation delay.
+    np.testing.assert_allclose(law.phi[0][0], measured + (0.5 * dt + delay) * last_u, rtol=0, atol=1e-12)

@@ -19,7 +19,7 @@ from sim_bridge.realism import (
 )
 from sim_bridge.servo_model import DelayLine, JointStateChannel, YawServoModel, torque_limit
 from snake_shape_ros.dynamixel import control_table as ct
-from snake_shape_ros.params import ParameterError, load_robot
+from snake_shape_ros.params import ParameterError, load_profile, load_robot
 from snake_shape_ros.quantization import RateQuantizer
 from snake_shape_ros.robot_interface import JointStateSI
 
@@ -286,3 +286,16 @@ def test_rolling_resistance_and_friction_reach_the_wheel_contacts(plant_with):
     info = pybullet.getDynamicsInfo(plant.body, plant.wheel_links[0], physicsClientId=plant.client)
     assert info[1] == pytest.approx(HARDWARE.wheel_friction)  # lateral friction
     assert info[6] == pytest.approx(HARDWARE.wheel_rolling_resistance * ROBOT.wheel_radius_m)  # rolling
+
+
+def test_the_experiment_profile_compensates_the_delays_the_hardware_profile_models():
+    # From a measured state to the motion its input makes: the joint state's age (its latency
+    # plus half its period on average), the command latency and the velocity loop's time constant.
+    delay = (
+        HARDWARE.joint_state_latency_s
+        + 0.5 / HARDWARE.joint_state_rate_hz
+        + HARDWARE.command_latency_s
+        + HARDWARE.velocity_time_constant_s
+    )
+    assert load_profile('experiment').actuation_delay_s == pytest.approx(delay)
+    assert load_profile('simulation').actuation_delay_s == 0.0  # the kinematic plant has none

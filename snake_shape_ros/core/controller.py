@@ -34,6 +34,12 @@ Beyond the paper (which names deadlock avoidance as future work):
   body moves, so the constraints it was computed for drift; the input is evaluated at the state
   predicted for the middle of the hold interval from the previous input (one Euler half step of
   (13) and ``phi_dot = u``), which turns the per-sample head drift from O(dt^2) into O(dt^3).
+  On a robot the input moves the body later than the state it was computed from was measured:
+  joint-state and command latency, and the servos' velocity loop, which follows a new rate
+  with a time constant.  ``actuation_delay_s`` adds that delay to the half step, so the input
+  fits the state the joints are in while they carry it out.  Measured on the pybullet bridge
+  (``hardware``, ``tools/plant_run``, README): the velocity loop's 30 ms alone turned the head
+  of ``sec5f_0`` by 0.039 rad against 0.011 without it.
 - **Infeasible selections are never silent.**  When no candidate meets (22)-(23) the step says
   so (``mode_feasible`` False, ``infeasible_selections`` counted per goal) and
   ``gains.infeasible_policy`` decides: ``least_violating`` applies the candidate with the
@@ -490,7 +496,7 @@ class ShapeController:
         scp_ref, scp_rate = goal.cam.reference()
         w_eval, phi_eval = w, phi
         if g.hold_compensation and goal.last_u is not None:
-            half = 0.5 * g.sampling_time_s
+            half = 0.5 * g.sampling_time_s + g.actuation_delay_s
             w_eval = w + half * goal.last_head_rate
             phi_eval = phi + half * goal.last_u
         terms = self._law(self.scp)(
