@@ -541,9 +541,14 @@ class ShapeController:
         cam = goal.cam
         progress = cam.progress + ahead[:, 0] * dt * cam_rate / cam.duration
         scp_ref, scp_rate = cam.reference(progress)
+        # With an actuation delay the next evaluation state also moves by the delay times the
+        # change of u (hold compensation), once: without it the turns ahead come a sample early.
+        shift = np.zeros_like(u)
+        if g.hold_compensation and goal.last_u is not None:
+            shift = g.actuation_delay_s * (u - goal.last_u)
         states = (
             w[None] + ahead * dt * terms.head_rate[0][None],
-            phi[None] + ahead * dt * u[None],
+            phi[None] + ahead * dt * u[None] + shift[None],
             goal.lifted[None],
             goal.w_d,
             scp_ref,
