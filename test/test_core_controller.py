@@ -235,6 +235,7 @@ class _RecordingLaw:
         self.law = law
         self.w = []
         self.phi = []
+        self.u = []
 
     def __getattr__(self, name):  # the selector reads the law's model, cost and settings
         return getattr(self.law, name)
@@ -242,7 +243,9 @@ class _RecordingLaw:
     def __call__(self, w, phi, *args):
         self.w.append(np.array(w))
         self.phi.append(np.array(phi))
-        return self.law(w, phi, *args)
+        terms = self.law(w, phi, *args)
+        self.u.append(np.array(terms.u))
+        return terms
 
 
 @pytest.mark.parametrize('delay', [0.0, 0.045])
@@ -267,3 +270,30 @@ def test_hold_compensation_evaluates_the_input_where_the_delayed_motion_will_be(
     assert len(law.phi) == 1 and law.phi[0].shape == (1, 8)
     # One Euler step of phi_dot = u over half the hold interval plus the actuation delay.
     np.testing.assert_allclose(law.phi[0][0], measured + (0.5 * dt + delay) * last_u, rtol=0, atol=1e-12)
+
+
+def test_the_step_bounds_look_ahead_starts_where_the_delay_moves_the_next_evaluation():
+    # With the delay, the next evaluation state is phi + dt u + (dt/2 + delay) u against the
+    # present phi + (dt/2 + delay) u_last: beyond dt u it moves by delay (u - u_last), once.
+    delay = 0.045
+    gains = dataclasses.replace(GAINS, hold_compensation=True, actuation_delay_s=delay)
+    assert gains.input_step_limit_rad_s2 > 0.0
+    ctrl = ShapeController(ROBOT, gains)
+    law = ctrl.inputs[1] = _RecordingLaw(ctrl.inputs[1])
+    dt = gains.sampling_time_s
+    w, phi = np.array([0.0, 0.0, math.pi]), FIG5_PHI0.copy()
+    ctrl.start(0.0, w, phi, FIG5_TARGET)
+    applied = [np.zeros(8)]
+    for k in range(4):
+        law.phi.clear()
+        law.u.clear()
+        applied.append(ctrl.step(k * dt, w, phi).u)
+        phi = phi + dt * applied[-1]
+    last_u = applied[-2]  # what the last step's evaluation and look-ahead started from
+    # The input at the evaluation state, then the look-ahead (tracking and unit k_eta batches).
+    assert len(law.phi) == 3 and law.phi[1].shape[0] > 1
+    evaluated, u = law.phi[0][0], law.u[0][0]
+    assert np.abs(u - last_u).max() > 1e-4  # u changed: the shift is not zero
+    shift = delay * (u - last_u)
+    np.testing.assert_allclose(law.phi[1][0], evaluated + dt * u + shift, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(law.phi[1][1], evaluated + 2 * dt * u + shift, rtol=0, atol=1e-12)
