@@ -233,7 +233,6 @@ class _RecordingLaw:
 
     def __init__(self, law):
         self.law = law
-        self.w = []
         self.phi = []
         self.u = []
 
@@ -241,7 +240,6 @@ class _RecordingLaw:
         return getattr(self.law, name)
 
     def __call__(self, w, phi, *args):
-        self.w.append(np.array(w))
         self.phi.append(np.array(phi))
         terms = self.law(w, phi, *args)
         self.u.append(np.array(terms.u))
