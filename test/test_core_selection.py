@@ -115,11 +115,17 @@ def test_fast_selection_is_feasible_and_near_exhaustive(trial):
 
 
 class _Counting(FastModeSelector):
-    """Notes the batch size and the steps of every prediction."""
+    """Notes the batch size and the steps of every prediction, and the coarse batches' sizes."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.calls, self.coarse = [], []
 
     def predict(self, joint_input, candidates, *args, **kwargs):
         steps = kwargs.get('steps', args[4] if len(args) > 4 else None)
         self.calls.append((candidates.shape[0], steps or self.steps))
+        if steps is not None:  # only the coarse stage passes its steps
+            self.coarse.append(candidates.shape[0])
         return super().predict(joint_input, candidates, *args, **kwargs)
 
 
@@ -158,6 +164,23 @@ def test_fast_selection_local_search_over_a_large_table():
     assert 4 <= fast.predicted.sum() <= 12
     assert fast.feasible[fast.index]
     assert exhaustive.cost[fast.index] <= 1.5 * exhaustive.cost[exhaustive.index]
+
+
+def test_the_local_search_spends_its_whole_budget():
+    """The work of a local search is its budget, whenever the beam settles (fixed selection time)."""
+    from snake_shape_ros.benchmark import draw_shapes
+
+    coarse_counts = set()
+    for trial in range(4):
+        phi, _ = draw_shapes(0, trial, ROBOT)
+        candidates, law, cam = _phase1(phi)
+        selector = _Counting(MODEL, GAINS, ROBOT, keep=4, coarse_budget=150)
+        fast = selector.select(law, candidates, W, phi, W, cam)
+        survivors = int((selector.screen(candidates, W, phi) >= GAINS.stability_margin_m).sum())
+        assert survivors > 50  # more than the budget's 50 coarse candidates: the local search ran
+        coarse_counts.add(sum(selector.coarse))
+        assert fast.feasible[fast.index]
+    assert coarse_counts == {150 // 3}  # budget / coarse steps, in every trial
 
 
 def test_nothing_stable_now_takes_the_least_violation():

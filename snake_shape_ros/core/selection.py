@@ -36,7 +36,8 @@ Two selectors solve it behind the same ``select`` contract (``selection`` parame
      ``Delta T`` instead of ``Delta T / prediction_step_s``.  When there are more survivors
      than ``coarse_budget``, a local search over lift patterns replaces the full sweep: from the
      best patterns found so far (a beam of ``keep``), every pattern one wheel away is predicted,
-     until no new pattern enters the beam or the budget is spent.
+     until no new pattern enters the beam; then from the best patterns not yet expanded, until
+     the budget is spent, so that the work is the same at every switching time.
   3. *Full prediction* of the ``keep`` best by the coarse cost; the cheapest feasible one is
      taken.  When none of them is feasible, the next ``keep`` are predicted, twice at most;
      then the smallest violation among those predicted is taken, as the exhaustive one does.
@@ -378,7 +379,14 @@ class FastModeSelector(ModeSelector):
         return self._choose(candidates, rows, prediction, margin_now, started)
 
     def _local_search(self, candidates, survivors, coarse) -> np.ndarray:
-        """Survivors ranked by the coarse cost, found by a beam search over one-wheel changes."""
+        """Survivors ranked by the coarse cost, found by a beam search over one-wheel changes.
+
+        The search spends its whole budget: when the beam settles (or has no new neighbour)
+        before the budget is spent, it goes on from the best ``keep`` patterns whose
+        neighbours it has not predicted yet.  So a selection's work does not depend on how
+        soon the beam settles, and its time varies only with the machine (n = 16, 100 trials:
+        the work varied 1.7x between selections when the search stopped at a settled beam).
+        """
         index_of = {row.tobytes(): k for k, row in zip(survivors, candidates[survivors], strict=True)}
         scored = {}
 
@@ -397,8 +405,16 @@ class FastModeSelector(ModeSelector):
         seeds += list(survivors[np.argsort(-lifted_count, kind='stable')[: self.keep]])
         score(seeds)
         beam = sorted(scored, key=scored.get)[: self.keep]
-        budget = self.coarse_budget // self.min_coarse_steps
+        budget = min(self.coarse_budget // self.min_coarse_steps, survivors.size)
+        expanded = set()
+        settled = False
         while len(scored) < budget:
+            if settled:
+                # The beam has settled: go on from the best patterns not expanded yet.
+                beam = [k for k in sorted(scored, key=scored.get) if k not in expanded][: self.keep]
+                if not beam:
+                    break
+            expanded.update(beam)
             neighbours = []
             for k in beam:
                 row = candidates[k].copy()
@@ -408,12 +424,9 @@ class FastModeSelector(ModeSelector):
                     row[j] = not row[j]
                     if other is not None and other not in scored:
                         neighbours.append(other)
-            if not neighbours:
-                break
             score(neighbours[: budget - len(scored)])
             new_beam = sorted(scored, key=scored.get)[: self.keep]
-            if new_beam == beam:
-                break
+            settled = settled or not neighbours or new_beam == beam
             beam = new_beam
         return np.array(sorted(scored, key=scored.get), dtype=np.int64)
 
