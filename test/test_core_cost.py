@@ -25,7 +25,7 @@ ONLY = {
 }
 
 
-def evaluate(weights, phase, phi, grounded):
+def evaluate(weights, phase, phi, grounded, target=None):
     """V and eta of one state through the batched API."""
     phi = np.asarray(phi, dtype=float)
     theta = MODEL.link_yaws(W, phi)
@@ -37,6 +37,7 @@ def evaluate(weights, phase, phi, grounded):
         MODEL.link_centres(W, phi)[None],
         a[None],
         np.asarray(grounded, dtype=bool)[None],
+        target,
     )
     return float(value[0]), eta[0]
 
@@ -152,3 +153,62 @@ def test_batch_rows_are_independent():
         v1, e1 = evaluate(TABLE_I, 2, phis[k], ~lifted[k])
         assert value[k] == pytest.approx(v1, rel=1e-12)
         np.testing.assert_allclose(eta[k], e1, rtol=1e-10, atol=1e-12)
+
+
+# The target attraction V_g (beyond the paper): g(e) = e^2 / 2 of the rear joints.
+A_G = 0.3
+ONLY_G = CostWeights(0.0, 0.0, 0.0, TABLE_I.c_phi, TABLE_I.d0, A_G)
+TARGET = np.array([0.4, -0.9, 1.2, 0.3, -1.4, 0.7, -0.2, 1.1])
+
+
+def test_target_attraction_known_value_and_gradient():
+    phi = np.array(FIG5_PHI0, dtype=float)
+    grounded = np.ones(N, bool)
+    for phase in (1, 3, 8):
+        value, eta = evaluate(ONLY_G, phase, phi, grounded, TARGET)
+        error = (phi - TARGET)[phase:]
+        assert value == pytest.approx(A_G * 0.5 * float(error @ error), rel=1e-12)
+        # eta_i = a_g (phi_i - phi_i^d) behind the SCP, zero on the SCP and ahead of it.
+        np.testing.assert_allclose(eta[phase:], A_G * error, rtol=1e-12)
+        np.testing.assert_allclose(eta[:phase], 0.0)
+    # The last phase has no rear joint: nothing to attract.
+    assert evaluate(ONLY_G, 8, phi, grounded, TARGET)[0] == 0.0
+
+
+def test_target_attraction_is_zero_on_the_target():
+    value, eta = evaluate(ONLY_G, 2, TARGET, np.ones(N, bool), TARGET)
+    assert value == 0.0
+    np.testing.assert_allclose(eta, 0.0)
+    # The front joints off their targets do not count either.
+    phi = TARGET.copy()
+    phi[:2] += 0.7
+    value, eta = evaluate(ONLY_G, 2, phi, np.ones(N, bool), TARGET)
+    assert value == 0.0
+    np.testing.assert_allclose(eta, 0.0)
+
+
+def test_target_attraction_off_by_default_and_adds_to_v():
+    phi = np.array(FIG5_PHI0, dtype=float)
+    grounded = ~modes.candidate_modes(N, 2)[3]
+    without, eta_without = evaluate(TABLE_I, 2, phi, grounded, TARGET)
+    assert TABLE_I.a_g == 0.0 and without == evaluate(TABLE_I, 2, phi, grounded)[0]
+    both = CostWeights(TABLE_I.a_l, TABLE_I.a_c, TABLE_I.a_s, TABLE_I.c_phi, TABLE_I.d0, A_G)
+    value, eta = evaluate(both, 2, phi, grounded, TARGET)
+    v_g, eta_g = evaluate(ONLY_G, 2, phi, grounded, TARGET)
+    assert v_g > 0.1
+    assert value == pytest.approx(without + v_g, rel=1e-12)
+    np.testing.assert_allclose(eta, eta_without + eta_g, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize('phase', [1, 4, 7])
+def test_target_attraction_gradient_fd(phase):
+    both = CostWeights(TABLE_I.a_l, TABLE_I.a_c, TABLE_I.a_s, TABLE_I.c_phi, TABLE_I.d0, A_G)
+    for phi in [FIG5_PHI0, *CLOSE_SHAPES]:
+        grounded = ~modes.candidate_modes(N, phase)[0]
+        for weights in (ONLY_G, both):
+            _, eta = evaluate(weights, phase, phi, grounded, TARGET)
+            fd = central_difference(
+                lambda p, w=weights, g=grounded: evaluate(w, phase, p, g, TARGET)[0], phi, h=1e-6
+            )
+            scale = max(1.0, np.abs(fd).max())
+            np.testing.assert_allclose(eta, fd, atol=2e-6 * scale)

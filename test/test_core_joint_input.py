@@ -284,3 +284,26 @@ def test_tracking_weight_known_values_and_continuity():
     assert np.abs(np.diff(values)).max() < 2e-3  # no jump (slope <= pi / (2 k0))
     below = tracking_weight(k0 - 1e-6, k0)
     assert below == pytest.approx(1.0, abs=1e-9)
+
+
+def test_target_attraction_draws_a_free_rear_joint_to_its_target():
+    # Beyond the paper (a_g > 0, core/cost.py): in phase 5 with wheels 5, 7, 8 lifted, joints 6-8
+    # have null-space freedom; V_g's term of u_ker moves them towards the target, V_L, V_c and
+    # V_s aside (a_g = 0 is the reference), and it stays out of the head and the SCP.
+    phase, lifted = 5, np.array([False, False, False, False, True, False, True, True])
+    phi = np.array(FIG5_PHI0, dtype=float)
+    target = phi + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.3, -0.4, 0.5])
+    attracted = dataclasses.replace(UNBOUNDED, a_g=0.5)
+    law, plain = (JointInput(MODEL, g, ROBOT.phi_limit_rad, phase) for g in (attracted, UNBOUNDED))
+    law.set_target(target)
+    k_eta = 0.2
+    args = (W[None], phi[None], lifted[None], W_D, phi[phase - 1] + 0.05, 0.01, k_eta)
+    extra = law(*args).u[0] - plain(*args).u[0]
+    rear = slice(phase, N)
+    assert float(extra[rear] @ (target - phi)[rear]) > 0.0
+    # The difference is itself a null-space motion: no lateral wheel slip, the SCP row unchanged.
+    a, b = MODEL.constraint_matrices(W, phi)
+    np.testing.assert_allclose((b @ extra)[~lifted], 0.0, atol=1e-12)
+    assert abs(extra[phase - 1]) < 1e-12
+    with pytest.raises(ValueError):
+        law.set_target(target[:-1])

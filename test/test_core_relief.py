@@ -76,3 +76,31 @@ def test_a_late_step_names_the_deadline_that_passed_first():
         controller.step(0.02, w, phi)
         out = controller.step(6.0, w, phi)  # the loop stalled: both deadlines have passed
         assert out.finished and out.result == expected, (limit, out.message)
+
+
+def _reliefs_on_a_frozen_plant(gains, target):
+    controller = RecordingController(ROBOT, gains)
+    phi = np.array([0.63, -0.44, -1.57, -0.36, -0.57, -0.34, -1.00, -0.91])  # joint 3 at its limit
+    w = np.array(GAINS.head_pose)
+    controller.start(0.0, w, phi, target)
+    out = None
+    for k in range(int(100.0 / gains.sampling_time_s)):
+        out = controller.step(k * gains.sampling_time_s, w, phi)
+        if out.finished:
+            break
+    assert out.finished and out.result == ResultCode.DEADLOCK, out.message
+    return out.relief_phases, {scp for main, scp in controller.scps if scp != main}
+
+
+def test_target_attraction_keeps_relief_phases_off_a_joint_on_its_target_side():
+    # Beyond the paper (a_g > 0, core/cost.py): V_g draws joint 3 towards its target; when that
+    # target lies on the side of the limit the joint stalls at, a relief swing would fight it.
+    gains = dataclasses.replace(GAINS, deadlock_timeout_s=10.0, max_reliefs_per_phase=2, time_limit_s=1e5)
+    same_side = [0.29, 0.30, -1.02, 1.36, -1.39, -0.94, 0.025, 0.81]
+    other_side = [0.29, 0.30, 0.4, 1.36, -1.39, -0.94, 0.025, 0.81]
+    count, relieved = _reliefs_on_a_frozen_plant(gains, same_side)
+    assert count >= 1 and 3 in relieved  # a_g = 0: the recovery as before
+    attracted = dataclasses.replace(gains, a_g=1.0)
+    assert _reliefs_on_a_frozen_plant(attracted, same_side)[0] == 0
+    count, relieved = _reliefs_on_a_frozen_plant(attracted, other_side)
+    assert count >= 1 and 3 in relieved

@@ -8,6 +8,24 @@
 - ``V_s = 1 / det(A_sigma^T A_sigma)``: singular configurations of the grounded wheels;
 - ``f(x, y) = (y - x)^3`` if ``x < y``, else 0 (20).
 
+Beyond the paper, ``V = a_L V_L + a_c V_c + a_s V_s + a_g V_g`` may take a fourth term, the
+**target attraction** of the rear joints,
+
+- ``V_g = sum_{i=n'+1}^{n} g(phi_i - phi_i^d)`` with ``g(e) = e^2 / 2`` [rad^2],
+
+so that the null space (11) and the mode selection's cost (21), (24), which both see V, draw
+the joints that the phase leaves free towards their targets ``phi^d`` instead of only away from
+limits, collisions and singular shapes.  The head-to-tail order fixes the joints ahead one by
+one, and a rear that the earlier phases have curled the other way can end in a part of the
+free space from which the target's curl cannot be reached without a self-collision (seed 0
+trial 0 at n = 16: phase 12 takes its tail there, ``tools/reachability``).  With ``a_g > 0`` the
+controller also pushes no relief phase for a rear joint on its target's side
+(:meth:`~snake_shape_ros.core.controller.ShapeController`): the swing away would fight V_g.
+Measured on the ``simulation`` profile (README): a_g = 3 saves n = 16 trial 0 but loses 13 of
+n = 8 trials 0-99, so ``a_g = 0`` (the paper) in every profile, and the goal preview
+(:mod:`~snake_shape_ros.core.preview`) runs a goal with a_g > 0 only when its run on the model
+with a_g = 0 would not succeed.
+
 :func:`cost_and_gradient` is the per-state kernel (numba); the input law calls it inside its
 own kernel, and :meth:`CostFunction.evaluate` runs it over a batch.
 """
@@ -32,11 +50,16 @@ class CostWeights:
     a_s: float
     c_phi: float
     d0: float
+    a_g: float = 0.0  # the target attraction V_g (beyond the paper; module docstring) [1/rad^2]
 
     @classmethod
     def from_params(cls, gains) -> CostWeights:
         """Take them from :class:`snake_shape_ros.params.ShapeControlParams`."""
-        return cls(gains.a_l, gains.a_c, gains.a_s, gains.c_phi_rad, gains.d0_m)
+        return cls(gains.a_l, gains.a_c, gains.a_s, gains.c_phi_rad, gains.d0_m, gains.a_g)
+
+    def vector(self) -> np.ndarray:
+        """Return the kernel's weight vector (6,): ``a_L, a_c, a_s, c_phi [rad], d_0 [m], a_g``."""
+        return np.array([self.a_l, self.a_c, self.a_s, self.c_phi, self.d0, self.a_g])
 
 
 @njit(cache=True)
@@ -48,9 +71,22 @@ def activation(x, y):
 
 @njit(cache=True)
 def cost_and_gradient(
-    phi, theta, centres, a, grounded, first_rear, pair_i, pair_j, weights, half_link_length, eta, jac_a, jac_c
+    phi,
+    theta,
+    centres,
+    a,
+    grounded,
+    first_rear,
+    pair_i,
+    pair_j,
+    weights,
+    half_link_length,
+    target,
+    eta,
+    jac_a,
+    jac_c,
 ):
-    """V (19) of one state, and ``eta = dV/dphi`` (14) written into ``eta`` (n,).
+    """V (19) of one state (with ``a_g V_g``, module docstring), and ``eta = dV/dphi`` (14) in ``eta`` (n,).
 
     Parameters
     ----------
@@ -66,16 +102,26 @@ def cost_and_gradient(
         0-based index of the first rear joint (n' for SCP n').
     pair_i, pair_j : numpy.ndarray of int, shape (P,)
         Centre pairs of ``V_c``.
-    weights : numpy.ndarray, shape (5,)
-        ``a_L, a_c, a_s, c_phi [rad], d_0 [m]``.
+    weights : numpy.ndarray, shape (6,)
+        ``a_L, a_c, a_s, c_phi [rad], d_0 [m], a_g [1/rad^2]`` (:meth:`CostWeights.vector`).
     half_link_length : float
         ``l`` [m].
+    target : numpy.ndarray, shape (n,)
+        ``phi^d`` of ``V_g`` [rad] (unused when ``a_g`` is 0).
     eta, jac_a, jac_c : numpy.ndarray
         Output (n,) and scratch space (n, 3, n) and (n + 1, 2, n).
     """
     n = phi.shape[0]
     a_l, a_c, a_s, c_phi, d0 = weights[0], weights[1], weights[2], weights[3], weights[4]
+    a_g = weights[5]
     eta[:] = 0.0
+    # V_g: g(phi_i - phi_i^d) = e^2 / 2 of the rear joints; dV_g/dphi_i = e.
+    v_g = 0.0
+    if a_g > 0.0:
+        for i in range(first_rear, n):
+            error = phi[i] - target[i]
+            v_g += 0.5 * error * error
+            eta[i] += a_g * error
     # V_L: f(c_phi, |phi_i|) of the rear joints; dV_L/dphi = 3 gap^2 sign(phi).
     v_l = 0.0
     for i in range(first_rear, n):
@@ -132,11 +178,13 @@ def cost_and_gradient(
             for k in range(r + 1):
                 trace = row0 * jac_a[r, 0, k] + row1 * jac_a[r, 1, k] + row2 * jac_a[r, 2, k]
                 eta[k] += a_s * -2.0 * v_s * trace
-    return a_l * v_l + a_c * v_c + a_s * v_s
+    return a_l * v_l + a_c * v_c + a_s * v_s + a_g * v_g
 
 
 @njit(cache=True)
-def _cost_batch(phi, theta, centres, a, grounded, first_rear, pair_i, pair_j, weights, half_link_length):
+def _cost_batch(
+    phi, theta, centres, a, grounded, first_rear, pair_i, pair_j, weights, half_link_length, target
+):
     count, n = phi.shape
     value = np.empty(count)
     eta = np.empty((count, n))
@@ -154,6 +202,7 @@ def _cost_batch(phi, theta, centres, a, grounded, first_rear, pair_i, pair_j, we
             pair_j,
             weights,
             half_link_length,
+            target,
             eta[k],
             jac_a,
             jac_c,
@@ -169,7 +218,7 @@ class CostFunction:
     model : SnakeModel
         The kinematics.
     weights : CostWeights
-        ``a_L, a_c, a_s, c_phi, d_0``.
+        ``a_L, a_c, a_s, c_phi, d_0, a_g``.
     phase : int
         n', the SCP joint (1..n).
     """
@@ -178,9 +227,9 @@ class CostFunction:
         self.model = model
         self.phase = phase
         self.pair_i, self.pair_j = geometry.collision_pairs(model.n, first_rear=phase + 1)
-        self.weight_vector = np.array([weights.a_l, weights.a_c, weights.a_s, weights.c_phi, weights.d0])
+        self.weight_vector = weights.vector()
 
-    def evaluate(self, phi, theta, centres, a_matrix, grounded):
+    def evaluate(self, phi, theta, centres, a_matrix, grounded, target=None):
         """Cost and gradient.
 
         Parameters
@@ -195,6 +244,8 @@ class CostFunction:
             ``A`` of (1).
         grounded : numpy.ndarray of bool, shape (M, n)
             Grounded wheel pairs of each state's mode (the rows of ``A_sigma``).
+        target : numpy.ndarray, shape (n,), optional
+            ``phi^d`` of ``V_g`` [rad]; default zero (it matters only with ``a_g`` > 0).
 
         Returns
         -------
@@ -210,6 +261,7 @@ class CostFunction:
             return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (count,) + tail))
 
         n = self.model.n
+        target = np.zeros(n) if target is None else np.ascontiguousarray(target, dtype=float).reshape(n)
         return _cost_batch(
             batch(phi, (n,)),
             batch(theta, (n + 1,)),
@@ -221,4 +273,5 @@ class CostFunction:
             self.pair_j,
             self.weight_vector,
             self.model.l,
+            target,
         )

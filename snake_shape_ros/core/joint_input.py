@@ -359,6 +359,7 @@ def joint_input_batch(
     pair_i,
     pair_j,
     half_link_length,
+    target,
     brake_i,
     brake_j,
     u,
@@ -389,8 +390,8 @@ def joint_input_batch(
     settings : numpy.ndarray, shape (14,)
         ``phi_limit, k0, K'_x, K'_y, K'_theta, K'_scp, deadband_x, deadband_y, deadband_theta,
         u_limit, k'_eta, r_max, d_s, gamma`` (the last two: the self-collision brake).
-    weights, pair_i, pair_j, half_link_length
-        The cost (see :func:`cost_and_gradient`).
+    weights, pair_i, pair_j, half_link_length, target
+        The cost (see :func:`cost_and_gradient`; ``target`` (n,) is ``phi^d`` of ``V_g`` [rad]).
     brake_i, brake_j : numpy.ndarray of int, shape (P,)
         Pairs of the self-collision brake (``i >= n'``).
     u, head_rate, value, margin, k_t, k_u_out, k_c_out, k_cam_out, centres, theta : numpy.ndarray
@@ -468,6 +469,7 @@ def joint_input_batch(
             pair_j,
             weights,
             half_link_length,
+            target,
             eta,
             jac_a,
             jac_c,
@@ -613,6 +615,13 @@ class JointInput:
         Joint limit [rad].
     phase : int
         SCP joint, 1..n.
+
+    Attributes
+    ----------
+    target : numpy.ndarray, shape (n,)
+        ``phi^d`` of the target attraction ``V_g`` [rad] (:mod:`~snake_shape_ros.core.cost`);
+        the controller sets it at the start of a goal (:meth:`set_target`).  It matters only with
+        ``a_g`` > 0.
     """
 
     def __init__(self, model, gains, phi_limit: float, phase: int):
@@ -620,6 +629,7 @@ class JointInput:
         self.phase = phase
         self.scp = phase - 1
         self.cost = CostFunction(model, CostWeights.from_params(gains), phase)
+        self.target = np.zeros(model.n)
         # The brake's pairs: every centre from the SCP's own link p_{n'} back moves in phase n'.
         self.brake_i, self.brake_j = geometry.collision_pairs(model.n, first_rear=phase)
         # The kernel's settings vector; see joint_input_batch for the order.
@@ -646,6 +656,24 @@ class JointInput:
         other._settings = self._settings.copy()
         other._settings[6:9] = (band_m, band_m, band_rad)
         return other
+
+    def set_target(self, phi_target, a_g: float | None = None) -> None:
+        """Set ``phi^d`` (n,) [rad] of ``V_g`` and, when given, its weight ``a_g`` [1/rad^2].
+
+        Both are new arrays, so a copy of this law made before keeps its own, and a prediction
+        running in a worker keeps the arrays it started with.  The weight is shared with the
+        copies that share this law's cost (:meth:`with_head_deadband`).
+        """
+        target = np.array(phi_target, dtype=float).reshape(-1)
+        if target.shape != (self.model.n,):
+            raise ValueError(f'target: {target.size} angles for {self.model.n} joints')
+        self.target = target
+        if a_g is not None:
+            if not (math.isfinite(a_g) and a_g >= 0.0):
+                raise ValueError(f'a_g must be finite and >= 0, got {a_g}')
+            weights = self.cost.weight_vector.copy()
+            weights[5] = float(a_g)
+            self.cost.weight_vector = weights
 
     def __call__(self, w, phi, lifted, w_d, scp_ref, scp_rate, k_eta: float) -> InputTerms:
         """Evaluate (9)-(11), (27)-(30) for a batch of states.
@@ -701,6 +729,7 @@ class JointInput:
             self.cost.pair_i,
             self.cost.pair_j,
             self.model.l,
+            self.target,
             self.brake_i,
             self.brake_j,
             terms.u,
