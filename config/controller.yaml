@@ -19,6 +19,7 @@ controller:
       a_l: 2.1
       a_c: 670.0
       a_s: 0.002
+      a_g: 0.0                     # target attraction V_g of the rear joints (not in the paper): see core/cost.py
       a_scp: 0.001                 # Table I: 1e-4; more reward for SCP progress in (25)
       k0_rad: 0.7853981633974483   # pi/4, activation margin of k_t (28)
       k_eta: 2.0                   # k'_eta of (16)
@@ -52,6 +53,8 @@ controller:
       shape_guard_deadband_rad: 0.0
       final_tolerance_rad: 0.01    # refinement sweep (not in the paper): see core/controller.py
       max_sweeps: 1
+      goal_preview: true           # run the goal on the kinematic model first; fall back to V_g (not in the paper)
+      preview_fallback_a_g: [3.0]  # n = 16 seed 0 trial 0 deadlocks with a_g = 0 and succeeds with 3
       hold_compensation: true      # u at the middle of the hold interval (not in the paper)
       actuation_delay_s: 0.0        # the kinematic plant moves at once
       relief_margin_rad: 0.15      # deadlock recovery (not in the paper): see core/controller.py
@@ -72,6 +75,7 @@ controller:
       a_l: 2.1
       a_c: 67.0
       a_s: 0.002
+      a_g: 0.0
       a_scp: 0.0001
       k0_rad: 0.7853981633974483
       k_eta: 1.0
@@ -111,6 +115,8 @@ controller:
       shape_guard_deadband_rad: 0.04
       final_tolerance_rad: 0.01
       max_sweeps: 1
+      goal_preview: true           # the kinematic model of the robot, before it moves (not in the paper)
+      preview_fallback_a_g: [3.0]
       hold_compensation: true      # u at the middle of the hold interval (not in the paper)
       # From a measured state to the motion its input makes (core/controller.py):
       # joint states 5 ms late plus half their 10 ms period, 5 ms command latency and the
@@ -135,6 +141,7 @@ controller:
       a_l: 2.1
       a_c: 670.0
       a_s: 0.002
+      a_g: 0.0                     # off: not in the paper
       a_scp: 0.0001
       k0_rad: 0.7853981633974483
       k_eta: 2.0
@@ -166,6 +173,8 @@ controller:
       shape_guard_deadband_rad: 0.0
       final_tolerance_rad: 0.01
       max_sweeps: 1
+      goal_preview: false          # not in the paper
+      preview_fallback_a_g: [3.0]  # unused with goal_preview false; every profile holds every field
       hold_compensation: false
       actuation_delay_s: 0.0
       relief_margin_rad: 0.15

@@ -25,6 +25,13 @@ one chose the exhaustive mode or one within 1 % of its cost (``selection_agreeme
 ``infeasible_selections`` and ``relief_phases`` count, per trial and in the summary (total,
 trials with any, largest per trial), the mode selections without a feasible candidate and the
 relief phases (deadlock recovery) of the run.
+
+With the profile's ``goal_preview`` (or ``--preview on``) each trial runs as the controller node
+runs a goal: :func:`~snake_shape_ros.core.preview.preview_goal` runs it with the profile's
+``a_g``, and when that ends other than SUCCESS with each ``preview_fallback_a_g`` in turn.  On the
+kinematic plant the preview's run of the chosen strategy is the trial (running it again repeats
+it exactly), and the trial's ``preview`` lists every run; the summary's ``preview`` names the
+trials that needed a fallback.
 """
 
 from __future__ import annotations
@@ -43,6 +50,7 @@ from snake_shape_ros.core import geometry
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.model import SnakeModel
 from snake_shape_ros.core.precompile import precompile
+from snake_shape_ros.core.preview import preview_goal
 from snake_shape_ros.core.selection import ModeSelector
 from snake_shape_ros.core.simulator import simulate
 
@@ -100,7 +108,13 @@ def run_trial(job: tuple[int, int]) -> dict:
     if compared:
         controller.selector.records = []
     phi0, target = draw_shapes(seed, trial, _worker['robot'])
-    result = simulate(controller, phi0, target, record=False)
+    attempts = None
+    if controller.gains.goal_preview:
+        # On the kinematic plant the run of the chosen strategy is what the robot would do.
+        outcome = preview_goal(controller, phi0, target, w0=controller.gains.head_pose)
+        result, attempts = outcome.run, [a.as_dict() for a in outcome.attempts]
+    else:
+        result = simulate(controller, phi0, target, record=False)
     by_phase, cpu_by_phase, work_by_phase = {}, {}, {}
     for phase, seconds, cpu, work in result.selection_s:
         by_phase.setdefault(str(phase), []).append(seconds)
@@ -133,6 +147,8 @@ def run_trial(job: tuple[int, int]) -> dict:
         'initial': phi0.tolist(),
         'target': target.tolist(),
     }
+    if attempts is not None:
+        record['preview'] = attempts
     if compared:
         record['selection_agreement'] = controller.selector.records
     return record
@@ -244,6 +260,15 @@ def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int, setup: dic
             },
         }
     )
+    previewed = [t for t in trials if 'preview' in t]
+    if previewed:
+        # The trials whose profile strategy failed on the model and which ran another a_g.
+        summary['preview'] = {
+            'trials': len(previewed),
+            'fallback_trials': [
+                {'trial': t['trial'], 'attempts': t['preview']} for t in previewed if len(t['preview']) > 1
+            ],
+        }
     agreement = _agreement(trials)
     if agreement is not None:
         summary['selection_agreement'] = agreement
@@ -275,6 +300,12 @@ def build_parser() -> cli.ArgumentParser:
     parser.add_argument(
         '--compare', action='store_true', help='also run the exhaustive selector, count agreement'
     )
+    parser.add_argument(
+        '--preview',
+        default=None,
+        choices=('on', 'off'),
+        help='goal preview with its a_g fallbacks (default: profile goal_preview)',
+    )
     return parser
 
 
@@ -293,12 +324,19 @@ def main(args=None) -> int:
     gains = params.load_profile(options.profile, options.params)
     if options.selection is not None:
         gains = dataclasses.replace(gains, selection=options.selection)
+    if options.preview is not None:
+        gains = dataclasses.replace(gains, goal_preview=options.preview == 'on')
     controller = ShapeController(robot, gains)
     if options.compare:
         reference = ModeSelector(controller.model, gains, robot)
         controller.selector = ComparedSelector(controller.selector, reference)
     n_modes = len(controller.candidates[1])
-    setup = {'n_joints': robot.n_joints, 'profile': options.profile, 'selection': gains.selection}
+    setup = {
+        'n_joints': robot.n_joints,
+        'profile': options.profile,
+        'selection': gains.selection,
+        'goal_preview': gains.goal_preview,
+    }
     _worker.update(robot=robot, controller=controller)
     # Compiled once here, the kernels are inherited by the forked workers.
     precompile()

@@ -231,6 +231,14 @@ class ShapeControlParams:
     a_l: float = _field(2.1, 'a_L, weight of the joint-limit cost V_L', 0.0, 1e6)
     a_c: float = _field(670.0, 'a_c, weight of the self-collision cost V_c', 0.0, 1e6)
     a_s: float = _field(2e-3, 'a_s, weight of the singularity cost V_s', 0.0, 1e6)
+    a_g: float = _field(
+        0.0,
+        "a_g, weight of the target attraction V_g = sum_(i > n') (phi_i - phi_i^d)^2 / 2 of the rear "
+        'joints, added to V (19); > 0 also keeps relief phases off a rear joint on its target side; '
+        '0 = off (not in the paper) [1/rad^2]',
+        0.0,
+        1e6,
+    )
     a_scp: float = _field(1e-4, 'a_scp, weight of the deadlock term V_scp (24)', 0.0, 1e6)
     k0_rad: float = _field(math.pi / 4, 'k_0, margin below which tracking fades (28) [rad]', 1e-3, math.pi)
     k_eta: float = _field(2.0, "k'_eta, null-space gain of (16)", 0.0, 1e3)
@@ -328,6 +336,18 @@ class ShapeControlParams:
         1.0,
     )
     max_sweeps: int = _field(1, 'refinement: head-to-tail sweeps at most (1 = none)', 1, 20)
+    goal_preview: bool = _field(
+        False,
+        'before moving, run the goal on the kinematic simulator; when it would not end SUCCESS, '
+        'try the target attractions of preview_fallback_a_g in turn, and refuse the goal when '
+        'none succeeds (not in the paper)',
+    )
+    preview_fallback_a_g: list = _field(
+        [3.0],
+        'goal preview: the a_g [1/rad^2] to try, in order, after the profile a_g fails',
+        0.0,
+        1e6,
+    )
     hold_compensation: bool = _field(
         True, 'evaluate u at the middle of the hold interval, predicted from the last input'
     )

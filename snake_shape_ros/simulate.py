@@ -9,6 +9,11 @@ Usage::
 ``--initial`` and ``--target`` take a name of ``config/shapes.yaml`` (``change_shape --list``)
 or comma-separated joint angles [rad]; a first angle may be negative (``--initial -0.19,...``).
 
+With the profile's ``goal_preview`` the proposed method runs as the controller node runs a goal
+(:mod:`snake_shape_ros.core.preview`): when the profile's ``a_g`` would not reach the target,
+each ``preview_fallback_a_g`` in turn; the run shown is the first that succeeds, and a line
+lists every run.
+
 Exit status: 0 when the target is reached, 1 when it is not (deadlock or time limit), 2 for bad
 input (a wrong count, a non-numeric value, a value outside the joint limits, a self-colliding
 shape), with a one-line reason on stderr.
@@ -21,6 +26,7 @@ import sys
 from snake_shape_ros import cli, params
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.naive import NaiveController
+from snake_shape_ros.core.preview import preview_goal
 from snake_shape_ros.core.simulator import simulate
 from snake_shape_ros.core.status import GoalError
 
@@ -69,9 +75,20 @@ def main(args=None) -> int:
                 flush=True,
             )
 
-    result = simulate(controller, initial, target, progress=progress)
-    if not options.quiet:
-        print(file=sys.stderr)
+    if gains.goal_preview and controller.supports_preview:
+        # As the node runs a goal: the profile's a_g, then each fallback until one succeeds.
+        outcome = preview_goal(
+            controller, initial, target, w0=gains.head_pose, record=True, progress=progress
+        )
+        result = outcome.run
+        if not options.quiet:
+            print(file=sys.stderr)
+        if len(outcome.attempts) > 1:
+            print(outcome.summary())
+    else:
+        result = simulate(controller, initial, target, progress=progress)
+        if not options.quiet:
+            print(file=sys.stderr)
     print(
         f'{result.result.name}: {result.message}; elapsed {result.elapsed_s:.2f} s, '
         f'head error max {1e3 * result.head_pos_err_max_m:.3f} mm / '

@@ -190,6 +190,41 @@ def test_a_late_selection_waits_with_every_wheel_down_when_lifting_the_scp_alone
     np.testing.assert_array_equal(off.step(0.0, w, phi0).lifted, np.eye(8, dtype=bool)[0])
 
 
+def test_start_gives_every_input_law_the_target_of_v_g():
+    # V_g (core/cost.py) needs phi^d in the kernel: the plain and the shape-guard laws of every
+    # phase get the goal's target, each its own array.
+    controller = ShapeController(ROBOT, GAINS)
+    controller.start(0.0, GAINS.head_pose, FIG5_PHI0, FIG5_TARGET)
+    laws = [*controller.inputs.values(), *controller.guarded_inputs.values()]
+    assert len(laws) == 2 * ROBOT.n_joints
+    for law in laws:
+        np.testing.assert_array_equal(law.target, FIG5_TARGET)
+    assert len({id(law.target) for law in laws}) == len(laws)
+
+
+def test_target_attraction_is_per_goal_and_defaults_to_the_profile():
+    # The goal preview passes the a_g it chose; the next goal without one is back on the profile.
+    import pytest
+
+    from snake_shape_ros.core.status import GoalError
+
+    controller = ShapeController(ROBOT, GAINS)
+    laws = [*controller.inputs.values(), *controller.guarded_inputs.values()]
+    controller.start(0.0, GAINS.head_pose, FIG5_PHI0, FIG5_TARGET, target_attraction=3.0)
+    assert controller._goal.a_g == 3.0
+    assert {float(law.cost.weight_vector[5]) for law in laws} == {3.0}
+    # The other weights are the profile's.
+    np.testing.assert_array_equal(
+        laws[0].cost.weight_vector[:5], [GAINS.a_l, GAINS.a_c, GAINS.a_s, GAINS.c_phi_rad, GAINS.d0_m]
+    )
+    controller.start(0.0, GAINS.head_pose, FIG5_PHI0, FIG5_TARGET)
+    assert controller._goal.a_g == GAINS.a_g
+    assert {float(law.cost.weight_vector[5]) for law in laws} == {GAINS.a_g}
+    for bad in (-1.0, float('nan')):
+        with pytest.raises(GoalError):
+            controller.start(0.0, GAINS.head_pose, FIG5_PHI0, FIG5_TARGET, target_attraction=bad)
+
+
 def test_success_names_the_joints_the_last_sweep_left_beyond_the_tolerance():
     """SUCCESS means every phase converged (18); the message tells what the sweeps left off."""
     from snake_shape_ros.core.simulator import simulate

@@ -49,6 +49,7 @@ def test_paper_profile_has_none_of_the_additions():
     assert not g.shift_on_cam_tail
     assert g.collision_brake_m == 0.0
     assert not g.transition_support
+    assert not g.goal_preview and g.a_g == 0.0
 
 
 # The simulation profile departs from the paper profile only in these keys (each marked in the YAML).
@@ -66,6 +67,7 @@ SIMULATION_CHANGES = {
     'shift_on_cam_tail',
     'selection',  # fast (issue 12); the paper compares every candidate
     'collision_brake_m',  # the self-collision brake (issue 12), off in the paper profile
+    'goal_preview',  # the goal preview with its a_g fallback (issue 12), off in the paper profile
 }
 
 

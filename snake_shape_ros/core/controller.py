@@ -23,9 +23,18 @@ Beyond the paper (which names deadlock avoidance as future work):
   grounded, so joints 1..j-1 (phase i's work included) and the head stay where they are, and
   j's cam swings it ``relief_swing_rad`` away from the limit (to at most ``phi_limit - k0``
   beyond zero).  When it has converged (18), phase i resumes with a new cam from where its SCP
-  stands.  Relief phases can nest; at most ``max_reliefs_per_phase`` are pushed per phase, so the
-  progress watch below always has the last word.  Phase shifts still happen only at switching times and only
-  after (18), where ``u_t`` is near zero, so the input keeps its continuity.
+  stands.  With the target attraction on (``a_g > 0``, :mod:`~snake_shape_ros.core.cost`), a
+  joint j on the side of its own target (same sign) gets no relief phase: V_g draws it there,
+  and a swing away would fight it.  Relief phases can nest; at most ``max_reliefs_per_phase``
+  are pushed per phase, so the progress watch below always has the last word.  Phase shifts
+  still happen only at switching times and only after (18), where ``u_t`` is near zero, so the
+  input keeps its continuity.
+- **Goal preview** (``goal_preview``, :mod:`~snake_shape_ros.core.preview`): a deadlock that
+  no relief phase undoes (a rear curled to the wrong side of the free space) is foreseen by
+  running the goal on the kinematic model first, with a twin of this controller
+  (:meth:`ShapeController.preview`); when it would not succeed, the fallbacks'
+  target attractions ``a_g`` are tried, and the goal runs with the first that succeeds
+  (``start(..., target_attraction=a_g)``, per goal).
 - **Refinement sweeps.**  On a real or simulated robot, wheel slip and the pitch motion of
   lifting move joints that an earlier phase had finished (the paper's experiment ended 0.18 rad
   off).  When the last phase converges with some joint further than ``final_tolerance_rad`` from
@@ -90,6 +99,7 @@ from snake_shape_ros.core import geometry, modes
 from snake_shape_ros.core.cam import CamCurve, cam_speed
 from snake_shape_ros.core.joint_input import JointInput, input_step_scale, null_space_gain
 from snake_shape_ros.core.model import SnakeModel
+from snake_shape_ros.core.preview import preview_goal
 from snake_shape_ros.core.selection import Selection, make_selector
 from snake_shape_ros.core.status import GoalError, ResultCode
 
@@ -263,6 +273,8 @@ class _Goal:
     relief_phases: int = 0
     # The shape guard is on: the head feedback takes the guard's dead zones.
     guarded: bool = False
+    # a_g of the target attraction V_g in this goal [1/rad^2] (0: off, the paper).
+    a_g: float = 0.0
     # With a selection worker: the selection started one sample before the next switching
     # time (ahead), and the one whose result the present period waits for (pending).
     ahead: _PendingSelection | None = None
@@ -292,9 +304,14 @@ class ShapeController:
         (:func:`modes.candidate_modes`), or Table II when ``gains.mode_table`` says so.
     """
 
+    # The goal preview (core/preview.py) runs this method on its model; NaiveController does not.
+    supports_preview = True
+
     def __init__(self, robot, gains, mode_table=None):
         self.robot = robot
         self.gains = gains
+        self._mode_table = mode_table
+        self._preview_twin: ShapeController | None = None
         self.n = robot.n_joints
         self.model = SnakeModel.from_params(robot)
         self.selector = make_selector(self.model, gains, robot)
@@ -358,7 +375,16 @@ class ShapeController:
         """Target joint angles of the present goal [rad], or None."""
         return None if self._goal is None else self._goal.target.copy()
 
-    def start(self, t_s: float, w, phi, phi_target, w_desired=None, time_limit_s: float = 0.0) -> None:
+    def start(
+        self,
+        t_s: float,
+        w,
+        phi,
+        phi_target,
+        w_desired=None,
+        time_limit_s: float = 0.0,
+        target_attraction: float | None = None,
+    ) -> None:
         """Begin a shape change at time ``t_s`` [s] from the measured ``(w, phi)``.
 
         Parameters
@@ -367,6 +393,10 @@ class ShapeController:
             Head pose to hold [m, m, rad]; default: the measured ``w``.
         time_limit_s : float
             0 means ``gains.time_limit_s``; a negative value means none.
+        target_attraction : float, optional
+            ``a_g`` of ``V_g`` for this goal [1/rad^2] (:mod:`~snake_shape_ros.core.cost`);
+            default ``gains.a_g``.  The goal preview (:mod:`~snake_shape_ros.core.preview`)
+            passes the weight of the strategy it found to succeed.
 
         Raises
         ------
@@ -380,14 +410,44 @@ class ShapeController:
         if not np.all(np.isfinite(w_d)):
             raise GoalError(ResultCode.INVALID_GOAL, 'desired head pose: need 3 finite values')
         limit = self.gains.time_limit_s if time_limit_s == 0.0 else time_limit_s
+        a_g = self.gains.a_g if target_attraction is None else float(target_attraction)
+        if not (math.isfinite(a_g) and a_g >= 0.0):
+            raise GoalError(ResultCode.INVALID_GOAL, f'target attraction a_g must be >= 0, got {a_g}')
         self._goal = _Goal(
-            t0=float(t_s), target=target, w_d=w_d, time_limit_s=limit, last_progress_t=float(t_s)
+            t0=float(t_s),
+            target=target,
+            w_d=w_d,
+            time_limit_s=limit,
+            last_progress_t=float(t_s),
+            a_g=a_g,
         )
+        for law in (*self.inputs.values(), *self.guarded_inputs.values()):
+            law.set_target(target, a_g)  # phi^d and a_g of V_g, the target attraction (core/cost.py)
         self._enter(1, float(target[0]), np.asarray(phi, dtype=float), float(t_s))
 
     def stop(self) -> None:
         """Drop the goal; the next steps return zero input with every wheel down."""
         self._goal = None
+
+    def preview(self, w, phi, phi_target, w_desired=None, time_limit_s: float = 0.0, should_stop=None):
+        """Run a goal on the kinematic model before it starts (:func:`preview.preview_goal`).
+
+        The runs use a twin of this controller (same robot and gains, built on the first call,
+        selection in the step), so a goal this controller runs meanwhile is not touched.  Not
+        thread-safe: one preview at a time.  Returns the :class:`preview.PreviewOutcome`, whose
+        ``a_g`` goes to :meth:`start` as ``target_attraction``.
+        """
+        if self._preview_twin is None:
+            self._preview_twin = ShapeController(self.robot, self.gains, self._mode_table)
+        return preview_goal(
+            self._preview_twin,
+            phi,
+            phi_target,
+            w0=w,
+            w_desired=w_desired,
+            time_limit_s=time_limit_s,
+            should_stop=should_stop,
+        )
 
     @property
     def scp(self) -> int:
@@ -726,6 +786,9 @@ class ShapeController:
         margins = self.robot.phi_limit_rad - np.abs(phi[rear])
         blocking = int(rear[np.argmin(margins)])
         if margins.min() >= g.relief_margin_rad:
+            return
+        if goal.a_g > 0.0 and np.sign(goal.target[blocking]) == np.sign(phi[blocking]):
+            # V_g draws this joint towards its own target's side: a swing away would fight it.
             return
         if self._input_too_fast_to_drop():
             goal.braking = True

@@ -18,6 +18,8 @@ from snake_shape_ros.core.status import ResultCode
 class NaiveController(ShapeController):
     """All joints at once at ``u_limit``; see the module docstring."""
 
+    supports_preview = False  # no deadlock to foresee: it always reaches the target (slipping)
+
     def step(self, t_s: float, w, phi) -> ControlOutput:
         """Rate ``sign(e) min(u_limit, |e| / dt)`` per joint; finished when every joint is there."""
         goal = self._running_goal()

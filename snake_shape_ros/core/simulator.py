@@ -88,7 +88,16 @@ class SimulationResult:
 
 
 def simulate(
-    controller, phi0, target, w0=None, substeps: int = 1, record: bool = True, progress=None
+    controller,
+    phi0,
+    target,
+    w0=None,
+    substeps: int = 1,
+    record: bool = True,
+    progress=None,
+    w_desired=None,
+    time_limit_s: float = 0.0,
+    target_attraction: float | None = None,
 ) -> SimulationResult:
     """Run one shape change of ``controller`` on the kinematic plant.
 
@@ -99,14 +108,18 @@ def simulate(
     phi0, target : array_like, shape (n,)
         Start and target joint angles [rad].
     w0 : array_like, shape (3,), optional
-        Start head pose, held as the desired pose; default ``gains.head_pose`` (Table I).
+        Start head pose; default ``gains.head_pose`` (Table I).
     substeps : int
         RK4 steps per sampling period.  ``u`` is held, so ``phi`` is exact; one step has a
         local head error of order ``dt^5``.
     record : bool
         Keep the :class:`RunLog`.
     progress : callable, optional
-        Called as ``progress(t, output)`` after every step (for progress lines).
+        Called as ``progress(t, output)`` after every step (for progress lines); an exception
+        it raises ends the run there.
+    w_desired, time_limit_s, target_attraction
+        Passed to :meth:`ShapeController.start`: the head pose to hold (default ``w0``), the
+        time limit (0: the profile's) and ``a_g`` of this goal (default the profile's).
 
     Raises
     ------
@@ -117,10 +130,13 @@ def simulate(
     model = controller.model
     dt = gains.sampling_time_s
     w = np.array(gains.head_pose if w0 is None else w0, dtype=float)
-    w_d = w.copy()
+    w_d = w.copy() if w_desired is None else np.array(w_desired, dtype=float).reshape(3)
     phi = np.array(phi0, dtype=float)
     target = np.asarray(target, dtype=float)
-    controller.start(0.0, w, phi, target)
+    start_options = {'w_desired': w_d, 'time_limit_s': time_limit_s}
+    if target_attraction is not None:  # a controller without V_g (naive) takes no such option
+        start_options['target_attraction'] = target_attraction
+    controller.start(0.0, w, phi, target, **start_options)
     log = RunLog(target=target.copy(), w_d=w_d.copy()) if record else None
     phi_limit = controller.robot.phi_limit_rad
 
