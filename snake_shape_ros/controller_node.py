@@ -44,6 +44,7 @@ from snake_shape_interfaces.msg import ShapeControlStatus
 from snake_shape_ros import params as P  # noqa: N812 - short name for the shared loader
 from snake_shape_ros import ros_params
 from snake_shape_ros.core.precompile import load_kernels
+from snake_shape_ros.core.preview import PreviewStoppedError
 from snake_shape_ros.ros_conversions import (
     LATCHED_QOS,
     BadMessageError,
@@ -161,6 +162,8 @@ class _Goal:
     infeasible_selections: int = 0
     relief_phases: int = 0
     shape_guard: bool = False
+    serial: int = 0  # order of arrival: a goal whose preview ends after a newer one arrived yields
+    preview_note: str = ''  # what the goal preview chose, for the result message
 
     @property
     def key(self) -> bytes:
@@ -219,6 +222,8 @@ class ShapeControllerNode(Node):
         self._last_output = None
         self._running_executes = 0
         self._shutting_down = False
+        self._goal_serial = 0  # goals that entered execute so far
+        self._preview_lock = threading.Lock()  # one goal preview at a time (core twin controller)
         # Idle: the safe state goes out for one period once joint_states were heard (and after
         # every goal), then the controller is quiet unless idle_hold; see _on_control_timer.
         self._idle_sent = False
@@ -459,17 +464,27 @@ class ShapeControllerNode(Node):
 
     def _run_goal(self, goal_handle):
         goal = _Goal(goal_handle, np.asarray(goal_handle.request.target_joint_angles, dtype=float))
+        with self._lock:
+            self._goal_serial += 1
+            goal.serial = self._goal_serial
+        refusal, a_g, previewed = None, None, False
         try:
             controller = self._controller_for_goal()
         except (P.ParameterError, ValueError, ImportError) as exc:
             controller, refusal = None, (R.INVALID_GOAL, f'cannot build the controller: {exc}')
+        wants_preview = self._gains.goal_preview and getattr(controller, 'supports_preview', False)
+        if controller is not None and wants_preview:
+            previewed = True
+            refusal, a_g = self._preview(goal, goal_handle, controller)
         with self._lock:
-            if controller is None:
+            if controller is None or refusal is not None:
                 pass
             elif goal_handle.is_cancel_requested:
                 refusal = (R.CANCELED, 'canceled before it started')
+            elif previewed and goal.serial != self._goal_serial:
+                refusal = (R.PREEMPTED, 'a newer goal arrived during its goal preview')
             else:
-                refusal = self._start_goal(goal, goal_handle.request, controller)
+                refusal = self._start_goal(goal, goal_handle.request, controller, a_g)
         if refusal is not None:
             goal.code, goal.message = refusal
             goal.final_joint_error_max = self._measured_shape_error(goal.target)
@@ -479,6 +494,8 @@ class ShapeControllerNode(Node):
             return self._finish_handle(goal)
         self.get_logger().info(f'goal accepted: target {np.round(goal.target, 3).tolist()}')
         goal.done.wait()
+        if goal.preview_note:
+            goal.message = f'{goal.message} ({goal.preview_note})'
         text = (
             f'goal ended: {CODE_NAMES[goal.code]}: {goal.message} ({goal.elapsed_s:.1f} s, '
             f'slowest step {goal.step_time_max_s * 1e3:.0f} ms)'
@@ -525,37 +542,93 @@ class ShapeControllerNode(Node):
             self.get_logger().debug(f'could not set the goal state: {exc}')
         return result
 
-    def _start_goal(self, goal: _Goal, request, controller):
-        """Validate and start a goal (caller holds the lock); return (code, message) on refusal."""
-        now = self._now_s()
-        w, phi, _, _, problem = self._snapshot(now)
+    def _checked_goal(self, goal: _Goal, request, controller):
+        """Return ``(refusal, (w, phi, w_desired, core_limit))``: refusal (code, message) or None.
+
+        The checks of a goal against the newest robot state, shared by the preview and the start.
+        """
+        w, phi, _, _, problem = self._snapshot(self._now_s())
         if problem:
-            return R.SENSOR_TIMEOUT, f'no fresh robot state: {problem}'
+            return (R.SENSOR_TIMEOUT, f'no fresh robot state: {problem}'), None
         limit = request.time_limit_s
         if not math.isfinite(limit) or limit < 0.0:
-            return R.INVALID_GOAL, f'time_limit_s must be finite and >= 0, got {limit}'
+            return (R.INVALID_GOAL, f'time_limit_s must be finite and >= 0, got {limit}'), None
         if limit == 0.0:
             limit = self.get_parameter('default_time_limit_s').value
         w_desired = None
         if request.use_head_pose:
             w_desired = np.array([request.head_x, request.head_y, request.head_yaw], dtype=float)
             if not np.all(np.isfinite(w_desired)):
-                return R.INVALID_GOAL, 'head pose has a non-finite value'
+                return (R.INVALID_GOAL, 'head pose has a non-finite value'), None
         try:
             controller.validate_goal(goal.target)
         except ValueError as exc:  # core GoalError is a ValueError with a code
-            return getattr(exc, 'code', R.INVALID_GOAL), str(getattr(exc, 'message', exc))
+            return (getattr(exc, 'code', R.INVALID_GOAL), str(getattr(exc, 'message', exc))), None
         try:
             controller.validate_state(w, phi)
         except ValueError as exc:
-            return getattr(exc, 'code', R.INVALID_GOAL), f'start state: {getattr(exc, "message", exc)}'
+            message = f'start state: {getattr(exc, "message", exc)}'
+            return (getattr(exc, 'code', R.INVALID_GOAL), message), None
+        # The core takes a negative limit as none (and 0 as its own profile default).
+        core_limit = float(limit) if limit > 0.0 else -1.0
+        return None, (w, phi, w_desired, core_limit)
+
+    def _preview(self, goal: _Goal, goal_handle, controller):
+        """Run the goal on the kinematic model first (``goal_preview``); return (refusal, a_g).
+
+        Runs in the goal's execute thread while the control loop keeps the safe state (or an
+        older goal) going.  A cancel, a newer goal or a shutdown stops it.  When no strategy of
+        the preview reaches the target, the goal is refused with the code of the profile's own
+        run, and the robot has not moved.
+        """
+        refusal, checked = self._checked_goal(goal, goal_handle.request, controller)
+        if refusal is not None:
+            return refusal, None
+        # The goal's own time limit bounds its motion, not its preview: a short limit still runs
+        # (and ends TIMEOUT), so the preview uses the profile's.
+        w, phi, w_desired, _ = checked
+
+        def should_stop() -> bool:
+            newer = goal.serial != self._goal_serial
+            return bool(goal_handle.is_cancel_requested or self._shutting_down or newer)
+
+        self.get_logger().info('goal preview: running the goal on the kinematic model before moving')
+        try:
+            with self._preview_lock:
+                outcome = controller.preview(w, phi, goal.target, w_desired, 0.0, should_stop)
+        except PreviewStoppedError:
+            if goal_handle.is_cancel_requested or self._shutting_down:
+                return (R.CANCELED, 'canceled during its goal preview'), None
+            return (R.PREEMPTED, 'a newer goal arrived during its goal preview'), None
+        except ValueError as exc:
+            return (getattr(exc, 'code', R.INVALID_GOAL), str(getattr(exc, 'message', exc))), None
+        self.get_logger().info(outcome.summary())
+        if not outcome.success:
+            code = int(outcome.attempts[0].result)
+            message = f'{outcome.summary()}: no strategy reaches the target; the robot was not moved'
+            return (code, message), None
+        if len(outcome.attempts) > 1:
+            goal.preview_note = f'goal preview: a_g {outcome.a_g:g}; {outcome.summary()}'
+        return None, outcome.a_g
+
+    def _start_goal(self, goal: _Goal, request, controller, a_g: float | None = None):
+        """Validate and start a goal (caller holds the lock); return (code, message) on refusal.
+
+        ``a_g`` is the target attraction the goal preview chose (None: the profile's).
+        """
+        now = self._now_s()
+        refusal, checked = self._checked_goal(goal, request, controller)
+        if refusal is not None:
+            return refusal
+        w, phi, w_desired, core_limit = checked
         old = self._goal
         if old is not None:
             self._end_goal(old, R.PREEMPTED, 'preempted by a newer goal')
         try:
-            # The core takes a negative limit as none (and 0 as its own profile default).
-            core_limit = float(limit) if limit > 0.0 else -1.0
-            controller.start(now, w, phi, goal.target, w_desired=w_desired, time_limit_s=core_limit)
+            options = {} if a_g is None else {'target_attraction': a_g}
+            controller.start(
+                now, w, phi, goal.target, w_desired=w_desired, time_limit_s=core_limit, **options
+            )
         except ValueError as exc:
             return getattr(exc, 'code', R.INVALID_GOAL), str(getattr(exc, 'message', exc))
         self._controller = controller

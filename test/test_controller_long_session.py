@@ -37,6 +37,10 @@ FAST_GAINS = {
     'experiment.cam_peak_rate_rad_s': 0.5,
     'experiment.deadlock_timeout_s': 2.0,
     'experiment.max_reliefs_per_phase': 0,
+    # With these gains the far targets deadlock on the model too, so the goal preview would
+    # refuse them before they move; the kinds below are about goals that run (the preview's
+    # own refusals, fallbacks, cancels and preemptions: test_controller_preview.py).
+    'experiment.goal_preview': False,
 }
 BASE_SHAPE = [0.3, -0.3, 0.4, -0.4, 0.3, -0.3, 0.2, -0.2]
 # goal kind -> how many; a PREEMPT is a pair: the preempted goal and the small goal that wins

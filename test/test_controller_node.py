@@ -210,7 +210,11 @@ def test_time_limit_and_deadlock(harness):
     # The deadlock timeout is longer than both time limits, so that the first two goals end by
     # their time limit whatever the SCP does in their first seconds (in the Fig. 5 shape it
     # waits for phi_3 to leave its limit, (28)).
-    h = harness.start({'experiment.deadlock_timeout_s': 2.0, 'default_time_limit_s': 1.2})
+    # With a 2 s deadlock watch the Fig. 5 goal deadlocks on the model as well, so the goal
+    # preview is off: this test is about goals that run into their limits on the robot.
+    h = harness.start(
+        {'experiment.deadlock_timeout_s': 2.0, 'default_time_limit_s': 1.2, 'experiment.goal_preview': False}
+    )
     started = time.monotonic()
     status, result = h.result(h.send(FIG5_TARGET, time_limit_s=0.6), timeout=3.0)
     assert result.error_code == R.TIMEOUT and 'time limit 0.6 s' in result.message, result.message

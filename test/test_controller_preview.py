@@ -1,0 +1,118 @@
+"""The controller node's goal preview (goal_preview), in-process with the kinematic stand-in.
+
+The core preview itself is tested in test_core_preview.py; here the node's part: the strategy it
+chose reaches ``start``, a goal that no strategy reaches is refused before the robot moves, and
+a cancel or a newer goal stops a preview that is still running.
+"""
+
+import time
+
+import numpy as np
+from action_msgs.msg import GoalStatus
+from kinematic_standin import FIG5_PHI0, FIG5_TARGET
+
+from snake_shape_interfaces.action import ChangeShape
+from snake_shape_ros import params as P  # noqa: N812
+from snake_shape_ros.core.controller import ShapeController
+from snake_shape_ros.core.preview import PreviewAttempt, PreviewOutcome, PreviewStoppedError
+from snake_shape_ros.core.status import ResultCode
+
+R = ChangeShape.Result
+PROFILE_A_G = P.load_profile('experiment').a_g
+
+
+class _ScriptedPreview(ShapeController):
+    """The real controller with a preview that ends as the test says (and notes its starts)."""
+
+    script = (ResultCode.SUCCESS,)  # the attempts' results, profile a_g first
+    hold_s = 0.0  # how long the preview computes, asking should_stop meanwhile
+    starts: list = []
+    previews: list = []
+
+    def preview(self, w, phi, phi_target, w_desired=None, time_limit_s=0.0, should_stop=None):
+        self.previews.append(time_limit_s)
+        deadline = time.monotonic() + self.hold_s
+        while time.monotonic() < deadline:
+            if should_stop is not None and should_stop():
+                raise PreviewStoppedError('stopped')
+            time.sleep(0.01)
+        outcome = PreviewOutcome()
+        for a_g, code in zip((self.gains.a_g, 3.0, 7.0), self.script, strict=False):
+            outcome.attempts.append(PreviewAttempt(a_g, code, code.name.lower(), 12.0, 0.1))
+        return outcome
+
+    def start(self, *args, **kwargs):
+        self.starts.append(kwargs.get('target_attraction'))
+        return super().start(*args, **kwargs)
+
+
+def _factory(script, hold_s=0.0):
+    class Scripted(_ScriptedPreview):
+        pass
+
+    Scripted.script, Scripted.hold_s, Scripted.starts, Scripted.previews = script, hold_s, [], []
+    return Scripted, (lambda method, robot, gains: Scripted(robot, gains))
+
+
+def test_the_chosen_fallback_reaches_start_and_the_result_names_it(harness):
+    scripted, factory = _factory((ResultCode.DEADLOCK, ResultCode.SUCCESS))
+    h = harness.start({'experiment.goal_preview': True}, factory=factory)
+    handle = h.send(FIG5_TARGET, time_limit_s=1.0)
+    status, result = h.result(handle, timeout=10.0)
+    # It ran (and ended by its own time limit), with the a_g of the preview's second strategy.
+    assert result.error_code == R.TIMEOUT, result.message
+    assert scripted.starts == [3.0]
+    assert 'goal preview: a_g 3' in result.message and 'a_g 0: DEADLOCK' in result.message
+    assert scripted.previews == [0.0], "the preview runs to the profile's time limit, not the goal's"
+    assert np.any(h.yaw_since(0) != 0.0)
+
+
+def test_a_goal_no_strategy_reaches_is_refused_and_nothing_moves(harness):
+    scripted, factory = _factory((ResultCode.DEADLOCK, ResultCode.DEADLOCK))
+    h = harness.start({'experiment.goal_preview': True}, factory=factory)
+    mark = len(h.standin.yaw_log)
+    status, result = h.result(h.send(FIG5_TARGET), timeout=10.0)
+    assert status == GoalStatus.STATUS_ABORTED
+    assert result.error_code == R.DEADLOCK
+    assert 'no strategy reaches the target' in result.message and 'not moved' in result.message
+    assert scripted.starts == []
+    h.spin(0.5)
+    assert not np.any(h.yaw_since(mark)), 'a refused goal sends no motion'
+    # The node takes the next goal as usual.
+    scripted.script = (ResultCode.SUCCESS,)
+    handle = h.send(FIG5_TARGET, time_limit_s=0.6)
+    assert h.result(handle, timeout=10.0)[1].error_code == R.TIMEOUT
+    assert scripted.starts == [PROFILE_A_G], "a first-strategy success keeps the profile's a_g"
+
+
+def test_cancel_and_a_newer_goal_stop_a_running_preview(harness):
+    scripted, factory = _factory((ResultCode.SUCCESS,), hold_s=30.0)
+    h = harness.start({'experiment.goal_preview': True}, factory=factory)
+    first = h.send(FIG5_TARGET)
+    h.spin(0.5)
+    started = time.monotonic()
+    h.cancel(first)
+    status, result = h.result(first, timeout=5.0)
+    assert result.error_code == R.CANCELED and 'preview' in result.message
+    assert time.monotonic() - started < 2.0, 'the preview stops at the cancel, not at its end'
+    second = h.send(FIG5_TARGET)
+    h.spin(0.5)
+    scripted.hold_s = 0.0
+    third = h.send(FIG5_TARGET, time_limit_s=0.6)
+    status, result = h.result(second, timeout=5.0)
+    assert result.error_code == R.PREEMPTED and 'preview' in result.message
+    assert h.result(third, timeout=10.0)[1].error_code == R.TIMEOUT
+    assert scripted.starts == [PROFILE_A_G]
+
+
+def test_the_real_preview_runs_before_the_first_command(harness):
+    """The core preview of the Fig. 5 goal: one SUCCESS on the model, then the goal runs."""
+    h = harness.start({'experiment.goal_preview': True})
+    feedback = []
+    sent = time.monotonic()
+    handle = h.send(FIG5_TARGET, feedback=lambda m: feedback.append(m.feedback))
+    assert h.spin(20.0, lambda: len(feedback) >= 3), 'the goal runs after its preview'
+    assert np.allclose(h.standin.phi, FIG5_PHI0, atol=0.3)
+    assert time.monotonic() - sent < 20.0
+    h.cancel(handle)
+    assert h.result(handle)[1].error_code == R.CANCELED
