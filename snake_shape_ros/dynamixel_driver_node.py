@@ -331,6 +331,11 @@ def main(args=None):
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # rclpy's RCLError: a read cycle was publishing when Ctrl-C or SIGTERM shut the context
+        # down ('publisher's context is invalid'); the finally below still releases the servos.
+        if rclpy.ok():
+            raise
     finally:
         node.close_hardware()
         node.destroy_node()
