@@ -19,6 +19,7 @@ from snake_shape_ros.core.status import ResultCode
 
 R = ChangeShape.Result
 PROFILE_A_G = P.load_profile('experiment').a_g
+N = P.load_robot().n_joints
 
 
 class _ScriptedPreview(ShapeController):
@@ -116,3 +117,57 @@ def test_the_real_preview_runs_before_the_first_command(harness):
     assert time.monotonic() - sent < 20.0
     h.cancel(handle)
     assert h.result(handle)[1].error_code == R.CANCELED
+
+
+# Short goals on the experiment profile (as in test_controller_long_session.py), preview on.
+FAST_GAINS = {
+    'experiment.switching_period_s': 0.4,
+    'experiment.eps_p_rad': 0.02,
+    'experiment.cam_min_duration_s': 0.2,
+    'experiment.cam_peak_rate_rad_s': 0.5,
+    'experiment.deadlock_timeout_s': 2.0,
+    'experiment.max_reliefs_per_phase': 0,
+    'experiment.goal_preview': True,
+}
+BASE_SHAPE = [0.3, -0.3, 0.4, -0.4, 0.3, -0.3, 0.2, -0.2]
+
+
+def test_one_live_node_previews_every_goal_through_successes_refusals_and_faults(harness):
+    """The real preview on one node: goals that run, one the model refuses, a bad one, a stall."""
+    h = harness.start(FAST_GAINS, phi0=BASE_SHAPE)
+
+    def small_target():
+        target = np.round(h.standin.phi, 3)
+        target[-1] -= np.copysign(0.05, target[-1])
+        return target
+
+    def run(target, **fields):
+        mark = len(h.standin.yaw_log)
+        status, result = h.result(h.send(target, **fields), timeout=30.0)
+        return status, result, h.yaw_since(mark)
+
+    codes = []
+    for _ in range(2):
+        status, result, yaw = run(small_target())
+        codes.append(result.error_code)
+        assert result.error_code == R.SUCCESS, result.message
+        assert np.any(yaw != 0.0), 'a previewed goal that succeeds on the model runs'
+        # The far target deadlocks on the model with these gains: refused, nothing moves.
+        far = np.round(h.standin.phi, 3)
+        far[:2] -= np.copysign(0.4, far[:2])
+        status, result, yaw = run(far)
+        codes.append(result.error_code)
+        assert result.error_code == R.DEADLOCK and 'not moved' in result.message, result.message
+        assert result.elapsed_s == 0.0 and not np.any(yaw), 'a refused goal sends no motion'
+        status, result, yaw = run([0.1] * (N - 1))  # one angle short
+        codes.append(result.error_code)
+        assert result.error_code == R.INVALID_GOAL
+        # A robot that does not follow: the model says SUCCESS, the robot stalls into DEADLOCK.
+        h.standin.frozen = True
+        try:
+            status, result, yaw = run(small_target() - np.r_[np.zeros(N - 1), 0.1])
+        finally:
+            h.standin.frozen = False
+        codes.append(result.error_code)
+        assert result.error_code == R.DEADLOCK and 'preview' not in result.message, result.message
+    assert codes == [R.SUCCESS, R.DEADLOCK, R.INVALID_GOAL, R.DEADLOCK] * 2
