@@ -602,6 +602,8 @@ class ShapeControllerNode(Node):
             return (R.PREEMPTED, 'a newer goal arrived during its goal preview'), None
         except ValueError as exc:
             return (getattr(exc, 'code', R.INVALID_GOAL), str(getattr(exc, 'message', exc))), None
+        except Exception as exc:  # a fault of the model run must end the goal with a code, not raise
+            return (R.HARDWARE_FAULT, f'goal preview failed: {type(exc).__name__}: {exc}'), None
         self.get_logger().info(outcome.summary())
         if not outcome.success:
             code = int(outcome.attempts[0].result)

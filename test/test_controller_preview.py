@@ -32,6 +32,8 @@ class _ScriptedPreview(ShapeController):
 
     def preview(self, w, phi, phi_target, w_desired=None, time_limit_s=0.0, should_stop=None):
         self.previews.append(time_limit_s)
+        if self.script == 'raise':
+            raise RuntimeError('numba kernel fault')
         deadline = time.monotonic() + self.hold_s
         while time.monotonic() < deadline:
             if should_stop is not None and should_stop():
@@ -84,6 +86,18 @@ def test_a_goal_no_strategy_reaches_is_refused_and_nothing_moves(harness):
     handle = h.send(FIG5_TARGET, time_limit_s=0.6)
     assert h.result(handle, timeout=10.0)[1].error_code == R.TIMEOUT
     assert scripted.starts == [PROFILE_A_G], "a first-strategy success keeps the profile's a_g"
+
+
+def test_a_preview_that_fails_ends_the_goal_with_a_code(harness):
+    scripted, factory = _factory('raise')
+    h = harness.start({'experiment.goal_preview': True}, factory=factory)
+    mark = len(h.standin.yaw_log)
+    status, result = h.result(h.send(FIG5_TARGET), timeout=10.0)
+    assert status == GoalStatus.STATUS_ABORTED and result.error_code == R.HARDWARE_FAULT
+    assert 'goal preview failed: RuntimeError: numba kernel fault' in result.message
+    assert scripted.starts == [] and not np.any(h.yaw_since(mark))
+    scripted.script = (ResultCode.SUCCESS,)  # the node goes on
+    assert h.result(h.send(FIG5_TARGET, time_limit_s=0.6), timeout=10.0)[1].error_code == R.TIMEOUT
 
 
 def test_cancel_and_a_newer_goal_stop_a_running_preview(harness):
