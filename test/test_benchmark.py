@@ -96,3 +96,33 @@ def test_summary_has_the_issue_keys():
     assert summary['mode_selection_cpu_per_work_s']['max'] == pytest.approx(0.02 / 600)
     assert summary['selection_by_phase_s']['2'] == {'median': 0.004, 'p99': 0.004, 'max': 0.004, 'count': 2}
     assert 'selection_agreement' not in summary  # only with --compare
+    assert 'preview' not in summary  # the trials carry no preview runs
+    # With the goal preview each trial lists its runs; the summary names those with a fallback.
+    runs = [{'a_g': 0.0, 'result': 'DEADLOCK'}, {'a_g': 3.0, 'result': 'SUCCESS'}]
+    previewed = [
+        {**trial, 'preview': runs[1:]},
+        {**failed, 'success': True, 'result': 'SUCCESS', 'preview': runs},
+    ]
+    summary = benchmark.summarise(previewed, wall_s=5.0, n_modes_phase1=99)
+    assert summary['preview'] == {'trials': 2, 'fallback_trials': [{'trial': 1, 'attempts': runs}]}
+
+
+def test_preview_option_overrides_the_profile(tmp_path):
+    # One n = 8 trial with the preview off: the plain run, no 'preview' in the trial or summary.
+    import json
+
+    out = tmp_path / 'b.json'
+    assert (
+        benchmark.main(
+            ['--only', '3', '--preview', 'off', '--out', str(out), '--plot', str(tmp_path / 'b.png')]
+        )
+        == 0
+    )
+    result = json.loads(out.read_text())
+    assert result['goal_preview'] is False and 'preview' not in result
+    assert 'preview' not in result['per_trial'][0]
+    assert benchmark.main(['--only', '3', '--out', str(out), '--plot', str(tmp_path / 'b.png')]) == 0
+    again = json.loads(out.read_text())
+    assert again['goal_preview'] is True and len(again['per_trial'][0]['preview']) == 1
+    # The preview's one run is the plain run.
+    assert again['per_trial'][0]['elapsed_s'] == result['per_trial'][0]['elapsed_s']
