@@ -1,5 +1,6 @@
 """Mode selection (21)-(25): the chosen mode is the cheapest feasible one, and it is stable."""
 
+import functools
 import math
 
 import numpy as np
@@ -181,6 +182,81 @@ def test_the_local_search_spends_its_whole_budget():
         coarse_counts.add(sum(selector.coarse))
         assert fast.feasible[fast.index]
     assert coarse_counts == {150 // 3}  # budget / coarse steps, in every trial
+
+
+def _reference_local_search(selector, candidates, survivors, coarse):
+    """The local search written plainly, with dicts and loops over rows (the array code's reference)."""
+    index_of = {row.tobytes(): k for k, row in zip(survivors, candidates[survivors], strict=True)}
+    scored = {}
+
+    def score(rows):
+        rows = [r for r in dict.fromkeys(int(r) for r in rows) if r not in scored]
+        if rows:
+            rough = coarse(np.array(rows))
+            keys = np.where(selector.violation(rough) > 0.0, 1e300, 0.0) + rough.cost
+            scored.update(zip(rows, keys.tolist(), strict=True))
+
+    count = candidates[survivors].sum(axis=1)
+    score(
+        list(survivors[np.argsort(count, kind='stable')[: selector.keep]])
+        + list(survivors[np.argsort(-count, kind='stable')[: selector.keep]])
+    )
+    beam = sorted(scored, key=scored.get)[: selector.keep]
+    budget = min(selector.coarse_budget // selector.min_coarse_steps, len(survivors))
+    expanded, settled = set(), False
+    while len(scored) < budget:
+        if settled:
+            beam = [k for k in sorted(scored, key=scored.get) if k not in expanded][: selector.keep]
+            if not beam:
+                break
+        expanded.update(beam)
+        neighbours = []
+        for k in beam:
+            for j in range(candidates.shape[1]):
+                row = candidates[k].copy()
+                row[j] = not row[j]
+                other = index_of.get(row.tobytes())
+                if other is not None and other not in scored:
+                    neighbours.append(other)
+        score(neighbours[: budget - len(scored)])
+        new_beam = sorted(scored, key=scored.get)[: selector.keep]
+        settled = settled or not neighbours or new_beam == beam
+        beam = new_beam
+    return np.array(sorted(scored, key=scored.get))
+
+
+@pytest.mark.parametrize(('keep', 'budget'), [(4, 150), (16, 900)])
+def test_the_local_search_equals_its_plain_reference(keep, budget):
+    from snake_shape_ros.benchmark import draw_shapes
+
+    for trial in range(3):
+        phi, _ = draw_shapes(0, trial, ROBOT)
+        candidates, law, cam = _phase1(phi)
+        selector = FastModeSelector(MODEL, GAINS, ROBOT, keep=keep, coarse_budget=budget)
+        survivors = np.flatnonzero(selector.screen(candidates, W, phi) >= GAINS.stability_margin_m)
+        coarse = functools.partial(_coarse, selector, law, candidates, phi, cam)
+        np.testing.assert_array_equal(
+            selector._local_search(candidates, survivors, coarse),
+            _reference_local_search(selector, candidates, survivors, coarse),
+        )
+
+
+def _coarse(selector, law, candidates, phi, cam, rows):
+    """The coarse prediction of ``rows`` (3 steps, mean gain) as the fast selector makes it."""
+    return selector.predict(law, candidates[rows], W, phi, W, cam, 3, True)
+
+
+def test_pattern_codes_find_every_row_and_are_kept_per_table():
+    candidates = modes.candidate_modes(ROBOT.n_joints, 2)
+    selector = FastModeSelector(MODEL, GAINS, ROBOT)
+    codes, order, sorted_codes = selector._pattern_codes(candidates)
+    # Bit i is wheel i + 1; every row is found again from its own code.
+    row = candidates[5]
+    assert codes[5] == sum(1 << i for i in range(ROBOT.n_joints) if row[i])
+    found = order[np.searchsorted(sorted_codes, codes)]
+    np.testing.assert_array_equal(found, np.arange(len(candidates)))
+    assert selector._pattern_codes(candidates)[0] is codes  # the same table: computed once
+    assert selector._pattern_codes(candidates.copy())[0] is not codes  # another table: its own
 
 
 def test_nothing_stable_now_takes_the_least_violation():

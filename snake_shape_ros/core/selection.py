@@ -331,6 +331,7 @@ class FastModeSelector(ModeSelector):
         self.coarse_budget = int(coarse_budget)
         self.min_coarse_steps = int(min_coarse_steps)
         self.max_coarse_steps = int(max_coarse_steps)
+        self._codes_of = {}  # id(candidates) -> (candidates, codes, order, sorted codes)
 
     def select(self, joint_input, candidates, w, phi, w_d, cam, current_lifted=None) -> Selection:
         """Choose the mode for the next switching period (arguments as :meth:`ModeSelector.select`)."""
@@ -386,49 +387,81 @@ class FastModeSelector(ModeSelector):
         neighbours it has not predicted yet.  So a selection's work does not depend on how
         soon the beam settles, and its time varies only with the machine (n = 16, 100 trials:
         the work varied 1.7x between selections when the search stopped at a settled beam).
+        The bookkeeping is arrays over the table (:meth:`_pattern_codes`): a dict of the
+        survivors' patterns, rebuilt at every selection, took 12 ms of an 81 ms selection at
+        n = 16 and made 32,647 Python objects for the garbage collector each time.
         """
-        index_of = {row.tobytes(): k for k, row in zip(survivors, candidates[survivors], strict=True)}
-        scored = {}
+        count = candidates.shape[0]
+        codes, order, sorted_codes = self._pattern_codes(candidates)
+        flips = np.left_shift(np.int64(1), np.arange(candidates.shape[1], dtype=np.int64))
+        survivor = np.zeros(count, dtype=bool)
+        survivor[survivors] = True
+        scored_rows = []  # in the order they were scored: the ranking's tie order
+        rank_keys = []
+        is_scored = np.zeros(count, dtype=bool)
 
         def score(rows):
-            rows = np.array([r for r in dict.fromkeys(rows) if r not in scored], dtype=np.int64)
+            rows = np.asarray(rows, dtype=np.int64)
+            _, first = np.unique(rows, return_index=True)
+            rows = rows[np.sort(first)]  # each once, in the order given
+            rows = rows[~is_scored[rows]]
             if rows.size:
                 rough = coarse(rows)
                 # Coarse-infeasible ones rank after every coarse-feasible one.
-                rank_key = np.where(self.violation(rough) > 0.0, 1e300, 0.0) + rough.cost
-                for k, value in zip(rows, rank_key, strict=True):
-                    scored[int(k)] = float(value)
+                rank_keys.extend(np.where(self.violation(rough) > 0.0, 1e300, 0.0) + rough.cost)
+                scored_rows.extend(rows.tolist())
+                is_scored[rows] = True
+
+        def ranking():
+            return np.asarray(scored_rows, dtype=np.int64)[np.argsort(rank_keys, kind='stable')]
 
         # Seeds: the survivors with the fewest and with the most lifted wheels.
         lifted_count = candidates[survivors].sum(axis=1)
-        seeds = list(survivors[np.argsort(lifted_count, kind='stable')[: self.keep]])
-        seeds += list(survivors[np.argsort(-lifted_count, kind='stable')[: self.keep]])
+        seeds = np.concatenate(
+            [
+                survivors[np.argsort(lifted_count, kind='stable')[: self.keep]],
+                survivors[np.argsort(-lifted_count, kind='stable')[: self.keep]],
+            ]
+        )
         score(seeds)
-        beam = sorted(scored, key=scored.get)[: self.keep]
+        beam = ranking()[: self.keep]
         budget = min(self.coarse_budget // self.min_coarse_steps, survivors.size)
-        expanded = set()
+        expanded = np.zeros(count, dtype=bool)
         settled = False
-        while len(scored) < budget:
+        while len(scored_rows) < budget:
             if settled:
                 # The beam has settled: go on from the best patterns not expanded yet.
-                beam = [k for k in sorted(scored, key=scored.get) if k not in expanded][: self.keep]
-                if not beam:
+                ranked = ranking()
+                beam = ranked[~expanded[ranked]][: self.keep]
+                if not beam.size:
                     break
-            expanded.update(beam)
-            neighbours = []
-            for k in beam:
-                row = candidates[k].copy()
-                for j in range(row.size):
-                    row[j] = not row[j]
-                    other = index_of.get(row.tobytes())
-                    row[j] = not row[j]
-                    if other is not None and other not in scored:
-                        neighbours.append(other)
-            score(neighbours[: budget - len(scored)])
-            new_beam = sorted(scored, key=scored.get)[: self.keep]
-            settled = settled or not neighbours or new_beam == beam
+            expanded[beam] = True
+            # Every pattern one wheel away from each beam member, member by member, wheel by wheel.
+            wanted = (codes[beam][:, None] ^ flips[None, :]).ravel()
+            place = np.minimum(np.searchsorted(sorted_codes, wanted), count - 1)
+            rows = order[place[sorted_codes[place] == wanted]]
+            neighbours = rows[survivor[rows] & ~is_scored[rows]]
+            score(neighbours[: budget - len(scored_rows)])
+            new_beam = ranking()[: self.keep]
+            settled = settled or not neighbours.size or np.array_equal(new_beam, beam)
             beam = new_beam
-        return np.array(sorted(scored, key=scored.get), dtype=np.int64)
+        return ranking()
+
+    def _pattern_codes(self, candidates):
+        """Each lift pattern of ``candidates`` as an integer (bit i: wheel i + 1), and a sorted copy.
+
+        Returns ``(codes, order, sorted_codes)``: ``codes[order]`` is ``sorted_codes``, so a
+        pattern's row is ``order[searchsorted(sorted_codes, code)]``.  Kept per table: a phase's
+        candidates do not change.
+        """
+        cached = self._codes_of.get(id(candidates))
+        if cached is not None and cached[0] is candidates:
+            return cached[1:]
+        codes = candidates.astype(np.int64) @ np.left_shift(np.int64(1), np.arange(candidates.shape[1]))
+        order = np.argsort(codes, kind='stable')
+        # The table itself is held too, so that its id cannot be reused by another array.
+        self._codes_of[id(candidates)] = (candidates, codes, order, codes[order])
+        return codes, order, codes[order]
 
 
 def make_selector(model, gains, robot) -> ModeSelector:
