@@ -389,7 +389,7 @@ class FastModeSelector(ModeSelector):
         the work varied 1.7x between selections when the search stopped at a settled beam).
         The bookkeeping is arrays over the table (:meth:`_pattern_codes`): a dict of the
         survivors' patterns, rebuilt at every selection, took 12 ms of an 81 ms selection at
-        n = 16 and made 32,647 Python objects for the garbage collector each time.
+        n = 16 (profiled) and made 32,647 Python objects each time.
         """
         count = candidates.shape[0]
         codes, order, sorted_codes = self._pattern_codes(candidates)
