@@ -459,9 +459,10 @@ class FastModeSelector(ModeSelector):
             return cached[1:]
         codes = candidates.astype(np.int64) @ np.left_shift(np.int64(1), np.arange(candidates.shape[1]))
         order = np.argsort(codes, kind='stable')
+        sorted_codes = codes[order]
         # The table itself is held too, so that its id cannot be reused by another array.
-        self._codes_of[id(candidates)] = (candidates, codes, order, codes[order])
-        return codes, order, codes[order]
+        self._codes_of[id(candidates)] = (candidates, codes, order, sorted_codes)
+        return codes, order, sorted_codes
 
 
 def make_selector(model, gains, robot) -> ModeSelector:
