@@ -133,10 +133,9 @@ def simulate(
     w_d = w.copy() if w_desired is None else np.array(w_desired, dtype=float).reshape(3)
     phi = np.array(phi0, dtype=float)
     target = np.asarray(target, dtype=float)
-    start_options = {'w_desired': w_d, 'time_limit_s': time_limit_s}
-    if target_attraction is not None:  # a controller without V_g (naive) takes no such option
-        start_options['target_attraction'] = target_attraction
-    controller.start(0.0, w, phi, target, **start_options)
+    controller.start(
+        0.0, w, phi, target, w_desired=w_d, time_limit_s=time_limit_s, target_attraction=target_attraction
+    )
     log = RunLog(target=target.copy(), w_d=w_d.copy()) if record else None
     phi_limit = controller.robot.phi_limit_rad
 
