@@ -49,7 +49,7 @@ from snake_shape_ros import cli, params
 from snake_shape_ros.core import geometry
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.model import SnakeModel
-from snake_shape_ros.core.precompile import precompile
+from snake_shape_ros.core.precompile import precompile, warm_up
 from snake_shape_ros.core.preview import preview_goal
 from snake_shape_ros.core.selection import ModeSelector
 from snake_shape_ros.core.simulator import simulate
@@ -98,6 +98,15 @@ def draw_shapes(seed: int, trial: int, robot) -> tuple[np.ndarray, np.ndarray]:
 
 # The robot and the controller of the run, set by main before the workers fork from it.
 _worker = {}
+
+
+def _warm_worker() -> None:
+    """Run one untimed short shape change in a new worker, before its first trial.
+
+    A forked worker copies each inherited page it first writes; without this, that cost
+    (about a thousand page faults at n = 8) lands in the first trial's selection times.
+    """
+    warm_up(_worker['controller'])
 
 
 def run_trial(job: tuple[int, int]) -> dict:
@@ -350,7 +359,7 @@ def main(args=None) -> int:
     started = time.perf_counter()
     trials = []
     with (
-        multiprocessing.get_context('fork').Pool(max(1, options.jobs)) as pool,
+        multiprocessing.get_context('fork').Pool(max(1, options.jobs), initializer=_warm_worker) as pool,
         open(partial, 'w', encoding='utf-8') as stream,
     ):
         for record in pool.imap_unordered(run_trial, jobs):

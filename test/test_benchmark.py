@@ -126,3 +126,24 @@ def test_preview_option_overrides_the_profile(tmp_path):
     assert again['goal_preview'] is True and len(again['per_trial'][0]['preview']) == 1
     # The preview's one run is the plain run.
     assert again['per_trial'][0]['elapsed_s'] == result['per_trial'][0]['elapsed_s']
+
+
+def test_the_worker_warm_up_changes_no_trial(monkeypatch):
+    # The untimed warm-up a worker runs first leaves the controller as it found it: the trial
+    # after it is the same to the last digit as on a fresh controller (timing keys aside).
+    from snake_shape_ros.core.controller import ShapeController
+
+    timing = {'phase1_selection_s', 'phase1_selection_cpu_s', 'selection_s_by_phase'}
+    timing |= {'control_step_median_s', 'control_step_max_s', 'preview'}
+
+    def trial(warm: bool) -> dict:
+        controller = ShapeController(ROBOT, params.load_profile('simulation'))
+        monkeypatch.setattr(benchmark, '_worker', {'robot': ROBOT, 'controller': controller})
+        if warm:
+            benchmark._warm_worker()
+        record = benchmark.run_trial((0, 3))
+        return {key: value for key, value in record.items() if key not in timing}
+
+    fresh, warmed = trial(False), trial(True)
+    assert fresh['result'] == 'SUCCESS'
+    assert warmed == fresh

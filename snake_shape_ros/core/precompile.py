@@ -23,22 +23,46 @@ from pathlib import Path
 import numpy as np
 
 
+def warm_up(controller) -> np.ndarray:
+    """Run one short shape change with ``controller`` on the kinematic plant.
+
+    This calls every kernel the controller, its mode selection and the plant use, and touches
+    the memory they use.  A process forked after it still has to copy each page it first
+    writes (about a thousand at n = 8), so a benchmark worker runs this again before its first
+    timed trial, so that this one-off cost stays out of the selection times.
+
+    Parameters
+    ----------
+    controller : ShapeController
+        Its selector and caches are used; its goal is replaced by the next ``start``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        The start shape [rad] used (0.3 rad at every joint).
+    """
+    from snake_shape_ros.core.simulator import simulate
+
+    n_joints = controller.robot.n_joints
+    start = np.full(n_joints, 0.3)
+    target = start + np.where(np.arange(n_joints) % 2 == 0, 0.01, -0.01)
+    simulate(controller, start, target, record=False)
+    return start
+
+
 def precompile() -> float:
     """Run every kernel once; return the wall time [s] it took."""
     from snake_shape_ros import params
     from snake_shape_ros.core import geometry
     from snake_shape_ros.core.controller import ShapeController
     from snake_shape_ros.core.cost import CostFunction, CostWeights
-    from snake_shape_ros.core.simulator import simulate
 
     started = time.perf_counter()
     robot = params.load_robot()
     gains = params.load_profile('simulation')
     controller = ShapeController(robot, gains)
     model = controller.model
-    start = np.full(robot.n_joints, 0.3)
-    target = start + np.where(np.arange(robot.n_joints) % 2 == 0, 0.01, -0.01)
-    simulate(controller, start, target, record=False)
+    start = warm_up(controller)
     # What the shape change may not reach: the cost and Jacobian wrappers, the slip model.
     w = np.array(gains.head_pose, dtype=float)
     theta = model.link_yaws(w, start)
