@@ -15,8 +15,10 @@ wall time less what other processes took on a shared machine); ``mode_selection_
 work (input-law evaluations, :attr:`Selection.work`) and ``mode_selection_cpu_per_work_s`` the
 CPU time per evaluation: the work's spread is the selector's own, the time per evaluation's is
 the machine's (on these shared hosts the same work took 1.8x as long from one minute to the
-next).  ``selection_by_phase_s`` gives
-the wall time for every phase; ``control_step_s`` is one computation of u without a selection.
+next).  Each of them gives the median, p99, p99.9, max and ``over_2x_median``, the selections
+over twice the median.  ``selection_by_phase_s`` gives the wall time for every phase;
+``control_step_s`` is one computation of u without a selection.  Each worker runs one untimed
+short shape change before its first trial, so that trial 0 is timed like the others.
 
 ``--robot FILE`` takes a robot file for another n, ``--joints N`` derives one from it (or from
 ``config/robot.yaml``) as ``snake_shape_ros.tools.robot_variant`` does.  ``--compare`` also
@@ -185,14 +187,20 @@ def phase_spread(trials: list[dict]) -> list[dict]:
 
 
 def _selection_figures(times) -> dict:
-    """Median, p99 and max and the count of selection times [s] (or of their work)."""
+    """Median, p99, p99.9 and max and the count of selection times [s] (or of their work).
+
+    ``over_2x_median`` counts the values above twice the median, for the goal on the max.
+    """
     times = np.asarray(times, dtype=float)
     if times.size == 0:
-        return {'median': None, 'p99': None, 'max': None, 'count': 0}
+        return {'median': None, 'p99': None, 'p999': None, 'max': None, 'over_2x_median': 0, 'count': 0}
+    median = float(np.median(times))
     return {
-        'median': float(np.median(times)),
+        'median': median,
         'p99': float(np.percentile(times, 99)),
+        'p999': float(np.percentile(times, 99.9)),
         'max': float(times.max()),
+        'over_2x_median': int((times > 2.0 * median).sum()),
         'count': int(times.size),
     }
 

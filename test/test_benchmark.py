@@ -86,7 +86,9 @@ def test_summary_has_the_issue_keys():
     assert summary['mode_selection_s'] == {
         'median': 0.025,
         'p99': pytest.approx(0.03),
+        'p999': pytest.approx(0.03),
         'max': 0.03,
+        'over_2x_median': 0,
         'count': 4,
         'modes': 99,
     }
@@ -94,7 +96,14 @@ def test_summary_has_the_issue_keys():
     assert summary['mode_selection_work']['median'] == 500 and summary['mode_selection_work']['max'] == 600
     # 0.01 s / 400 and 0.02 s / 600, each trial's pair.
     assert summary['mode_selection_cpu_per_work_s']['max'] == pytest.approx(0.02 / 600)
-    assert summary['selection_by_phase_s']['2'] == {'median': 0.004, 'p99': 0.004, 'max': 0.004, 'count': 2}
+    assert summary['selection_by_phase_s']['2'] == {
+        'median': 0.004,
+        'p99': 0.004,
+        'p999': 0.004,
+        'max': 0.004,
+        'over_2x_median': 0,
+        'count': 2,
+    }
     assert 'selection_agreement' not in summary  # only with --compare
     assert 'preview' not in summary  # the trials carry no preview runs
     # With the goal preview each trial lists its runs; the summary names those with a fallback.
@@ -126,6 +135,15 @@ def test_preview_option_overrides_the_profile(tmp_path):
     assert again['goal_preview'] is True and len(again['per_trial'][0]['preview']) == 1
     # The preview's one run is the plain run.
     assert again['per_trial'][0]['elapsed_s'] == result['per_trial'][0]['elapsed_s']
+
+
+def test_selection_figures_count_the_values_over_twice_the_median():
+    # Median 1.0 of ten values; 2.5 and 3.0 are over 2x, 2.0 is not (strictly over).
+    figures = benchmark._selection_figures([1.0] * 7 + [2.0, 2.5, 3.0])
+    assert figures['median'] == 1.0 and figures['max'] == 3.0 and figures['count'] == 10
+    assert figures['over_2x_median'] == 2
+    assert figures['p99'] <= figures['p999'] <= figures['max']
+    assert benchmark._selection_figures([])['over_2x_median'] == 0
 
 
 def test_the_worker_warm_up_changes_no_trial(monkeypatch):
