@@ -15,9 +15,10 @@ Two workloads are timed ``--repeats`` times each, in the CPU time of this thread
     library call.
 
 Each repeat does the same work, so whatever spread the times show is the machine's (other
-virtual machines on the same cores, interrupts, caches, clock changes).  A 200 x 200 matrix
-product between repeats stands for the control steps that run between a benchmark's
-selections.  The JSON gives, per workload, the median, p99, p99.9 and max [s], max / median and
+virtual machines on the same cores, interrupts, caches, clock changes).  A sort of 20,000
+numbers between repeats stands for the control steps that run between a benchmark's selections
+(single-threaded: a large matrix product would wake BLAS threads on the other core).  The JSON
+gives, per workload, the median, p99, p99.9 and max [s], max / median and
 how many repeats took more than twice the median.
 """
 
@@ -78,18 +79,18 @@ def _loop(count: int) -> int:
 
 
 def time_repeats(work, repeats: int) -> np.ndarray:
-    """CPU time [s] of ``work()`` at each of ``repeats`` calls, a matrix product between calls.
+    """CPU time [s] of ``work()`` at each of ``repeats`` calls, a sort between calls.
 
     One untimed call comes first: the first call of a deep-copied input law fills its caches.
     """
     spent = np.empty(repeats)
-    between = np.random.default_rng(0).random((200, 200))
+    between = np.random.default_rng(0).random(20000)
     work()
     for k in range(repeats):
         started = time.thread_time()
         work()
         spent[k] = time.thread_time() - started
-        between @ between
+        np.sort(between)
     return spent
 
 
