@@ -186,7 +186,7 @@ def phase_spread(trials: list[dict]) -> list[dict]:
     return [{'phase': i + 1, **_spread(column)} for i, column in enumerate(np.asarray(times).T)]
 
 
-def _selection_figures(times) -> dict:
+def selection_figures(times) -> dict:
     """Median, p99, p99.9 and max and the count of selection times [s] (or of their work).
 
     ``over_2x_median`` counts the values above twice the median, for the goal on the max.
@@ -239,7 +239,7 @@ def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int, setup: dic
     ]
     phases = sorted({int(p) for t in trials for p in t.get('selection_s_by_phase', {})})
     by_phase = {
-        str(p): _selection_figures([s for t in trials for s in t['selection_s_by_phase'].get(str(p), [])])
+        str(p): selection_figures([s for t in trials for s in t['selection_s_by_phase'].get(str(p), [])])
         for p in phases
     }
     summary = {**(setup or {})}
@@ -266,10 +266,10 @@ def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int, setup: dic
             'infeasible_selections': _count(trials, 'infeasible_selections'),
             'relief_phases': _count(trials, 'relief_phases'),
             'wall_s': wall_s,
-            'mode_selection_s': {**_selection_figures(selections), 'modes': n_modes_phase1},
-            'mode_selection_cpu_s': _selection_figures(cpu),
-            'mode_selection_work': _selection_figures(work),
-            'mode_selection_cpu_per_work_s': _selection_figures(per_work),
+            'mode_selection_s': {**selection_figures(selections), 'modes': n_modes_phase1},
+            'mode_selection_cpu_s': selection_figures(cpu),
+            'mode_selection_work': selection_figures(work),
+            'mode_selection_cpu_per_work_s': selection_figures(per_work),
             'selection_by_phase_s': by_phase,
             'control_step_s': {
                 'median': float(np.median([t['control_step_median_s'] for t in trials])),

@@ -139,11 +139,11 @@ def test_preview_option_overrides_the_profile(tmp_path):
 
 def test_selection_figures_count_the_values_over_twice_the_median():
     # Median 1.0 of ten values; 2.5 and 3.0 are over 2x, 2.0 is not (strictly over).
-    figures = benchmark._selection_figures([1.0] * 7 + [2.0, 2.5, 3.0])
+    figures = benchmark.selection_figures([1.0] * 7 + [2.0, 2.5, 3.0])
     assert figures['median'] == 1.0 and figures['max'] == 3.0 and figures['count'] == 10
     assert figures['over_2x_median'] == 2
     assert figures['p99'] <= figures['p999'] <= figures['max']
-    assert benchmark._selection_figures([])['over_2x_median'] == 0
+    assert benchmark.selection_figures([])['over_2x_median'] == 0
 
 
 def test_the_worker_warm_up_changes_no_trial(monkeypatch):

@@ -18,8 +18,8 @@ Each repeat does the same work, so whatever spread the times show is the machine
 virtual machines on the same cores, interrupts, caches, clock changes).  A sort of 20,000
 numbers between repeats stands for the control steps that run between a benchmark's selections
 (single-threaded: a large matrix product would wake BLAS threads on the other core).  The JSON
-gives, per workload, the median, p99, p99.9 and max [s], max / median and
-how many repeats took more than twice the median.
+gives, per workload, the benchmark's figures of the times [s] (median, p99, p99.9, max,
+``over_2x_median``, count), with max / median and p99.9 / median.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from snake_shape_ros import cli, params
-from snake_shape_ros.benchmark import draw_shapes
+from snake_shape_ros.benchmark import draw_shapes, selection_figures
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.precompile import load_kernels
 from snake_shape_ros.core.simulator import simulate
@@ -95,17 +95,12 @@ def time_repeats(work, repeats: int) -> np.ndarray:
 
 
 def spread(seconds: np.ndarray) -> dict:
-    """Median, tail and max of the times [s], with max / median and the count above 2x."""
-    median = float(np.median(seconds))
+    """Give the benchmark's figures of the times [s], with max / median and p99.9 / median."""
+    figures = selection_figures(seconds)
     return {
-        'median_s': median,
-        'p99_s': float(np.percentile(seconds, 99)),
-        'p999_s': float(np.percentile(seconds, 99.9)),
-        'max_s': float(seconds.max()),
-        'max_over_median': float(seconds.max() / median),
-        'p999_over_median': float(np.percentile(seconds, 99.9) / median),
-        'above_2x_median': int((seconds > 2.0 * median).sum()),
-        'repeats': int(seconds.size),
+        **figures,
+        'max_over_median': figures['max'] / figures['median'],
+        'p999_over_median': figures['p999'] / figures['median'],
     }
 
 
