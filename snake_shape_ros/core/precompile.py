@@ -28,8 +28,8 @@ def warm_up(controller) -> np.ndarray:
 
     This calls every kernel the controller, its mode selection and the plant use, and touches
     the memory they use.  A process forked after it still has to copy each page it first
-    writes (about a thousand at n = 8), so a benchmark worker runs this again before its first
-    timed trial, so that this one-off cost stays out of the selection times.
+    writes (about a thousand at n = 8): a benchmark worker runs this again before its first
+    timed trial, which keeps that one-off cost out of the selection times.
 
     Parameters
     ----------

@@ -54,7 +54,7 @@ class _FirstPhase1Recorder:
 
 
 def recorded_selection(n_joints: int, profile: str = 'simulation'):
-    """Return a callable that runs trial 0's first phase-1 selection again, and the selector."""
+    """Return a callable that runs trial 0's first phase-1 selection again, on its recorded inputs."""
     robot = params.robot_with_joints(params.load_robot(), n_joints)
     controller = ShapeController(robot, params.load_profile(profile))
     selector = controller.selector
