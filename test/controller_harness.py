@@ -110,6 +110,24 @@ class Harness:
         assert self.spin(5.0, future.done), 'no goal response'
         return future.result()
 
+    def send_running(self, target, min_elapsed_s: float = 0.0, feedback=None, **fields):
+        """Send a goal and wait until its feedback reports ``min_elapsed_s`` [s] of motion.
+
+        The goal preview runs first and takes a host-dependent time, so a fixed wait after
+        ``send`` may end before the goal has moved at all.
+        """
+        seen = []
+
+        def record(message):
+            seen.append(message.feedback)
+            if feedback is not None:
+                feedback(message)
+
+        handle = self.send(target, feedback=record, **fields)
+        running = self.spin(10.0, lambda: bool(seen) and seen[-1].elapsed_s >= min_elapsed_s)
+        assert running, 'the goal runs (its preview is over)'
+        return handle
+
     def result(self, handle, timeout: float = 10.0):
         """Wait for the result of ``handle``; return (status, result)."""
         future = handle.get_result_async()

@@ -139,10 +139,7 @@ def test_invalid_start_state_is_refused(harness):
 
 def test_preemption_ends_the_old_goal(harness):
     h = harness.start()
-    first_feedback = []
-    first = h.send(FIG5_TARGET, feedback=lambda m: first_feedback.append(m.feedback))
-    # The goal preview's time before the first goal runs differs by host: wait for its motion.
-    assert h.spin(10.0, lambda: first_feedback and first_feedback[-1].elapsed_s >= 1.0)
+    first = h.send_running(FIG5_TARGET, min_elapsed_s=1.0)  # the body has left FIG5_PHI0
     feedback = []
     second = h.send(list(FIG5_PHI0), feedback=lambda m: feedback.append(m.feedback))
     status, result = h.result(first)
@@ -161,9 +158,7 @@ def test_preemption_ends_the_old_goal(harness):
 )
 def test_stale_sensor_aborts_with_sensor_timeout(harness, silence, sensor):
     h = harness.start({'sensor_timeout_s': 0.5})
-    feedback = []
-    handle = h.send(FIG5_TARGET, feedback=lambda m: feedback.append(m.feedback))
-    assert h.spin(10.0, lambda: feedback), 'the goal runs (its preview is over)'
+    handle = h.send_running(FIG5_TARGET)
     setattr(h.standin, silence, False)
     stopped = time.monotonic()
     status, result = h.result(handle, timeout=3.0)
@@ -178,9 +173,7 @@ def test_stale_sensor_aborts_with_sensor_timeout(harness, silence, sensor):
 
 def test_nan_pose_never_reaches_a_command(harness):
     h = harness.start({'sensor_timeout_s': 0.5})
-    feedback = []
-    handle = h.send(FIG5_TARGET, feedback=lambda m: feedback.append(m.feedback))
-    assert h.spin(10.0, lambda: feedback), 'the goal runs (its preview is over)'
+    handle = h.send_running(FIG5_TARGET)
     h.standin.nan_pose = True
     status, result = h.result(handle, timeout=3.0)
     assert result.error_code == R.SENSOR_TIMEOUT and 'non-finite' in result.message
