@@ -54,14 +54,14 @@ test: setup
 	$(VPY) -m pytest test
 
 demo: setup
-	$(VPY) -m snake_shape_ros.demo
+	$(VPY) -m snake_shape_ros.apps.demo
 
 benchmark: setup
-	$(VPY) -m snake_shape_ros.benchmark --trials 500 --seed 0 --jobs 2 --out results/benchmark.json
+	$(VPY) -m snake_shape_ros.apps.benchmark --trials 500 --seed 0 --jobs 2 --out results/benchmark.json
 
 # The robustness matrix (issue 11): the nodes under ideal, hardware and harsher conditions.
 robustness: setup
-	$(VPY) -m snake_shape_ros.robustness --jobs 2 --out results/robustness.json
+	$(VPY) -m snake_shape_ros.apps.robustness --jobs 2 --out results/robustness.json
 
 clean:
 	rm -rf $(VENV) build install log results

@@ -3,7 +3,7 @@
 # servos up to the stall torque, no latency, exact joint states, a rigid body, exact mocap.
 # Every figure names its source; "estimate" marks a figure no datasheet gives.
 # Fields and units: sim_bridge/realism.py (RealismSettings).  The robustness matrix
-# (python -m snake_shape_ros.robustness) doubles each group under `factors` one at a time.
+# (python -m snake_shape_ros.apps.robustness) doubles each group under `factors` one at a time.
 profiles:
   ideal: {}
   hardware:
@@ -12,7 +12,7 @@ profiles:
     # control table addr 104 and 128).
     velocity_unit_rad_s: 0.0239808239
     # The Dynamixel driver adds the rounding remainder to the next write (`carry`,
-    # snake_shape_ros/quantization.py) and re-sends the held rate every read cycle (100 Hz),
+    # snake_shape_ros/dynamixel/quantization.py) and re-sends the held rate every read cycle (100 Hz),
     # so the goal alternates between the two units around the asked rate within a few
     # cycles.  Measured in diagnostic runs (core controller on the plant in one process, the
     # robustness matrix's `short` pair, hardware): nearest rounding ended 0.527 rad off;

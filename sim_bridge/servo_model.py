@@ -23,7 +23,7 @@ import numpy as np
 
 from sim_bridge.mocap import RateGrid
 from sim_bridge.realism import RealismSettings
-from snake_shape_ros.quantization import RateQuantizer
+from snake_shape_ros.dynamixel.quantization import RateQuantizer
 from snake_shape_ros.robot_interface import JointStateSI
 
 # Times within this of each other count as equal [s]: physics steps are 1/240 s.

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from snake_shape_ros.processes import ProcessGroup
+from snake_shape_ros.apps.processes import ProcessGroup
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / 'test'))
@@ -25,8 +25,8 @@ def pytest_sessionstart(session):
     The in-process controller tests get the thread switch interval the controller's ``main``
     sets, for the whole session (it is process-wide).
     """
-    from snake_shape_ros.controller_node import GIL_SWITCH_INTERVAL_S
     from snake_shape_ros.core.precompile import precompile
+    from snake_shape_ros.nodes.controller_node import GIL_SWITCH_INTERVAL_S
 
     sys.setswitchinterval(min(sys.getswitchinterval(), GIL_SWITCH_INTERVAL_S))
     precompile()

@@ -20,9 +20,9 @@ from visualization_msgs.msg import MarkerArray
 
 from snake_shape_interfaces.action import ChangeShape
 from snake_shape_interfaces.msg import ShapeControlStatus
-from snake_shape_ros.controller_node import ShapeControllerNode
-from snake_shape_ros.ros_conversions import LATCHED_QOS
-from snake_shape_ros.spin_thread import SpinThread
+from snake_shape_ros.nodes.controller_node import ShapeControllerNode
+from snake_shape_ros.ros.conversions import LATCHED_QOS
+from snake_shape_ros.ros.spin_thread import SpinThread
 
 _names = itertools.count()
 

@@ -33,7 +33,7 @@ from std_msgs.msg import Float64MultiArray
 
 from snake_shape_interfaces.msg import ShapeControlStatus
 from snake_shape_ros import params as P  # noqa: N812
-from snake_shape_ros.ros_conversions import LATCHED_QOS, joint_state, pose_stamped
+from snake_shape_ros.ros.conversions import LATCHED_QOS, joint_state, pose_stamped
 
 FIG5_PHI0 = [0.63, -0.44, -1.57, -0.36, -0.57, -0.34, -1.00, -0.91]
 FIG5_TARGET = [0.29, 0.30, -1.02, 1.36, -1.39, -0.94, 0.025, 0.81]

@@ -12,10 +12,11 @@ from mcap_ros2._dynamic import generate_dynamic
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import serialize_message
 
-from snake_shape_ros import params, plots
-from snake_shape_ros.bag_reader import read_bag
-from snake_shape_ros.bag_writer import McapBagWriter, message_definition, qos_yaml
-from snake_shape_ros.ros_conversions import LATCHED_QOS, float64_array, joint_state, pose_stamped
+from snake_shape_ros import params
+from snake_shape_ros.apps import plots
+from snake_shape_ros.bag.reader import read_bag
+from snake_shape_ros.bag.writer import McapBagWriter, message_definition, qos_yaml
+from snake_shape_ros.ros.conversions import LATCHED_QOS, float64_array, joint_state, pose_stamped
 
 ROBOT = params.load_robot()
 N = ROBOT.n_joints
@@ -221,7 +222,7 @@ def test_recorder_records_what_a_node_publishes_with_its_qos(tmp_path, ros_domai
     from std_msgs.msg import Float64MultiArray
 
     from snake_shape_interfaces.msg import ShapeControlStatus
-    from snake_shape_ros.bag_recorder import TopicRecorder
+    from snake_shape_ros.nodes.bag_recorder_node import TopicRecorder
 
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=ros_domain)

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from snake_shape_ros import benchmark, params
+from snake_shape_ros import params
+from snake_shape_ros.apps import benchmark
 from snake_shape_ros.core import geometry
 from snake_shape_ros.core.model import SnakeModel
 

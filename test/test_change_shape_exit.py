@@ -16,8 +16,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from snake_shape_interfaces.action import ChangeShape
-from snake_shape_ros.change_shape_client import EXIT_FAILED, EXIT_OK, exit_status
-from snake_shape_ros.spin_thread import SpinThread
+from snake_shape_ros.apps.change_shape_client import EXIT_FAILED, EXIT_OK, exit_status
+from snake_shape_ros.ros.spin_thread import SpinThread
 
 R = ChangeShape.Result
 
@@ -66,7 +66,7 @@ def test_client_process_exit_code(ros_domain, ending, exit_code):
             [
                 sys.executable,
                 '-m',
-                'snake_shape_ros.change_shape_client',
+                'snake_shape_ros.apps.change_shape_client',
                 '--target=0,0,0,0,0,0,0,0',
                 '--server-wait',
                 '20',

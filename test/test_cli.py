@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from snake_shape_ros import cli
+from snake_shape_ros.apps import cli
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ('snake_shape_ros', 'sim_bridge')
@@ -44,10 +44,10 @@ COMMANDS = _modules_with_parsers()
 
 def test_the_commands_are_found():
     assert {
-        'snake_shape_ros.simulate',
-        'snake_shape_ros.demo',
-        'snake_shape_ros.change_shape_client',
-        'snake_shape_ros.benchmark',
+        'snake_shape_ros.apps.simulate',
+        'snake_shape_ros.apps.demo',
+        'snake_shape_ros.apps.change_shape_client',
+        'snake_shape_ros.apps.benchmark',
         'snake_shape_ros.tools.measure_jitter',
     } <= set(COMMANDS)
 
@@ -57,7 +57,7 @@ def test_every_command_builds_the_shared_parser(module):
     """No plain argparse parser anywhere: each is ``cli.ArgumentParser``, made by ``build_parser``."""
     for call in COMMANDS[module]:
         assert isinstance(call.func, ast.Attribute) and ast.unparse(call.func) == 'cli.ArgumentParser', (
-            f'{module}:{call.lineno}: use snake_shape_ros.cli.ArgumentParser'
+            f'{module}:{call.lineno}: use snake_shape_ros.apps.cli.ArgumentParser'
         )
     command = importlib.import_module(module)
     assert hasattr(command, 'build_parser'), f'{module}: define build_parser() (its options are checked)'
@@ -102,13 +102,21 @@ def test_every_value_option_takes_a_negative_list_as_written(module):
 
 
 LIST_OPTIONS = [
-    ('snake_shape_ros.simulate', ['--initial', NEGATIVE + ',0,0,0,0', '--target', 'straight'], 'initial'),
-    ('snake_shape_ros.simulate', ['--initial', 'straight', '--target', '-0.1,0,0,0,0,0,0,0'], 'target'),
-    ('snake_shape_ros.demo', ['--initial', '-0.63,0.44,0,0,0,0,0,0'], 'initial'),
-    ('snake_shape_ros.demo', ['--target', '-0.29,0,0,0,0,0,0,0'], 'target'),
-    ('snake_shape_ros.change_shape_client', ['--target', NEGATIVE], 'target'),
-    ('snake_shape_ros.plots', ['--bag', 'b.mcap', '--out', 'o', '--target', '-0.29,0,0,0,0,0,0,0'], 'target'),
-    ('snake_shape_ros.change_shape_client', ['--target', 'straight', '--head', '-1.5,-2,3.1'], 'head'),
+    (
+        'snake_shape_ros.apps.simulate',
+        ['--initial', NEGATIVE + ',0,0,0,0', '--target', 'straight'],
+        'initial',
+    ),
+    ('snake_shape_ros.apps.simulate', ['--initial', 'straight', '--target', '-0.1,0,0,0,0,0,0,0'], 'target'),
+    ('snake_shape_ros.apps.demo', ['--initial', '-0.63,0.44,0,0,0,0,0,0'], 'initial'),
+    ('snake_shape_ros.apps.demo', ['--target', '-0.29,0,0,0,0,0,0,0'], 'target'),
+    ('snake_shape_ros.apps.change_shape_client', ['--target', NEGATIVE], 'target'),
+    (
+        'snake_shape_ros.apps.plots',
+        ['--bag', 'b.mcap', '--out', 'o', '--target', '-0.29,0,0,0,0,0,0,0'],
+        'target',
+    ),
+    ('snake_shape_ros.apps.change_shape_client', ['--target', 'straight', '--head', '-1.5,-2,3.1'], 'head'),
 ]
 
 
@@ -136,7 +144,7 @@ def test_option_names_that_look_like_numbers_are_refused():
 def test_a_real_command_line_with_ros_arguments(ros_domain):
     """The console script as a user types it: negative lists, ROS arguments, a one-line error."""
     argv = '--head -1,-2,0.5 --target -0.1,abc --ros-args -r __ns:=/nowhere'.split()
-    command = [sys.executable, '-m', 'snake_shape_ros.change_shape_client', *argv]
+    command = [sys.executable, '-m', 'snake_shape_ros.apps.change_shape_client', *argv]
     done = subprocess.run(command, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()

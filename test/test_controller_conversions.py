@@ -7,7 +7,7 @@ import pytest
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Quaternion
 
-from snake_shape_ros.ros_conversions import (
+from snake_shape_ros.ros.conversions import (
     BadMessageError,
     float64_array,
     float64_values,
@@ -18,7 +18,7 @@ from snake_shape_ros.ros_conversions import (
     quaternion_from_yaw,
     yaw_from_quaternion,
 )
-from snake_shape_ros.ros_markers import shape_markers
+from snake_shape_ros.ros.markers import shape_markers
 
 
 @pytest.mark.parametrize('yaw', [0.0, 0.3, -1.2, math.pi - 1e-9, -math.pi / 2])

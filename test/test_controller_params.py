@@ -12,7 +12,7 @@ from rclpy.exceptions import InvalidParameterValueException
 from rclpy.parameter import Parameter
 
 from snake_shape_ros import params as P  # noqa: N812
-from snake_shape_ros import ros_params
+from snake_shape_ros.ros import params as ros_params
 
 YAML = P.controller_parameters()
 

@@ -22,7 +22,7 @@ from snake_shape_ros.core.model import SnakeModel
 
 ROBOT = P.load_robot()
 GAINS = P.load_profile('experiment')
-CLIENT = [sys.executable, '-m', 'snake_shape_ros.change_shape_client']
+CLIENT = [sys.executable, '-m', 'snake_shape_ros.apps.change_shape_client']
 
 
 NO_DEAD_ZONE = ('experiment.head_deadband_m:=0.0', 'experiment.head_deadband_rad:=0.0')
@@ -30,7 +30,14 @@ KINEMATIC_GAINS = dataclasses.replace(GAINS, head_deadband_m=0.0, head_deadband_
 
 
 def _start_node(processes, namespace, log_path, *params, sim_time=False):
-    args = [sys.executable, '-m', 'snake_shape_ros.controller_node', '--ros-args', '-r', f'__ns:={namespace}']
+    args = [
+        sys.executable,
+        '-m',
+        'snake_shape_ros.nodes.controller_node',
+        '--ros-args',
+        '-r',
+        f'__ns:={namespace}',
+    ]
     if sim_time:
         # /clock is absolute: give the test a clock of its own too
         args += ['-p', 'use_sim_time:=true', '-r', f'/clock:={namespace}/clock']

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from snake_shape_ros import params
-from snake_shape_ros.benchmark import draw_shapes
+from snake_shape_ros.apps.benchmark import draw_shapes
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.joint_input import input_step_scale
 from snake_shape_ros.core.simulator import simulate

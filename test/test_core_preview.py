@@ -7,7 +7,7 @@ import pytest
 from core_reference import FIG5_PHI0, FIG5_TARGET
 
 from snake_shape_ros import params
-from snake_shape_ros.benchmark import draw_shapes
+from snake_shape_ros.apps.benchmark import draw_shapes
 from snake_shape_ros.core import preview
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.naive import NaiveController

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 
 from snake_shape_ros import params
-from snake_shape_ros.benchmark import draw_shapes
+from snake_shape_ros.apps.benchmark import draw_shapes
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.simulator import simulate
 from snake_shape_ros.core.status import ResultCode

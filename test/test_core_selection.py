@@ -100,7 +100,7 @@ def test_fast_selection_matches_exhaustive_when_it_predicts_every_survivor():
 
 @pytest.mark.parametrize('trial', range(6))
 def test_fast_selection_is_feasible_and_near_exhaustive(trial):
-    from snake_shape_ros.benchmark import draw_shapes
+    from snake_shape_ros.apps.benchmark import draw_shapes
 
     phi, _ = draw_shapes(0, trial, ROBOT)
     candidates, law, cam = _phase1(phi)
@@ -132,7 +132,7 @@ class _Counting(FastModeSelector):
 
 def test_a_small_table_is_selected_exhaustively_with_the_same_work():
     """n = 8 fits the budget over the full horizon: the exhaustive selection, one batch of all."""
-    from snake_shape_ros.benchmark import draw_shapes
+    from snake_shape_ros.apps.benchmark import draw_shapes
 
     survivors, work = set(), set()
     for trial in range(6):
@@ -169,7 +169,7 @@ def test_fast_selection_local_search_over_a_large_table():
 
 def test_the_local_search_spends_its_whole_budget():
     """The work of a local search is its budget, whenever the beam settles (fixed selection time)."""
-    from snake_shape_ros.benchmark import draw_shapes
+    from snake_shape_ros.apps.benchmark import draw_shapes
 
     coarse_counts = set()
     for trial in range(4):
@@ -227,7 +227,7 @@ def _reference_local_search(selector, candidates, survivors, coarse):
 
 @pytest.mark.parametrize(('keep', 'budget'), [(4, 150), (16, 900)])
 def test_the_local_search_equals_its_plain_reference(keep, budget):
-    from snake_shape_ros.benchmark import draw_shapes
+    from snake_shape_ros.apps.benchmark import draw_shapes
 
     for trial in range(3):
         phi, _ = draw_shapes(0, trial, ROBOT)

@@ -15,9 +15,9 @@ from mcap.reader import make_reader
 from process_tree import alive, children
 
 from snake_shape_ros import params
-from snake_shape_ros.bag_reader import read_bag
+from snake_shape_ros.bag.reader import read_bag
 from snake_shape_ros.core import geometry
-from snake_shape_ros.runlog import RunLog
+from snake_shape_ros.core.runlog import RunLog
 
 ROBOT = params.load_robot()
 
@@ -46,7 +46,7 @@ def _demo_command(out_dir, summary_path, domain_id) -> list[str]:
     return [
         sys.executable,
         '-m',
-        'snake_shape_ros.demo',
+        'snake_shape_ros.apps.demo',
         '--method',
         'proposed',
         '--plots',
@@ -177,7 +177,7 @@ def test_demo_stops_everything_when_the_controller_dies(tmp_path, ros_domain, pr
 
 def test_demo_rejects_bad_angles():
     result = subprocess.run(
-        [sys.executable, '-m', 'snake_shape_ros.demo', '--method', 'proposed', '--target', '1,x'],
+        [sys.executable, '-m', 'snake_shape_ros.apps.demo', '--method', 'proposed', '--target', '1,x'],
         capture_output=True,
         text=True,
         timeout=60,

@@ -21,9 +21,9 @@ from std_srvs.srv import Trigger
 from snake_shape_ros.dynamixel import control_table as ct
 from snake_shape_ros.dynamixel.bus import BusError
 from snake_shape_ros.dynamixel.dynamixel_robot import STATE_COMM_ERROR, STATE_HARDWARE_FAULT, STATE_OK
-from snake_shape_ros.dynamixel_driver_node import DynamixelDriver
+from snake_shape_ros.nodes.dynamixel_driver_node import DynamixelDriver
 from snake_shape_ros.params import ParameterError, load_robot
-from snake_shape_ros.spin_thread import SpinThread
+from snake_shape_ros.ros.spin_thread import SpinThread
 
 ROBOT = load_robot()
 YAW_IDS = list(range(1, 9))
@@ -305,7 +305,7 @@ def test_closed_loop_controller_drives_the_emulated_servos(harness, emulator):
 # ---------------------------------------------------------------------- as a process (main)
 def driver_command(port, *params):
     """The driver as a process: the package's dynamixel.yaml, ``port`` and ``name:=value`` params."""
-    cmd = [sys.executable, '-m', 'snake_shape_ros.dynamixel_driver_node', '--ros-args']
+    cmd = [sys.executable, '-m', 'snake_shape_ros.nodes.dynamixel_driver_node', '--ros-args']
     cmd += ['--params-file', str(REPO / 'config' / 'dynamixel.yaml'), '-p', f'port:={port}']
     for param in params:
         cmd += ['-p', param]
@@ -340,7 +340,7 @@ def test_main_fails_clearly_without_the_port(ros_domain, processes, tmp_path):
     cmd = [
         sys.executable,
         '-m',
-        'snake_shape_ros.dynamixel_driver_node',
+        'snake_shape_ros.nodes.dynamixel_driver_node',
         '--ros-args',
         '-p',
         f'port:={tmp_path / "ttyUSB7"}',

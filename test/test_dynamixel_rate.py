@@ -31,7 +31,7 @@ def measure(publish_rate_hz: float, seconds: float, start_process) -> tuple[floa
         cmd = [
             sys.executable,
             '-m',
-            'snake_shape_ros.dynamixel_driver_node',
+            'snake_shape_ros.nodes.dynamixel_driver_node',
             '--ros-args',
             '-p',
             f'port:={emu.port}',

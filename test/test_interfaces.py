@@ -11,20 +11,20 @@ from rclpy.executors import MultiThreadedExecutor
 
 from snake_shape_interfaces.action import ChangeShape
 from snake_shape_interfaces.msg import ShapeControlStatus
-from snake_shape_ros.spin_thread import SpinThread, wait_for
+from snake_shape_ros.ros.spin_thread import SpinThread, wait_for
 
 REPO = Path(__file__).resolve().parent.parent
 
 # Every module of core/ (found, so that a new one cannot be missed), and the ROS-free tools.
 CORE_MODULES = [
     'snake_shape_ros.params',
-    'snake_shape_ros.runlog',
+    'snake_shape_ros.core.runlog',
     'snake_shape_ros.robot_interface',
     *sorted(
         f'snake_shape_ros.core.{path.stem}' for path in (REPO / 'snake_shape_ros' / 'core').glob('[!_]*.py')
     ),
-    'snake_shape_ros.simulate',
-    'snake_shape_ros.benchmark',
+    'snake_shape_ros.apps.simulate',
+    'snake_shape_ros.apps.benchmark',
 ]
 
 # Runs with -I -S: no site-packages, so no ROS; numpy, scipy and yaml come from the venv's

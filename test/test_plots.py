@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 from core_reference import FIG5_PHI0, FIG5_TARGET
 
-from snake_shape_ros import params, plots
+from snake_shape_ros import params
+from snake_shape_ros.apps import plots
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.naive import NaiveController
+from snake_shape_ros.core.runlog import RunLog
 from snake_shape_ros.core.simulator import simulate
-from snake_shape_ros.runlog import RunLog
 
 ROBOT = params.load_robot()
 # A short run: the Fig. 5 case cut off after 4 s (two mode switches, about 200 samples).

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from snake_shape_ros import robustness
+from snake_shape_ros.apps import robustness
 from snake_shape_ros.params import load_robot
 
 ROBOT = load_robot()
@@ -98,7 +98,7 @@ def test_quick_matrix_through_the_bridge_and_the_controller(ros_domain, tmp_path
         [
             sys.executable,
             '-m',
-            'snake_shape_ros.robustness',
+            'snake_shape_ros.apps.robustness',
             '--quick',
             '--out',
             str(out),

@@ -13,7 +13,7 @@ def test_sigterm_stops_the_workers_and_their_nodes(tmp_path, ros_domain, process
     command = [
         sys.executable,
         '-m',
-        'snake_shape_ros.robustness',
+        'snake_shape_ros.apps.robustness',
         '--conditions',
         'ideal',
         '--pairs',

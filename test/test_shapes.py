@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from core_reference import FIG5_PHI0, FIG5_TARGET, centres, min_distance
 
-from snake_shape_ros import cli, params, shapes
+from snake_shape_ros import params, shapes
+from snake_shape_ros.apps import cli
 from snake_shape_ros.core import stability
 from snake_shape_ros.core.model import SnakeModel
 
@@ -137,7 +138,7 @@ def test_shape_argument_takes_names_and_angles():
 
 
 def test_a_bad_package_file_is_a_one_line_command_error(monkeypatch, capsys):
-    from snake_shape_ros import simulate
+    from snake_shape_ros.apps import simulate
 
     def broken():
         raise params.ParameterError("config/shapes.yaml: shape 'x': self-collision")
@@ -151,7 +152,7 @@ def test_a_bad_package_file_is_a_one_line_command_error(monkeypatch, capsys):
 
 
 def test_simulate_and_demo_take_names():
-    from snake_shape_ros import demo, simulate
+    from snake_shape_ros.apps import demo, simulate
 
     options = simulate.build_parser().parse_args(['--initial', 'fig5_initial', '--target', 's_curve'])
     assert options.initial == list(FIG5_PHI0) and options.target == list(SHAPES['s_curve'].angles)
@@ -162,7 +163,7 @@ def test_simulate_and_demo_take_names():
 
 
 def test_change_shape_list_prints_every_shape_without_a_server(capsys):
-    from snake_shape_ros import change_shape_client
+    from snake_shape_ros.apps import change_shape_client
 
     assert change_shape_client.run(['--list']) == change_shape_client.EXIT_OK
     out = capsys.readouterr().out
@@ -172,7 +173,7 @@ def test_change_shape_list_prints_every_shape_without_a_server(capsys):
 
 
 def test_change_shape_goal_carries_the_angles_of_a_name():
-    from snake_shape_ros import change_shape_client
+    from snake_shape_ros.apps import change_shape_client
 
     args = change_shape_client.build_parser().parse_args(['--target', 'c_shape', '--head', '-0.1,0.2,3.1'])
     goal = change_shape_client.make_goal(args)
@@ -187,7 +188,7 @@ def test_straight_and_arcs_are_flagged_singular():
 
 
 def test_plot_shapes_draws_shapes(tmp_path):
-    from snake_shape_ros import plots
+    from snake_shape_ros.apps import plots
 
     some = {name: SHAPES[name] for name in ('fig5_initial', 'u_turn', 'lateral_undulation')}
     path = plots.plot_shapes(some, ROBOT, tmp_path / 'shapes.png')

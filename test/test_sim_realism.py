@@ -19,8 +19,8 @@ from sim_bridge.realism import (
 )
 from sim_bridge.servo_model import DelayLine, JointStateChannel, YawServoModel, torque_limit
 from snake_shape_ros.dynamixel import control_table as ct
+from snake_shape_ros.dynamixel.quantization import RateQuantizer
 from snake_shape_ros.params import ParameterError, load_profile, load_robot
-from snake_shape_ros.quantization import RateQuantizer
 from snake_shape_ros.robot_interface import JointStateSI
 
 ROBOT = load_robot()

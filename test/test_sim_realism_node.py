@@ -14,7 +14,7 @@ from test_sim_node import (
 )
 
 from sim_bridge.realism import load_realism
-from snake_shape_ros.ros_conversions import planar_pose
+from snake_shape_ros.ros.conversions import planar_pose
 
 HARDWARE = load_realism('hardware')
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import yaml
 
-from snake_shape_ros import params, simulate
+from snake_shape_ros import params
+from snake_shape_ros.apps import simulate
 
 FIG5_INITIAL = '0.63,-0.44,-1.57,-0.36,-0.57,-0.34,-1.00,-0.91'
 FIG5_TARGET = '0.29,0.30,-1.02,1.36,-1.39,-0.94,0.025,0.81'
@@ -28,7 +29,7 @@ def test_bad_input_exits_2_with_one_line(initial, target, words):
         [
             sys.executable,
             '-m',
-            'snake_shape_ros.simulate',
+            'snake_shape_ros.apps.simulate',
             '--initial',
             initial,
             '--target',

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from snake_shape_ros.core import geometry
+from snake_shape_ros.core.runlog import RunLog
 from snake_shape_ros.core.status import ResultCode
-from snake_shape_ros.runlog import RunLog
 
 
 @dataclass

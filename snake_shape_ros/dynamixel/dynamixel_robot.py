@@ -23,8 +23,8 @@ import numpy as np
 
 from snake_shape_ros.dynamixel import control_table as ct
 from snake_shape_ros.dynamixel.bus import BusError, CommError, DynamixelBus, latency_timer_warning
+from snake_shape_ros.dynamixel.quantization import RateQuantizer
 from snake_shape_ros.params import ParameterError, RobotParams, _read_yaml, config_dir
-from snake_shape_ros.quantization import RateQuantizer
 from snake_shape_ros.robot_interface import CommandRejected, JointStateSI, RobotInterface
 
 SUPPORTED_BAUD_RATES = (57600, 115200, 1000000, 2000000, 3000000, 4000000)
@@ -234,7 +234,7 @@ class DynamixelRobot(RobotInterface):
     velocity_rounding : {'carry', 'nearest'}
         How a joint rate becomes Goal Velocity counts (0.229 rpm each): ``carry`` adds the
         remainder of the last rounding to the next command, so that the integrated rate is the
-        one asked for (:class:`~snake_shape_ros.quantization.RateQuantizer`); ``nearest``
+        one asked for (:class:`~snake_shape_ros.dynamixel.quantization.RateQuantizer`); ``nearest``
         rounds each command on its own, and rates below half a unit (0.012 rad/s) never move.
     velocity_rewrite : bool
         Re-send the held yaw rates, rounded with the carry, in every :meth:`poll`: the goal then

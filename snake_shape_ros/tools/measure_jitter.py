@@ -21,7 +21,7 @@ from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 from std_msgs.msg import Float64MultiArray
 
-from snake_shape_ros import cli
+from snake_shape_ros.apps import cli
 
 
 def period_statistics(stamps, nominal_s: float | None = None) -> dict:

@@ -31,7 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_shape_ros import cli, params
+from snake_shape_ros import params
+from snake_shape_ros.apps import cli
 from snake_shape_ros.core import geometry, modes
 
 HEAD_POSE = (0.0, 0.0, math.pi)
@@ -63,8 +64,8 @@ def run(
     from sim_bridge.plant import PybulletPlant, yaw_from_quaternion
     from sim_bridge.realism import load_realism
     from sim_bridge.servo_model import JointStateChannel
+    from snake_shape_ros.apps.robustness import shape_pairs
     from snake_shape_ros.core.controller import ShapeController
-    from snake_shape_ros.robustness import shape_pairs
 
     robot = params.load_robot()
     settings = load_realism(realism, None, overrides)

@@ -33,8 +33,9 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from snake_shape_ros import cli, params
-from snake_shape_ros.benchmark import draw_shapes
+from snake_shape_ros import params
+from snake_shape_ros.apps import cli
+from snake_shape_ros.apps.benchmark import draw_shapes
 from snake_shape_ros.core import geometry
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.precompile import load_kernels

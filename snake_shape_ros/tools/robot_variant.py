@@ -16,7 +16,8 @@ import sys
 
 import yaml
 
-from snake_shape_ros import cli, params
+from snake_shape_ros import params
+from snake_shape_ros.apps import cli
 
 
 def variant_yaml(n_joints: int, base: str | None = None) -> str:

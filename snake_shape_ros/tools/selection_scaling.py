@@ -22,8 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_shape_ros import cli, params
-from snake_shape_ros.benchmark import AGREEMENT_TOLERANCE, draw_shapes
+from snake_shape_ros import params
+from snake_shape_ros.apps import cli
+from snake_shape_ros.apps.benchmark import AGREEMENT_TOLERANCE, draw_shapes
 from snake_shape_ros.core.cam import CamCurve
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.selection import FastModeSelector, ModeSelector

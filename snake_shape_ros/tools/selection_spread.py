@@ -30,8 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_shape_ros import cli, params
-from snake_shape_ros.benchmark import draw_shapes
+from snake_shape_ros import params
+from snake_shape_ros.apps import cli
+from snake_shape_ros.apps.benchmark import draw_shapes
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.precompile import load_kernels
 from snake_shape_ros.core.simulator import simulate

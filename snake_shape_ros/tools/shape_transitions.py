@@ -22,7 +22,8 @@ import sys
 import time
 from pathlib import Path
 
-from snake_shape_ros import cli, params, shapes
+from snake_shape_ros import params, shapes
+from snake_shape_ros.apps import cli
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -80,7 +81,7 @@ def main(args=None) -> int:
         cases = [(options.profile, options.via, name) for name in middle]
         cases += [(options.profile, name, options.to) for name in middle]
     if options.plot:
-        from snake_shape_ros import plots
+        from snake_shape_ros.apps import plots
 
         plots.plot_shapes(catalogue, params.load_robot(), options.plot)
     from snake_shape_ros.core.precompile import precompile

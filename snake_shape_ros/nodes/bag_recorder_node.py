@@ -2,7 +2,7 @@
 
 :class:`TopicRecorder` adds raw subscriptions to a node it is given (``main`` makes one; the demo
 runs ``main`` as a process of its own beside the nodes) and hands the serialised messages to a
-:class:`~snake_shape_ros.bag_writer.McapBagWriter`.  Like rosbag2 it looks for new topics every
+:class:`~snake_shape_ros.bag.writer.McapBagWriter`.  Like rosbag2 it looks for new topics every
 0.1 s of wall time, asks for the QoS the publishers offer (reliable / transient local only when
 every publisher offers it), stores their offered QoS and type hash with the topic, and leaves out
 hidden topics (a name part starting with ``_``, such as an action's ``_action/feedback``) unless
@@ -11,7 +11,7 @@ the time their publisher sent them (the DDS source timestamp, MCAP publish time)
 
 Stand-alone, a recorder for a machine without ``ros2 bag`` (the demo runs one per run)::
 
-    python -m snake_shape_ros.bag_recorder --out run.mcap [--topics T ...] [--use-sim-time]
+    python -m snake_shape_ros.nodes.bag_recorder_node --out run.mcap [--topics T ...] [--use-sim-time]
         [--include-hidden] [--metadata NAME JSON]
 
 It records until SIGINT or SIGTERM, then writes the file's summary and exits 0.
@@ -32,8 +32,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from snake_shape_ros import cli
-from snake_shape_ros.bag_writer import McapBagWriter, message_definition, qos_yaml
+from snake_shape_ros.apps import cli
+from snake_shape_ros.bag.writer import McapBagWriter, message_definition, qos_yaml
 
 DISCOVERY_PERIOD_S = 0.1
 QUEUE_DEPTH = 500  # per topic: joint states come at 100 Hz, in lockstep in bursts of a chunk

@@ -1,4 +1,4 @@
-"""Turn a recorded bag (rosbag2 MCAP) into the :class:`~snake_shape_ros.runlog.RunLog` of each goal.
+"""Turn a recorded bag (rosbag2 MCAP) into the :class:`~snake_shape_ros.core.runlog.RunLog` of each goal.
 
 It reads any MCAP bag with the robot's topics: one the demo recorded, or one ``ros2 bag record
 -s mcap`` recorded on the robot PC.  Messages are decoded from the bag's own ``ros2msg`` schemas
@@ -16,7 +16,7 @@ topic                                     needed     gives
 ``pitch_position_controller/commands``    no         lifted wheels when there is no status
 ========================================  =========  ==========================================
 
-Rows follow :func:`snake_shape_ros.runlog.append_commands`, the demo monitor's rule: one per yaw
+Rows follow :func:`snake_shape_ros.core.runlog.append_commands`, the demo monitor's rule: one per yaw
 command at its receive time, with the head pose and joint angles *stamped* at or before it (header
 stamps, which are the bag's clock in the simulation and on the robot PC; a topic whose stamps are
 a median ``CLOCK_MATCH_S`` or more off its receive times is on another PC's clock, and its receive
@@ -38,8 +38,8 @@ import numpy as np
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from snake_shape_ros.ros_conversions import BadMessageError, joint_positions, planar_pose
-from snake_shape_ros.runlog import RunLog, append_commands, latest_index
+from snake_shape_ros.core.runlog import RunLog, append_commands, latest_index
+from snake_shape_ros.ros.conversions import BadMessageError, joint_positions, planar_pose
 
 TOPICS = {
     'yaw': 'yaw_velocity_controller/commands',

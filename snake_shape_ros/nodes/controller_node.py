@@ -42,10 +42,10 @@ from visualization_msgs.msg import MarkerArray
 from snake_shape_interfaces.action import ChangeShape
 from snake_shape_interfaces.msg import ShapeControlStatus
 from snake_shape_ros import params as P  # noqa: N812 - short name for the shared loader
-from snake_shape_ros import ros_params
 from snake_shape_ros.core.precompile import load_kernels
 from snake_shape_ros.core.preview import PreviewStoppedError
-from snake_shape_ros.ros_conversions import (
+from snake_shape_ros.ros import params as ros_params
+from snake_shape_ros.ros.conversions import (
     LATCHED_QOS,
     BadMessageError,
     float64_array,
@@ -811,7 +811,7 @@ class ShapeControllerNode(Node):
         try:
             from snake_shape_ros.core import stability
             from snake_shape_ros.core.model import SnakeModel
-            from snake_shape_ros.ros_markers import shape_markers
+            from snake_shape_ros.ros.markers import shape_markers
 
             if self._model is None:
                 self._model = SnakeModel.from_params(self._robot)

@@ -23,8 +23,8 @@ from std_msgs.msg import Float64MultiArray
 
 from snake_shape_interfaces.action import ChangeShape
 from snake_shape_interfaces.msg import ShapeControlStatus
-from snake_shape_ros.ros_conversions import LATCHED_QOS, BadMessageError, joint_positions, planar_pose
-from snake_shape_ros.runlog import RunLog, append_commands
+from snake_shape_ros.core.runlog import RunLog, append_commands
+from snake_shape_ros.ros.conversions import LATCHED_QOS, BadMessageError, joint_positions, planar_pose
 
 # A sensor reading the controller's status reports as younger than this [s] is fresh: the
 # controller's default sensor_timeout_s, past which it refuses a goal.

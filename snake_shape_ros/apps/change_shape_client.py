@@ -34,7 +34,8 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from snake_shape_interfaces.action import ChangeShape
-from snake_shape_ros import cli, shapes
+from snake_shape_ros import shapes
+from snake_shape_ros.apps import cli
 from snake_shape_ros.params import ParameterError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_NO_SERVER, EXIT_INTERRUPTED = 0, 1, 2, 3, 130

@@ -1,0 +1,1 @@
+"""Command-line applications: demo, simulate, benchmark, robustness, plots, change_shape."""

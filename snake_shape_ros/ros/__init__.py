@@ -1,0 +1,1 @@
+"""ROS helpers shared by the nodes: parameter declaration, message conversion, markers, spinning."""
