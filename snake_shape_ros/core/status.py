@@ -16,6 +16,11 @@ class ResultCode(enum.IntEnum):
     CANCELED = 5
     PREEMPTED = 6
     HARDWARE_FAULT = 7
+    # The phases finished but a guarantee broke (snake_shape_ros.core.acceptance).
+    HEAD_NOT_HELD = 8
+    FINAL_SHAPE_MISSED = 9
+    JOINT_LIMIT_PASSED = 10
+    SELF_DISTANCE_BROKEN = 11
 
 
 class GoalError(ValueError):
