@@ -336,6 +336,15 @@ class ShapeControlParams:
         1.0,
     )
     max_sweeps: int = _field(1, 'refinement: head-to-tail sweeps at most (1 = none)', 1, 20)
+    accept_head_position_m: float = _field(
+        0.01,
+        'acceptance: largest head position error at any time for a goal to count as accepted [m]',
+        1e-4,
+        1.0,
+    )
+    accept_head_yaw_rad: float = _field(
+        0.02, 'acceptance: largest head yaw error at any time for a goal to count as accepted [rad]', 1e-4, 1.0
+    )
     goal_preview: bool = _field(
         False,
         'before moving, run the goal on the kinematic simulator; when it would not end SUCCESS, '
