@@ -48,10 +48,10 @@ controller:
       infeasible_policy: least_violating
       head_deadband_m: 0.0         # no dead zone on the head feedback in the kinematic simulation
       head_deadband_rad: 0.0
-      shape_guard_rad: 0.0         # shape guard off (not in the paper): see core/controller.py
+      shape_guard_rad: 0.0         # shape guard off (not in the paper): see core/phases.py
       shape_guard_deadband_m: 0.0
       shape_guard_deadband_rad: 0.0
-      final_tolerance_rad: 0.01    # refinement sweep (not in the paper): see core/controller.py
+      final_tolerance_rad: 0.01    # refinement sweep (not in the paper): see core/phases.py
       max_sweeps: 1
       # Acceptance (core/acceptance.py): a goal counts only with the head within these at all times,
       # the final error within final_tolerance_rad, no joint past its limit and d_min >= d_s.
@@ -61,7 +61,7 @@ controller:
       preview_fallback_a_g: [3.0]  # n = 16 seed 0 trial 0 deadlocks with a_g = 0 and succeeds with 3
       hold_compensation: true      # u at the middle of the hold interval (not in the paper)
       actuation_delay_s: 0.0        # the kinematic plant moves at once
-      relief_margin_rad: 0.15      # deadlock recovery (not in the paper): see core/controller.py
+      relief_margin_rad: 0.15      # deadlock recovery (not in the paper): see core/phases.py
       relief_min_progress_rad: 0.05
       relief_swing_rad: 1.5707963267948966
       max_reliefs_per_phase: 20
@@ -130,7 +130,7 @@ controller:
       # joint states 5 ms late plus half their 10 ms period, 5 ms command latency and the
       # MX-106 velocity loop's 30 ms time constant (config/realism.yaml, hardware).
       actuation_delay_s: 0.045
-      relief_margin_rad: 0.15      # deadlock recovery (not in the paper): see core/controller.py
+      relief_margin_rad: 0.15      # deadlock recovery (not in the paper): see core/phases.py
       relief_min_progress_rad: 0.05
       relief_swing_rad: 1.5707963267948966
       max_reliefs_per_phase: 20

@@ -343,7 +343,10 @@ class ShapeControlParams:
         1.0,
     )
     accept_head_yaw_rad: float = _field(
-        0.02, 'acceptance: largest head yaw error at any time for a goal to count as accepted [rad]', 1e-4, 1.0
+        0.02,
+        'acceptance: largest head yaw error at any time for a goal to count as accepted [rad]',
+        1e-4,
+        1.0,
     )
     goal_preview: bool = _field(
         False,

@@ -12,33 +12,23 @@ Per step, in phase i (Section III):
    the new SCP's cam curve; then the mode of ``[t_k, t_{k+1})`` is selected (21)-(25);
 2. the input (9)-(11), (16), (27)-(30) for the present mode.
 
-Beyond the paper (which names deadlock avoidance as future work):
+Beyond the paper (which names deadlock avoidance as future work), by module:
 
-- **Deadlock recovery by relief phases.**  In phase i the joints behind the SCP follow its
-  motion; when one of them, j, reaches its limit, (28) stops tracking and the SCP stalls.  The
-  null space could move j back only with wheel j lifted, and that mode may be statically
-  unstable, which is the paper's deadlock.  So, at a switching time, when the SCP moved less than
-  ``relief_min_progress_rad`` over the last period while a rear joint j is within
-  ``relief_margin_rad`` of its limit, a *relief phase* with SCP j is pushed: wheels 1..j-1 are
-  grounded, so joints 1..j-1 (phase i's work included) and the head stay where they are, and
-  j's cam swings it ``relief_swing_rad`` away from the limit (to at most ``phi_limit - k0``
-  beyond zero).  When it has converged (18), phase i resumes with a new cam from where its SCP
-  stands.  With the target attraction on (``a_g > 0``, :mod:`~snake_shape_ros.core.cost`), a
-  joint j on the side of its own target (same sign) gets no relief phase: V_g draws it there,
-  and a swing away would fight it.  Relief phases can nest; at most ``max_reliefs_per_phase``
-  are pushed per phase, so the progress watch below always has the last word.  Phase shifts
-  still happen only at switching times and only after (18), where ``u_t`` is near zero, so the
-  input keeps its continuity.
-- **Goal preview** (``goal_preview``, :mod:`~snake_shape_ros.core.preview`): a deadlock that
+- :mod:`~snake_shape_ros.core.phases`: the phase bookkeeping
+  (:class:`~snake_shape_ros.core.phases.GoalState`), the convergence test (18), relief phases
+  (deadlock recovery), refinement sweeps, the shape guard and the progress watch (DEADLOCK
+  after ``deadlock_timeout_s`` without progress; ``time_limit_s`` ends a goal TIMEOUT);
+- :mod:`~snake_shape_ros.core.input_step`: the bound on the input's step per sample
+  (``input_step_limit_rad_s2``) and its look-ahead;
+- :mod:`~snake_shape_ros.core.preview`: the goal preview (``goal_preview``): a deadlock that
   no relief phase undoes (a rear curled to the wrong side of the free space) is foreseen by
   running the goal on the kinematic model first, with a twin of this controller
-  (:meth:`ShapeController.preview`); when it would not succeed, the fallbacks'
-  target attractions ``a_g`` are tried, and the goal runs with the first that succeeds
+  (:meth:`ShapeController.preview`); when it would not succeed, the fallbacks' target
+  attractions ``a_g`` are tried, and the goal runs with the first that succeeds
   (``start(..., target_attraction=a_g)``, per goal).
-- **Refinement sweeps.**  On a real or simulated robot, wheel slip and the pitch motion of
-  lifting move joints that an earlier phase had finished (the paper's experiment ended 0.18 rad
-  off).  When the last phase converges with some joint further than ``final_tolerance_rad`` from
-  its target, the sweep starts again at the first such joint, up to ``max_sweeps`` sweeps.
+
+Here, in the step:
+
 - **Hold compensation** (``hold_compensation``): ``u`` is held for a sampling period while the
   body moves, so the constraints it was computed for drift; the input is evaluated at the state
   predicted for the middle of the hold interval from the previous input (one Euler half step of
@@ -54,57 +44,35 @@ Beyond the paper (which names deadlock avoidance as future work):
   ``gains.infeasible_policy`` decides: ``least_violating`` applies the candidate with the
   smallest violation (as the paper's selection would), ``hold`` applies zero input with every
   wheel down until the selection of a later switching time finds a feasible candidate.
-- **A bound on the input's step** (``input_step_limit_rad_s2``, a): the applied input is
-  ``k_a u`` with one common factor ``k_a`` in [0, 1], which keeps (1) as ``k_u`` of (30) does
-  (the head rate scales with it) and slows the cam with it, so that no joint rate changes by
-  more than ``a dt`` in one sample (:func:`~snake_shape_ros.core.joint_input.input_step_scale`).
-  A scale cannot follow u round a sharp turn at speed, so the step looks ahead: it evaluates
-  the same input at the states that the present u reaches over the next
-  ``LOOKAHEAD_SAMPLES`` samples (two batches, the cam and k_eta (16) run on), and slows down
-  in time for the turns and brakes it finds (a turn per sample grows with the square of the
-  speed).  A new
-  SCP's cam starts from rest, so a phase shift, the goal's end and a relief phase wait while
-  ``max |u| > a dt`` (the rear joints may still follow the old SCP's feedback several times
-  faster than the SCP): a shift or the end waits for the next switching time; a due relief
-  phase brakes the body to rest and is pushed at the next switching time.  Not in the paper.
+- **The step bound at phase shifts**: a new SCP's cam starts from rest, so a phase shift, the
+  goal's end and a relief phase wait while ``max |u| > a dt`` (the rear joints may still follow
+  the old SCP's feedback several times faster than the SCP): a shift or the end waits for the
+  next switching time; a due relief phase brakes the body to rest and is pushed at the next
+  switching time.  Not in the paper.
 - **Transition support** (``transition_support``): a switch's lifts and lowerings take a few
   tenths of a second on the robot, and a wheel may leave the ground before another touches it,
   so the selection also asks (22) at ``t_k`` of the wheels grounded in both the present mode
   and the candidate (:meth:`~snake_shape_ros.core.selection.ModeSelector.transition_margins`).
   Not in the paper.
-- **Shape guard** (``shape_guard_rad``): with the wheels ahead of the SCP grounded, the head
-  can only be corrected by moving the joints that earlier phases finished, and on a real body
-  the front's wheels slip (the head turns as one piece with the finished links), so every
-  correction of the head leaves finished joints off their targets.  Measured on the pybullet
-  bridge (``hardware``, Fig. 5, one process, ``tools/plant_run``): with the head feedback's dead
-  zones the finished joints ended 19 mrad off; with no head feedback (1 m / 1 rad dead zones),
-  3 mrad, the head 7.2 mm / 0.037 rad off.  So once a finished joint (1 .. i-1 in phase i) is
-  ``shape_guard_rad`` off, the head feedback takes the wider dead zones
-  ``shape_guard_deadband_m`` and ``shape_guard_deadband_rad`` for the rest of the goal: the
-  head budget is spent instead of the shape's, and the head is still corrected beyond them.
-  Not in the paper.
-- Progress is watched: with no phase shift and no new best SCP error for
-  ``deadlock_timeout_s`` the goal ends DEADLOCK, and ``time_limit_s`` ends it TIMEOUT.
 """
 
 from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from snake_shape_ros.core import geometry, modes
-from snake_shape_ros.core.cam import CamCurve, cam_speed
+from snake_shape_ros.core import geometry, modes, phases
+from snake_shape_ros.core.cam import cam_speed
+from snake_shape_ros.core.input_step import speed_cap
 from snake_shape_ros.core.joint_input import JointInput, input_step_scale, null_space_gain
 from snake_shape_ros.core.model import SnakeModel
+from snake_shape_ros.core.phases import GoalState, PendingSelection
 from snake_shape_ros.core.preview import preview_goal
 from snake_shape_ros.core.selection import Selection, make_selector
 from snake_shape_ros.core.status import GoalError, ResultCode
-
-# A new best SCP error must beat the old one by this much to count as progress [rad].
-PROGRESS_STEP_RAD = 1e-3
 
 
 def check_shape(robot, model: SnakeModel, phi, what: str) -> np.ndarray:
@@ -155,12 +123,6 @@ def check_shape(robot, model: SnakeModel, phi, what: str) -> np.ndarray:
             f'(< {robot.self_collision_distance_m:.3f} m)',
         )
     return phi
-
-
-# The step bound (input_step_limit_rad_s2): samples ahead over which it looks for a turn of u,
-# and the share of the bound a turn may take (the rest is for slowing down).
-LOOKAHEAD_SAMPLES = 10
-TURN_SHARE = 0.8
 
 
 @dataclass
@@ -235,61 +197,6 @@ class ControlOutput:
         return self.selection.wall_time_s if self.selection is not None else 0.0
 
 
-@dataclass
-class _Goal:
-    """State of a running shape change."""
-
-    t0: float
-    target: np.ndarray
-    w_d: np.ndarray
-    time_limit_s: float
-    phase: int = 1
-    sweep: int = 1
-    reliefs_in_phase: int = 0
-    # Stack of (SCP joint, its desired value) of the relief phases above the main phase.
-    reliefs: list = field(default_factory=list)
-    scp_target: float = 0.0
-    scp_at_switch: float | None = None
-    last_u: np.ndarray | None = None
-    last_head_rate: np.ndarray | None = None
-    period: int = -1
-    cam: CamCurve | None = None
-    lifted: np.ndarray | None = None
-    mode_index: int = 0
-    last_t: float | None = None
-    best_error: float = math.inf
-    last_progress_t: float = 0.0
-    result: ResultCode | None = None
-    message: str = ''
-    mode_feasible: bool = True
-    holding: bool = False
-    # With a selection worker, after a phase shift: lifting only the new SCP's wheel would leave
-    # an unstable support while the old mode's wheels come down (transition_support), so every
-    # wheel is down and u = 0 until the selection is applied.
-    waiting_down: bool = False
-    # A relief phase is due but u is still moving: brake to rest, push it at the next t_k.
-    braking: bool = False
-    infeasible_selections: int = 0
-    relief_phases: int = 0
-    # The shape guard is on: the head feedback takes the guard's dead zones.
-    guarded: bool = False
-    # a_g of the target attraction V_g in this goal [1/rad^2] (0: off, the paper).
-    a_g: float = 0.0
-    # With a selection worker: the selection started one sample before the next switching
-    # time (ahead), and the one whose result the present period waits for (pending).
-    ahead: _PendingSelection | None = None
-    pending: _PendingSelection | None = None
-
-
-@dataclass
-class _PendingSelection:
-    """A mode selection running in the worker, for SCP ``scp`` with the cam ``cam``."""
-
-    scp: int
-    cam: CamCurve
-    future: object
-
-
 class ShapeController:
     """Tanaka & Tanaka's shape controller (Sections II-IV).
 
@@ -333,7 +240,7 @@ class ShapeController:
             p: law.with_head_deadband(gains.shape_guard_deadband_m, gains.shape_guard_deadband_rad)
             for p, law in self.inputs.items()
         }
-        self._goal: _Goal | None = None
+        self._goal: GoalState | None = None
         # An executor (``submit``) to run the mode selection off the control loop; None runs it
         # inside the step (the kinematic simulator and the benchmark).  With one, a selection
         # starts one sample before its switching time from the predicted state, and the step
@@ -413,7 +320,7 @@ class ShapeController:
         a_g = self.gains.a_g if target_attraction is None else float(target_attraction)
         if not (math.isfinite(a_g) and a_g >= 0.0):
             raise GoalError(ResultCode.INVALID_GOAL, f'target attraction a_g must be >= 0, got {a_g}')
-        self._goal = _Goal(
+        self._goal = GoalState(
             t0=float(t_s),
             target=target,
             w_d=w_d,
@@ -423,7 +330,8 @@ class ShapeController:
         )
         for law in (*self.inputs.values(), *self.guarded_inputs.values()):
             law.set_target(target, a_g)  # phi^d and a_g of V_g, the target attraction (core/cost.py)
-        self._enter(1, float(target[0]), np.asarray(phi, dtype=float), float(t_s))
+        phi = np.asarray(phi, dtype=float)
+        phases.enter_phase(self._goal, self.gains, 1, float(target[0]), phi, float(t_s))
 
     def stop(self) -> None:
         """Drop the goal; the next steps return zero input with every wheel down."""
@@ -452,38 +360,18 @@ class ShapeController:
     @property
     def scp(self) -> int:
         """The joint (1..n) that is the SCP now: the main phase's, or a relief phase's."""
-        goal = self._goal
-        return goal.reliefs[-1][0] if goal.reliefs else goal.phase
+        return self._goal.scp
 
     def _law(self, scp: int) -> JointInput:
         """Return the input law of SCP ``scp``, with the shape guard's dead zones once it is on."""
         return (self.guarded_inputs if self._goal.guarded else self.inputs)[scp]
-
-    def _update_guard(self, phi) -> None:
-        """Turn the shape guard on once a joint that an earlier phase finished is off its target."""
-        goal = self._goal
-        limit = self.gains.shape_guard_rad
-        if goal.guarded or limit <= 0.0 or goal.phase < 2:
-            return
-        finished = np.abs(phi[: goal.phase - 1] - goal.target[: goal.phase - 1])
-        goal.guarded = bool(finished.max() >= limit)
-
-    def _enter(self, scp: int, desired: float, phi, t_s: float) -> None:
-        """Make joint ``scp`` the SCP with a cam from its present angle to ``desired``."""
-        g = self.gains
-        goal = self._goal
-        goal.scp_target = desired
-        goal.cam = CamCurve.plan(float(phi[scp - 1]), desired, g.cam_min_duration_s, g.cam_peak_rate_rad_s)
-        goal.best_error = math.inf
-        goal.last_progress_t = t_s
-        goal.scp_at_switch = None
 
     # ------------------------------------------------------------------ the loop
     def idle_output(self) -> ControlOutput:
         """Zero input, every wheel down."""
         return ControlOutput(u=np.zeros(self.n), lifted=np.zeros(self.n, dtype=bool))
 
-    def _running_goal(self) -> _Goal | None:
+    def _running_goal(self) -> GoalState | None:
         """Return the goal being executed, or None when idle or when it has ended."""
         goal = self._goal
         return None if goal is None or goal.result is not None else goal
@@ -517,19 +405,16 @@ class ShapeController:
         period = int(math.floor(elapsed / g.switching_period_s + 1e-9))
         if period != goal.period:
             goal.period = period
-            if self._convergence_test(t_s, phi):
-                return self._finish(ResultCode.SUCCESS, self._success_message(phi), t_s, w, phi)
+            if phases.convergence_test(goal, g, t_s, phi):
+                return self._finish(ResultCode.SUCCESS, phases.success_message(goal, g, phi), t_s, w, phi)
             goal.braking = False
-            self._recover_from_stall(t_s, phi)
+            phases.recover_from_stall(goal, g, self.robot.phi_limit_rad, t_s, phi)
             goal.scp_at_switch = float(phi[self.scp - 1])
             selection = self._switch_mode(w, phi)
         elif goal.pending is not None:
             selection = self._collect_selection()
 
-        error = abs(phi[self.scp - 1] - goal.scp_target)
-        if error < goal.best_error - PROGRESS_STEP_RAD:
-            goal.best_error = error
-            goal.last_progress_t = t_s
+        phases.watch_progress(goal, t_s, phi)
         deadlock_at = goal.last_progress_t + g.deadlock_timeout_s
         timeout_at = goal.t0 + goal.time_limit_s if goal.time_limit_s > 0.0 else math.inf
         # A late step can find both deadlines passed: the one that passed first names the end.
@@ -550,7 +435,7 @@ class ShapeController:
             out.selection = selection
             return out
 
-        self._update_guard(phi)
+        phases.update_guard(goal, g, phi)
         t_k = goal.t0 + period * g.switching_period_s
         k_eta = null_space_gain(t_s - t_k, g.switching_period_s, g.k_eta)
         scp_ref, scp_rate = goal.cam.reference()
@@ -570,7 +455,8 @@ class ShapeController:
             max_step = g.input_step_limit_rad_s2 * g.sampling_time_s
             cap = 0.0
             if not goal.braking:
-                cap = self._speed_cap(goal, w_eval, phi_eval, terms, speed, t_s - t_k, max_step)
+                law = self._law(self.scp)
+                cap = speed_cap(law, g, goal, w_eval, phi_eval, terms, speed, t_s - t_k, max_step)
             scale = input_step_scale(u, last, max_step, cap)
             u, head_rate = scale * u, scale * head_rate
         goal.last_u = u
@@ -582,58 +468,8 @@ class ShapeController:
         out.selection = selection
         return out
 
-    def _speed_cap(self, goal, w, phi, terms, cam_rate, since_switch, max_step) -> float:
-        """Return the common scale of u that lets u take the turns ahead within ``max_step``.
-
-        The input at the states that the present u reaches over the next ``LOOKAHEAD_SAMPLES``
-        samples (the same kernel, the cam and k_eta (16) run on) shows how fast u turns and
-        brakes along the path.  At a common scale ``k`` a turn per sample scales with ``k^2``
-        (the path is run ``k`` times faster, and u is ``k`` times smaller), so sample i ahead
-        wants ``k_i = sqrt(TURN_SHARE max_step / turn_i)``; slowing down takes at most
-        ``(1 - TURN_SHARE) max_step`` per sample, so the scale now may exceed ``k_i`` by what
-        i - 1 samples of slowing remove.  The self-collision brake's share of ``u_ker`` is
-        taken as linear in k_eta here (it rarely binds).
-        """
-        g = self.gains
-        dt = g.sampling_time_s
-        u = terms.u[0]
-        ahead = np.arange(1, LOOKAHEAD_SAMPLES + 1, dtype=float)[:, None]
-        cam = goal.cam
-        progress = cam.progress + ahead[:, 0] * dt * cam_rate / cam.duration
-        scp_ref, scp_rate = cam.reference(progress)
-        # With an actuation delay the next evaluation state also moves by the delay times the
-        # change of u (hold compensation), once: without it the turns ahead come a sample early.
-        shift = np.zeros_like(u)
-        if g.hold_compensation and goal.last_u is not None:
-            shift = g.actuation_delay_s * (u - goal.last_u)
-        states = (
-            w[None] + ahead * dt * terms.head_rate[0][None],
-            phi[None] + ahead * dt * u[None] + shift[None],
-            goal.lifted[None],
-            goal.w_d,
-            scp_ref,
-            scp_rate,
-        )
-        # u_ker of (11) is linear in k_eta (16), which rises and falls within a period: the
-        # input before (30) at k_eta = 0 and 1 gives it at every sample's own k_eta.
-        law = self._law(self.scp)
-        tracking = law(*states, 0.0)
-        unit = law(*states, 1.0)
-        u_t = tracking.u / tracking.k_u[:, None]
-        u_ker = unit.u / unit.k_u[:, None] - u_t
-        k_eta = null_space_gain(since_switch + ahead * dt, g.switching_period_s, g.k_eta)
-        path = u_t + k_eta * u_ker
-        peak = np.abs(path).max(axis=1, keepdims=True)
-        path = path * np.minimum(1.0, g.u_limit_rad_s / np.maximum(peak, 1e-12))
-        turns = np.abs(np.diff(np.vstack([u[None], path]), axis=0)).max(axis=1)
-        with np.errstate(divide='ignore'):
-            wanted = np.sqrt(TURN_SHARE * max_step / turns)
-        size = max(float(np.abs(u).max()), 1e-9)
-        slowing = (1.0 - TURN_SHARE) * max_step / size * np.arange(LOOKAHEAD_SAMPLES)
-        return float(min(1.0, (wanted + slowing).min()))
-
     # ------------------------------------------------------------------ mode selection
-    def _submit_selection(self, w, phi, cam) -> _PendingSelection:
+    def _submit_selection(self, w, phi, cam) -> PendingSelection:
         """Start a selection for the present SCP in the worker."""
         scp = self.scp
         goal = self._goal
@@ -641,7 +477,7 @@ class ShapeController:
         future = self.selection_worker.submit(
             self.selector.select, self._law(scp), self.candidates[scp], w, phi, goal.w_d, cam, current
         )
-        return _PendingSelection(scp, goal.cam, future)
+        return PendingSelection(scp, goal.cam, future)
 
     def _switch_mode(self, w, phi) -> Selection | None:
         """Select the mode of the period starting now (``t_k``); see :attr:`selection_worker`."""
@@ -712,112 +548,6 @@ class ShapeController:
         w_next = w + g.sampling_time_s * head_rate
         phi_next = phi + g.sampling_time_s * u
         goal.ahead = self._submit_selection(w_next, phi_next, copy.copy(goal.cam))
-
-    def _convergence_test(self, t_s: float, phi) -> bool:
-        """(18) at a switching time; shifts the phase, returns True when the last one converged."""
-        goal = self._goal
-        g = self.gains
-        if self._input_too_fast_to_drop():
-            return False
-        while self._cam_settled() and abs(phi[self.scp - 1] - goal.scp_target) < g.eps_p_rad:
-            if goal.reliefs:
-                goal.reliefs.pop()
-                scp = self.scp
-                desired = goal.reliefs[-1][1] if goal.reliefs else float(goal.target[scp - 1])
-            elif goal.phase == self.n:
-                off = np.flatnonzero(np.abs(phi - goal.target) > self.gains.final_tolerance_rad)
-                if off.size == 0 or goal.sweep >= self.gains.max_sweeps:
-                    return True
-                goal.sweep += 1
-                goal.phase = int(off[0]) + 1
-                goal.reliefs_in_phase = 0
-                scp, desired = goal.phase, float(goal.target[goal.phase - 1])
-            else:
-                goal.phase += 1
-                goal.reliefs_in_phase = 0
-                scp, desired = goal.phase, float(goal.target[goal.phase - 1])
-            self._enter(scp, desired, phi, t_s)
-        return False
-
-    def _input_too_fast_to_drop(self) -> bool:
-        """Tell whether a new SCP (its cam starts at rest) would make u step beyond its bound.
-
-        At a phase shift, the end of the goal or a relief phase the input restarts from the
-        new SCP's cam, at zero rate, while the rear joints may still follow the old SCP's
-        feedback several times faster than it moves (``input_step_limit_rad_s2``; never with
-        the bound off).
-        """
-        g = self.gains
-        last = self._goal.last_u
-        if g.input_step_limit_rad_s2 <= 0.0 or last is None:
-            return False
-        return float(np.abs(last).max()) > g.input_step_limit_rad_s2 * g.sampling_time_s
-
-    def _cam_settled(self) -> bool:
-        """Return True once the cam has ended or its tail moves slower than (18) lets the feedback move.
-
-        With ``|phi_i - phi_id| < epsilon_p`` the SCP feedback of (10) asks at most
-        ``K'_scp epsilon_p``; a cam rate below that adds no more to ``u_t``, so the phase may shift
-        without waiting a whole switching period for the last of the cycloid's tail
-        (``shift_on_cam_tail``; not in the paper, whose cam has no stated length).
-        """
-        cam = self._goal.cam
-        if cam.finished:
-            return True
-        if not self.gains.shift_on_cam_tail:
-            return False
-        _, rate = cam.reference()
-        return abs(float(rate)) <= self.gains.k_gains[3] * self.gains.eps_p_rad
-
-    def _recover_from_stall(self, t_s: float, phi) -> None:
-        """Push a relief phase when a rear joint at its limit has stalled the SCP (docstring)."""
-        g = self.gains
-        goal = self._goal
-        scp = self.scp
-        if goal.scp_at_switch is None or scp == self.n or goal.cam.finished:
-            return
-        # Relief phases reset the progress watch, so bound them: a body that never gets on
-        # must still end DEADLOCK.
-        if goal.reliefs_in_phase >= g.max_reliefs_per_phase:
-            return
-        if abs(phi[scp - 1] - goal.scp_at_switch) >= g.relief_min_progress_rad:
-            return
-        rear = np.arange(scp, self.n)  # 0-based indices of joints scp+1..n
-        margins = self.robot.phi_limit_rad - np.abs(phi[rear])
-        blocking = int(rear[np.argmin(margins)])
-        if margins.min() >= g.relief_margin_rad:
-            return
-        if goal.a_g > 0.0 and np.sign(goal.target[blocking]) == np.sign(phi[blocking]):
-            # V_g draws this joint towards its own target's side: a swing away would fight it.
-            return
-        if self._input_too_fast_to_drop():
-            goal.braking = True
-            return
-        bound = self.robot.phi_limit_rad - g.k0_rad
-        swing = phi[blocking] - math.copysign(g.relief_swing_rad, phi[blocking])
-        desired = float(np.clip(swing, -bound, bound))
-        goal.reliefs.append((blocking + 1, desired))
-        goal.reliefs_in_phase += 1
-        goal.relief_phases += 1
-        self._enter(blocking + 1, desired, phi, t_s)
-
-    def _success_message(self, phi) -> str:
-        """Write the SUCCESS message, naming the joints left beyond ``final_tolerance_rad``.
-
-        Every phase converged (18), but the head feedback moves finished joints, and
-        ``max_sweeps`` bounds the refinement; the client reads the residual here and in
-        ``final_joint_error_max`` rather than trusting the code alone.
-        """
-        error = np.abs(np.asarray(phi, dtype=float) - self._goal.target)
-        off = np.flatnonzero(error > self.gains.final_tolerance_rad)
-        if off.size == 0:
-            return 'target shape reached'
-        joints = ', '.join(str(int(j) + 1) for j in off)
-        return (
-            f'every phase converged, but joints {joints} are {float(error.max()):.3f} rad off at most '
-            f'(final_tolerance_rad {self.gains.final_tolerance_rad:g}) after '
-            f'{self._goal.sweep} sweep(s)'
-        )
 
     def _finish(self, code: ResultCode, message: str, t_s: float, w, phi) -> ControlOutput:
         goal = self._goal

@@ -62,7 +62,7 @@ The mode selection sees the braked progress in V_scp (25).
 Beyond the paper, ``input_step_limit_rad_s2`` (a) bounds how far u moves from one sample to
 the next: the controller applies ``k_a u`` with a ``k_a`` in [0, 1] such that
 ``max_j |k_a u_j - u_prev_j| <= a dt`` (:func:`input_step_scale`; the controller's look-ahead
-chooses it within that range, see ``core/controller.py``).  Like ``k_u`` of (30), one common
+chooses it within that range, see ``core/input_step.py``).  Like ``k_u`` of (30), one common
 factor keeps ``u`` in the solution set of (1) (the head rate scales with it), and the cam waits
 with it.  Without it, the body whips where ``u_t`` turns fast: near a switching time the rear
 joints' rates changed by up to 0.066 rad/s per 0.02 s sample (3.3 rad/s^2) while (30)
