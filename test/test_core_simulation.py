@@ -143,7 +143,10 @@ def test_fig5_wheels_do_not_slip(fig5):
 
 def test_naive_baseline_drifts_the_head(naive, fig5):
     result, data = naive
-    assert result.result == ResultCode.SUCCESS  # every joint reached its target ...
+    # Every joint reached its target, so the only guarantee broken is the head's ...
+    assert result.controller_result == ResultCode.SUCCESS
+    assert result.result == ResultCode.HEAD_NOT_HELD and result.broken == ('head',)
+    assert not result.success and 'head moved' in result.message
     np.testing.assert_allclose(data['phi'][-1], FIG5_TARGET, atol=GAINS.eps_p_rad)
     # ... but the wheels slipped and the head drifted (Fig. 7(a)): > 5 cm, where the method
     # holds it within 2 mm.

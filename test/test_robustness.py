@@ -75,11 +75,18 @@ def test_targets_summary_and_table():
     good.update(
         head_pos_err_max_m=0.01, head_yaw_err_max_rad=0.03, final_joint_err_max_rad=0.015, d_min_m=0.26
     )
-    good['wheel_slip_m'] = 0.05
+    good.update(phases_done=True, joint_limit_margin_min_rad=0.2, wheel_slip_m=0.05)
     off = dict(good, final_joint_err_max_rad=0.3)
-    failed = dict(good, success=False, result='DEADLOCK')
+    failed = dict(good, success=False, result='DEADLOCK', phases_done=False)
     assert robustness.meets_targets(good) and not robustness.meets_targets(off)
     assert not robustness.meets_targets(failed)
+    # Every guarantee of the acceptance check, on the matrix's lines: d_s and the joint limits too.
+    d_s = ROBOT.self_collision_distance_m
+    assert not robustness.meets_targets(dict(good, d_min_m=d_s - 1e-3))
+    assert robustness.meets_targets(dict(good, d_min_m=d_s))
+    assert not robustness.meets_targets(dict(good, joint_limit_margin_min_rad=-1e-3))
+    assert not robustness.meets_targets(dict(good, head_pos_err_max_m=robustness.TARGET_HEAD_M + 1e-4))
+    assert not robustness.meets_targets({k: v for k, v in good.items() if k != 'd_min_m'})  # not measured
     summary = robustness.summarise([good, off, failed])['hardware']
     assert summary['runs'] == 3 and summary['successes'] == 2 and summary['meets_targets'] == 1
     assert summary['final_joint_err_max_rad']['max'] == 0.3

@@ -9,16 +9,26 @@ Trial k draws its shapes from ``numpy.random.default_rng([seed, k])``: every joi
 ``[-phi_limit, phi_limit]``; a pair is drawn again while either shape has two link centres with
 ``|i - j| >= 3`` closer than ``self_collision_distance_m`` (0.18 m).  ``--only K`` re-runs one
 trial.  The JSON holds the summary (keys below) and every trial; a Fig. 4-style plot is written
-beside it.  ``mode_selection_s`` is the wall time of one mode selection in phase 1 (the
-selector of the profile, or ``--selection``); ``mode_selection_cpu_s`` is its CPU time (the
-wall time less what other processes took on a shared machine); ``mode_selection_work`` is its
-work (input-law evaluations, :attr:`Selection.work`) and ``mode_selection_cpu_per_work_s`` the
-CPU time per evaluation: the work's spread is the selector's own, the time per evaluation's is
-the machine's (on these shared hosts the same work took 1.8x as long from one minute to the
-next).  Each of them gives the median, p99, p99.9, max and ``over_2x_median``, the selections
-over twice the median.  ``selection_by_phase_s`` gives the wall time for every phase;
-``control_step_s`` is one computation of u without a selection.  Each worker runs one untimed
-short shape change before its first trial, so that trial 0 is timed like the others.
+beside it.
+
+A trial succeeds only when it is accepted (:func:`snake_shape_ros.core.acceptance.judge`, from
+the kinematic plant's state): the phases ran out, the final error is within
+``final_tolerance_rad``, the head stayed within ``accept_head_position_m`` /
+``accept_head_yaw_rad``, no joint passed its limit and d_min >= d_s.  ``successes`` counts the
+accepted trials; ``acceptance`` gives them again with, per guarantee, the trials that broke it
+and the trials per result code; each trial has its ``result`` (the accepted code),
+``controller_result`` (the controller's own) and ``broken``.
+
+``mode_selection_s`` is the wall time of one mode selection in phase 1 (the selector of the profile,
+or ``--selection``); ``mode_selection_cpu_s`` is its CPU time (the wall time less what other
+processes took on a shared machine); ``mode_selection_work`` is its work (input-law evaluations,
+:attr:`Selection.work`) and ``mode_selection_cpu_per_work_s`` the CPU time per evaluation: the
+work's spread is the selector's own, the time per evaluation's is the machine's (on these shared
+hosts the same work took 1.8x as long from one minute to the next).  Each of them gives the median,
+p99, p99.9, max and ``over_2x_median``, the selections over twice the median.
+``selection_by_phase_s`` gives the wall time for every phase; ``control_step_s`` is one computation
+of u without a selection.  Each worker runs one untimed short shape change before its first trial,
+so that trial 0 is timed like the others.
 
 ``--robot FILE`` takes a robot file for another n, ``--joints N`` derives one from it (or from
 ``config/robot.yaml``) as ``snake_shape_ros.tools.robot_variant`` does.  ``--compare`` also
@@ -49,7 +59,7 @@ import numpy as np
 
 from snake_shape_ros import params
 from snake_shape_ros.apps import cli
-from snake_shape_ros.core import geometry
+from snake_shape_ros.core import acceptance, geometry
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.model import SnakeModel
 from snake_shape_ros.core.precompile import precompile, warm_up
@@ -80,11 +90,30 @@ class ComparedSelector:
         exact = best.cost[best.index]
         # The fast one's cost of its choice, from the exhaustive prediction (same code).
         cost = best.cost[chosen.index]
-        agree = chosen.index == best.index or (
-            np.isfinite(exact) and cost <= exact + AGREEMENT_TOLERANCE * abs(exact)
-        )
-        self.records.append((joint_input.phase, bool(agree), float(cost), float(exact)))
+        self.records.append((joint_input.phase, agrees(chosen.index, best), float(cost), float(exact)))
         return chosen
+
+
+def agrees(index: int, best) -> bool:
+    """Tell whether choosing row ``index`` agrees with the exhaustive selection ``best``.
+
+    The same mode, or a cost (from the exhaustive prediction, the same code) within
+    :data:`AGREEMENT_TOLERANCE` of the exhaustive optimum.
+    """
+    exact = best.cost[best.index]
+    cost = best.cost[index]
+    return bool(
+        index == best.index or (np.isfinite(exact) and cost <= exact + AGREEMENT_TOLERANCE * abs(exact))
+    )
+
+
+def provenance_block() -> dict:
+    """Return ``{'provenance': ...}`` from :mod:`snake_shape_ros.tools.provenance` when it exists."""
+    try:
+        from snake_shape_ros.tools import provenance
+    except ImportError:
+        return {}
+    return {'provenance': provenance.collect()}
 
 
 def draw_shapes(seed: int, trial: int, robot) -> tuple[np.ndarray, np.ndarray]:
@@ -136,6 +165,8 @@ def run_trial(job: tuple[int, int]) -> dict:
         'trial': trial,
         'success': result.success,
         'result': result.result.name,
+        'controller_result': result.controller_result.name,
+        'broken': list(result.broken),
         'message': result.message,
         'elapsed_s': result.elapsed_s,
         'head_pos_err_max_m': result.head_pos_err_max_m,
@@ -143,6 +174,7 @@ def run_trial(job: tuple[int, int]) -> dict:
         'final_joint_err_max_rad': result.final_joint_err_max_rad,
         'phi_max_rad': result.phi_max_rad,
         'joint_limit_violations': result.joint_limit_violations,
+        'joint_limit_margin_min_rad': result.joint_limit_margin_min_rad,
         'd_min_m': result.d_min_m,
         'max_input_step_rad_s': result.max_input_step_rad_s,
         'max_switch_step_rad_s': result.max_switch_step_rad_s,
@@ -206,6 +238,22 @@ def selection_figures(times) -> dict:
     }
 
 
+def acceptance_counts(trials: list[dict]) -> dict:
+    """Count the accepted trials and, per guarantee, the trials that broke it (``acceptance.judge``).
+
+    A trial may break several guarantees; ``results`` counts the trials per result code (the
+    code of the first broken guarantee, or the controller's DEADLOCK / TIMEOUT).
+    """
+    results = {}
+    for t in trials:
+        results[t['result']] = results.get(t['result'], 0) + 1
+    return {
+        'accepted': sum(bool(t['success']) for t in trials),
+        'broken': {name: sum(name in t.get('broken', ()) for t in trials) for name in acceptance.GUARANTEES},
+        'results': dict(sorted(results.items())),
+    }
+
+
 def _agreement(trials: list[dict]) -> dict | None:
     """Share of the selections in which the fast choice agreed with the exhaustive one."""
     records = [r for t in trials for r in t.get('selection_agreement', [])]
@@ -248,10 +296,14 @@ def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int, setup: dic
         {
             'trials': len(trials),
             'successes': len(ok),
+            'acceptance': acceptance_counts(trials),
             'deadlocks': sum(t['result'] == 'DEADLOCK' for t in trials),
             'timeouts': sum(t['result'] == 'TIMEOUT' for t in trials),
             'failed_trials': [t['trial'] for t in trials if not t['success']],
             'joint_limit_violations': int(sum(t['joint_limit_violations'] for t in trials)),
+            'joint_limit_margin_min_rad': float(
+                min((t.get('joint_limit_margin_min_rad', np.nan) for t in trials), default=np.nan)
+            ),
             'd_min_m': float(min(t['d_min_m'] for t in trials)),
             'phi_max_rad': float(max(t['phi_max_rad'] for t in trials)),
             'elapsed_s': _spread([t['elapsed_s'] for t in ok]),
@@ -328,7 +380,7 @@ def build_parser() -> cli.ArgumentParser:
 
 
 def main(args=None) -> int:
-    """Run the benchmark; exit 0 when every trial succeeded, 1 otherwise."""
+    """Run the benchmark; exit 0 when every trial was accepted, 1 otherwise."""
     options = build_parser().parse_args(args)
     jobs = (
         [(options.seed, options.only)]

@@ -14,8 +14,15 @@ each run to ``<plots>/<method>.mcap`` (rosbag2 format; ``--no-record`` leaves it
 ``launch`` is not installable here, so the demo starts and always stops the processes itself, on
 success, failure or Ctrl-C.
 
-Exit status: 0 when every run reached the goal (for ``naive`` the shape, whatever the head did),
-1 otherwise (a failed goal, a node that died, a time limit), 2 for bad angles, 130 on Ctrl-C.
+Each run is judged from the bridge's truth (:func:`snake_shape_ros.core.acceptance.judge` with
+the profile's pass lines): the head from ``sim/head_pose_truth``, the joints from the bridge's
+``joint_states`` (the plant's angles through the realism profile's servo model), the phases from
+the node's result code.  ``success`` is the verdict (for ``naive``, which does not hold the head
+by design, every guarantee but the head's); ``result`` the code it gives, ``node_result`` the
+node's own, ``broken`` the guarantees that broke.
+
+Exit status: 0 when every run was accepted, 1 otherwise (a failed goal, a node that died, a
+time limit), 2 for bad angles, 130 on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -33,7 +40,7 @@ import numpy as np
 from snake_shape_ros import params
 from snake_shape_ros.apps import cli
 from snake_shape_ros.apps.processes import ProcessGroup
-from snake_shape_ros.core import geometry
+from snake_shape_ros.core import acceptance, geometry
 from snake_shape_ros.core.model import SnakeModel
 from snake_shape_ros.ros.spin_thread import SpinThread, wait_for
 
@@ -156,7 +163,8 @@ def run_method(
             )
             with monitor.lock:
                 result.elapsed_s = float(monitor.feedback.elapsed_s) if monitor.feedback else 0.0
-        summary = summarise(method, result, monitor, robot, target, time.monotonic() - started)
+        limits = acceptance.AcceptanceLimits.from_params(robot, params.load_profile(options.profile))
+        summary = summarise(method, result, monitor, robot, target, time.monotonic() - started, limits)
         return summary, monitor.log
     finally:
         processes.stop_all()
@@ -213,8 +221,31 @@ def _progress(method: str, monitor, robot) -> None:
     )
 
 
-def summarise(method: str, result, monitor, robot, target, wall_s: float) -> dict:
-    """Compute the summary keys, with the head errors from the simulator's ground truth."""
+def judge_run(method: str, summary: dict, limits: acceptance.AcceptanceLimits) -> dict:
+    """Judge a run's summary; return the keys ``success``, ``result``, ``broken``, ``verdict``.
+
+    ``naive`` is judged on every guarantee but the head's (it does not hold the head).
+    """
+    from snake_shape_ros.core.status import ResultCode
+
+    verdict = acceptance.judge(acceptance.evidence_from_figures(summary), limits)
+    broken = [b for b in verdict.broken if not (method == 'naive' and b == 'head')]
+    node_code = ResultCode(summary['node_code']) if 'node_code' in summary else ResultCode.SUCCESS
+    if not broken:
+        code = ResultCode.SUCCESS
+    elif acceptance.phases_done(node_code):  # then 'phases' held: the first broken one has a code
+        code = acceptance.BROKEN_CODE[broken[0]]
+    else:
+        code = node_code
+    return {'success': not broken, 'result': code.name, 'broken': broken, 'verdict': verdict.message}
+
+
+def summarise(method: str, result, monitor, robot, target, wall_s: float, limits=None) -> dict:
+    """Compute the summary keys, with the head errors from the simulator's ground truth.
+
+    ``limits`` (:class:`~snake_shape_ros.core.acceptance.AcceptanceLimits`) default to the
+    ``experiment`` profile's.
+    """
     from snake_shape_interfaces.action import ChangeShape
 
     truth = np.array(monitor.truth_samples) if monitor.truth_samples else np.zeros((0, 3))
@@ -231,10 +262,13 @@ def summarise(method: str, result, monitor, robot, target, wall_s: float) -> dic
     )
     codes = {v: k for k, v in vars(ChangeShape.Result).items() if k.isupper() and isinstance(v, int)}
     final = monitor.phi if monitor.phi is not None else np.full(robot.n_joints, np.nan)
-    return {
+    if limits is None:
+        limits = acceptance.AcceptanceLimits.from_params(robot, params.load_profile('experiment'))
+    summary = {
         'method': method,
-        'success': bool(result.error_code == ChangeShape.Result.SUCCESS),
-        'result': codes.get(result.error_code, str(result.error_code)),
+        'node_result': codes.get(result.error_code, str(result.error_code)),
+        'node_code': int(result.error_code),
+        'phases_done': acceptance.phases_done(result.error_code),
         'message': result.message,
         'elapsed_s': float(result.elapsed_s),
         'head_pos_err_max_m': float(np.max(pos)),
@@ -243,11 +277,16 @@ def summarise(method: str, result, monitor, robot, target, wall_s: float) -> dic
         'joint_limit_violations': int(np.sum(np.abs(phis).max(axis=-1) > robot.phi_limit_rad))
         if len(phis)
         else 0,
+        'joint_limit_margin_min_rad': float(robot.phi_limit_rad - np.abs(phis).max())
+        if len(phis)
+        else math.nan,
         'd_min_m': float(np.min(d_min)),
         'wheel_slip_peak_m_s': float(monitor.wheel_slip[1]) if monitor.wheel_slip else float('nan'),
         'wheel_slip_m': float(monitor.wheel_slip[2]) if monitor.wheel_slip else float('nan'),
         'wall_s': wall_s,
     }
+    summary.update(judge_run(method, summary, limits))
+    return summary
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -318,7 +357,7 @@ def main(args=None) -> int:
                 f'head error max {1e3 * summary["head_pos_err_max_m"]:.1f} mm / '
                 f'{summary["head_yaw_err_max_rad"]:.3f} rad, final joint error max '
                 f'{summary["final_joint_err_max_rad"]:.3f} rad, d_min {summary["d_min_m"]:.3f} m, '
-                f'wall {summary["wall_s"]:.0f} s'
+                f'wall {summary["wall_s"]:.0f} s' + ('' if summary['success'] else f'; {summary["verdict"]}')
             )
             if len(log.t) > 1:
                 log.write_csv(Path(options.plots) / f'{method}_log.csv')

@@ -395,7 +395,7 @@ def plot_benchmark(
     Parameters
     ----------
     trials : list of dict
-        One dict per trial with ``success`` (bool), ``elapsed_s`` [s], ``phi_max_rad`` [rad],
+        One dict per trial with ``success`` (bool, accepted), ``elapsed_s`` [s], ``phi_max_rad`` [rad],
         ``d_min_m`` [m] and ``head_pos_err_max_m`` [m]; missing or non-finite values are not drawn.
     path : str or pathlib.Path
         PNG to write.
@@ -427,7 +427,7 @@ def plot_benchmark(
     axes = np.array([[fig.add_subplot(grid[r, c]) for c in range(2)] for r in range(2)])
 
     def scatter(ax, values, ylabel, line, line_label):
-        ax.plot(index[success], values[success], '.', color='tab:blue', markersize=4, label='success')
+        ax.plot(index[success], values[success], '.', color='tab:blue', markersize=4, label='accepted')
         if fail.any():
             ax.plot(
                 index[fail],
@@ -463,7 +463,7 @@ def plot_benchmark(
             bins=bins,
             stacked=True,
             color=['tab:blue', 'tab:red'],
-            label=['success', 'failure'],
+            label=['accepted', 'not accepted'],
         )
         ax.legend(fontsize=8)
     ax.set_xlabel('elapsed time [s]')
@@ -471,7 +471,7 @@ def plot_benchmark(
     done = elapsed[ok & success]
     if done.size:
         ax.set_title(
-            f'time to finish: success {done.min():.0f} .. {done.max():.0f} s '
+            f'time to finish: accepted {done.min():.0f} .. {done.max():.0f} s '
             f'(median {np.median(done):.0f} s)',
             fontsize=10,
         )
@@ -486,7 +486,7 @@ def plot_benchmark(
             bins=bins,
             stacked=True,
             color=['tab:blue', 'tab:red'],
-            label=['success', 'failure'],
+            label=['accepted', 'not accepted'],
         )
         ax.set_xscale('log')
         ax.legend(fontsize=8)
@@ -505,14 +505,12 @@ def plot_benchmark(
         ax.set_xlabel('phase (SCP joint; relief phases count to the phase they relieve)')
         ax.set_ylabel('time in phase [s]')
         medians = ', '.join(f'{np.median(c):.0f}' for c in columns)
-        ax.set_title(
-            f'time per phase, successful trials (whiskers min..max; medians {medians} s)', fontsize=10
-        )
+        ax.set_title(f'time per phase, accepted trials (whiskers min..max; medians {medians} s)', fontsize=10)
         ax.grid(True, linewidth=0.3)
 
     rate = 100.0 * success.mean()
     fig.suptitle(
-        title or f'benchmark: {success.sum()} of {len(trials)} trials succeeded ({rate:.1f} %)', fontsize=13
+        title or f'benchmark: {success.sum()} of {len(trials)} trials accepted ({rate:.1f} %)', fontsize=13
     )
     fig.subplots_adjust(left=0.07, right=0.98, top=0.93, bottom=0.06, wspace=0.22, hspace=0.36)
     return _save(fig, path)

@@ -35,10 +35,16 @@ do not depend on the machine's speed, ``--jobs`` at a time, longest first.
 ``ideal`` and ``hardware`` on ``short`` (the CI subset).  ``--pairs`` / ``--conditions`` run the
 product of the ones named.
 
+Each row is judged twice from the bridge's truth with :func:`snake_shape_ros.core.acceptance.judge`:
+``success`` on the profile's pass lines (the demo's verdict: ``accept_head_position_m``,
+``accept_head_yaw_rad``, ``final_tolerance_rad``), ``targets met`` on the matrix's wider ones
+(head within 2 cm and 0.05 rad, final joint error <= 0.02 rad); both ask the phases done, no
+joint past its limit and d_min >= d_s.
+
 Writes the JSON table (one row per run; the summary per condition with the spread over pairs
 and repeats) and a plot beside it, and prints a Markdown table.  Progress: one line per run.
 Exit status: 0 when every ``ideal`` and ``hardware`` run (lockstep and real time) met the
-targets (head within 2 cm and 0.05 rad, final joint error <= 0.02 rad), 1 otherwise; every
+targets, 1 otherwise; every
 doubled condition only has to end with a clear result code.  2 for bad options.
 """
 
@@ -59,6 +65,7 @@ import numpy as np
 
 from snake_shape_ros import params
 from snake_shape_ros.apps import cli
+from snake_shape_ros.core import acceptance
 
 FIG5 = 'fig5'
 SHORT_PAIR = ([0.4, -0.4, 0.4, -0.4, 0.4, -0.4, 0.4, -0.4], [0.3, -0.3, 0.3, -0.3, 0.3, -0.3, 0.3, -0.3])
@@ -251,18 +258,34 @@ def stages(jobs: list[dict], workers: int) -> list[tuple[int, list[dict]]]:
     return [(n, part) for n, part in ((1, real_time), (workers, lockstep)) if part]
 
 
-def meets_targets(row: dict) -> bool:
-    """Success with the head within 2 cm and 0.05 rad and the final joint error <= 0.02 rad."""
-    return bool(
-        row.get('success')
-        and row.get('head_pos_err_max_m', np.inf) <= TARGET_HEAD_M
-        and row.get('head_yaw_err_max_rad', np.inf) <= TARGET_YAW_RAD
-        and row.get('final_joint_err_max_rad', np.inf) <= TARGET_FINAL_RAD
+def target_limits(robot=None) -> acceptance.AcceptanceLimits:
+    """Return the matrix's pass lines: head 2 cm and 0.05 rad, final joint error 0.02 rad, d_s."""
+    robot = robot if robot is not None else params.load_robot()
+    return acceptance.AcceptanceLimits(
+        final_tolerance_rad=TARGET_FINAL_RAD,
+        head_position_tolerance_m=TARGET_HEAD_M,
+        head_yaw_tolerance_rad=TARGET_YAW_RAD,
+        self_collision_distance_m=robot.self_collision_distance_m,
     )
 
 
+def meets_targets(row: dict, robot=None) -> bool:
+    """Judge a row against the matrix's targets (:func:`target_limits`).
+
+    Every guarantee of :func:`~snake_shape_ros.core.acceptance.judge`, from the bridge's truth:
+    the phases done, no joint past its limit, d_min >= d_s, and the head and the final shape
+    within the targets.
+    """
+    evidence = acceptance.evidence_from_figures(row)
+    return acceptance.judge(evidence, target_limits(robot)).accepted
+
+
 def summarise(rows: list[dict]) -> dict:
-    """Per condition: runs, successes, runs meeting the targets, min/median/max of each metric."""
+    """Per condition: runs, accepted runs, runs meeting the targets, min/median/max of each metric.
+
+    ``successes`` counts the runs accepted on the profile's pass lines (the demo's verdict),
+    ``meets_targets`` those within the matrix's wider targets (:func:`meets_targets`).
+    """
     out = {}
     for name in dict.fromkeys(r['condition'] for r in rows):
         mine = [r for r in rows if r['condition'] == name]
@@ -314,7 +337,7 @@ def plot(rows: list[dict], path: Path) -> None:
     conds = list(dict.fromkeys(r['condition'] for r in rows))
     pairs = list(dict.fromkeys(r['pair'] for r in rows))
     panels = [
-        ('targets met (1) / success only (0.5) / failed (0)', None),
+        ('accepted (1) / targets met only (0.5) / neither (0)', None),
         ('head error max [mm]', ('head_pos_err_max_m', 1e3)),
         ('final joint error max [rad]', ('final_joint_err_max_rad', 1.0)),
         ('d_min [m]', ('d_min_m', 1.0)),
@@ -326,7 +349,7 @@ def plot(rows: list[dict], path: Path) -> None:
         for r in rows:
             i, j = conds.index(r['condition']), pairs.index(r['pair'])
             if metric is None:
-                value = 1.0 if meets_targets(r) else (0.5 if r.get('success') else 0.0)
+                value = 1.0 if r.get('success') else (0.5 if meets_targets(r) else 0.0)
                 grid[i, j] = value if np.isnan(grid[i, j]) else min(grid[i, j], value)
             else:
                 value = r.get(metric[0], np.nan) * metric[1]

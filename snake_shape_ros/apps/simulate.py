@@ -14,7 +14,14 @@ With the profile's ``goal_preview`` the proposed method runs as the controller n
 each ``preview_fallback_a_g`` in turn; the run shown is the first that succeeds, and a line
 lists every run.
 
-Exit status: 0 when the target is reached, 1 when it is not (deadlock or time limit), 2 for bad
+The run is judged from the kinematic plant's state (:func:`snake_shape_ros.core.acceptance.judge`):
+accepted only when the phases ran out, the final error is within ``final_tolerance_rad``, the
+head stayed within ``accept_head_position_m`` / ``accept_head_yaw_rad``, no joint passed its
+limit and d_min >= d_s.  The last line names the result code and, when not accepted, what broke
+and by how much.
+
+Exit status: 0 when the run was accepted, 1 when it was not (a broken guarantee, a deadlock, the
+time limit; the ``naive`` baseline, which does not hold the head, too), 2 for bad
 input (a wrong count, a non-numeric value, a value outside the joint limits, a self-colliding
 shape), with a one-line reason on stderr.
 """

@@ -56,6 +56,24 @@ class AcceptanceLimits:
     head_yaw_tolerance_rad: float
     self_collision_distance_m: float
 
+    @classmethod
+    def from_params(cls, robot, gains) -> AcceptanceLimits:
+        """Take the pass lines of a robot and a profile.
+
+        Parameters
+        ----------
+        robot : RobotParams
+            ``self_collision_distance_m`` (d_s).
+        gains : ShapeControlParams
+            ``final_tolerance_rad``, ``accept_head_position_m`` and ``accept_head_yaw_rad``.
+        """
+        return cls(
+            final_tolerance_rad=float(gains.final_tolerance_rad),
+            head_position_tolerance_m=float(gains.accept_head_position_m),
+            head_yaw_tolerance_rad=float(gains.accept_head_yaw_rad),
+            self_collision_distance_m=float(robot.self_collision_distance_m),
+        )
+
 
 @dataclass(frozen=True)
 class GoalEvidence:
@@ -127,6 +145,36 @@ class Verdict:
             if name in BROKEN_CODE:
                 return BROKEN_CODE[name]
         return ResultCode.DEADLOCK
+
+
+def phases_done(code) -> bool:
+    """Tell whether a result code says the phases ran out (SUCCESS, or a broken guarantee's code).
+
+    A client that reads a node's result (the demo, the robustness matrix) judges the goal again
+    from its own truth; the phases are the one guarantee it takes from the code.
+    """
+    return int(code) == ResultCode.SUCCESS or int(code) in {int(c) for c in BROKEN_CODE.values()}
+
+
+#: The keys of a run's figures (a benchmark trial, a demo summary, a robustness row) that
+#: :func:`evidence_from_figures` reads, per :class:`GoalEvidence` field.
+FIGURE_KEYS = {
+    'final_joint_error_rad': 'final_joint_err_max_rad',
+    'head_position_error_max_m': 'head_pos_err_max_m',
+    'head_yaw_error_max_rad': 'head_yaw_err_max_rad',
+    'joint_limit_margin_min_rad': 'joint_limit_margin_min_rad',
+    'd_min_m': 'd_min_m',
+}
+
+
+def evidence_from_figures(figures) -> GoalEvidence:
+    """Return the evidence in a run's figures (a mapping with :data:`FIGURE_KEYS` and ``phases_done``).
+
+    A missing figure is NaN, so its guarantee counts as broken; a missing ``phases_done`` is
+    False.
+    """
+    values = {field: float(figures.get(key, math.nan)) for field, key in FIGURE_KEYS.items()}
+    return GoalEvidence(phases_done=bool(figures.get('phases_done', False)), **values)
 
 
 def _bad(value: float) -> bool:

@@ -4,16 +4,24 @@ The controller computes ``u`` once per sampling period and it is held; between s
 integrates the wheel constraints with RK4 (:meth:`SnakeModel.integrate`), so the log shows what a
 sampled controller really does to the head.  The plant uses the controller's own
 :class:`SnakeModel`: one implementation of the kinematics.
+
+A run is judged from the plant's state, not from the controller's view
+(:func:`~snake_shape_ros.core.acceptance.judge`): the controller says only whether its phases
+ran out; the head's largest errors, the smallest joint-limit margin and self-distance over every
+sample and the final joint error are the plant's.  ``result`` is the accepted code
+(:meth:`~snake_shape_ros.core.acceptance.Verdict.code`), ``success`` the verdict.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from snake_shape_ros.core import geometry
+from snake_shape_ros.core.acceptance import AcceptanceLimits, GoalEvidence, Verdict, judge
 from snake_shape_ros.core.runlog import RunLog
 from snake_shape_ros.core.status import ResultCode
 
@@ -25,9 +33,11 @@ class SimulationResult:
     Attributes
     ----------
     result : ResultCode
-        SUCCESS, DEADLOCK or TIMEOUT.
+        The goal's code from the plant's truth: SUCCESS only when accepted, the code of the
+        first broken guarantee when the phases ran out but a guarantee broke, otherwise the
+        controller's (DEADLOCK, TIMEOUT).
     message : str
-        The controller's word on it.
+        The controller's word on it, and the verdict's when not accepted.
     elapsed_s : float
         Simulated time to the end [s].
     head_pos_err_max_m, head_yaw_err_max_rad : float
@@ -46,6 +56,9 @@ class SimulationResult:
         The same, only at mode switches and phase shifts.
     max_lateral_slip_m_s : float
         Largest lateral velocity of a grounded wheel over the hold intervals (every RK4 stage).
+    joint_limit_margin_min_rad : float
+        Smallest ``phi_limit - |phi_i|`` over the joints and the samples [rad] (negative once
+        a joint passed its limit).
     infeasible_selections : int
         Mode selections in which no candidate met (22)-(23).
     relief_phases : int
@@ -60,6 +73,10 @@ class SimulationResult:
         :attr:`Selection.work`).
     log : RunLog or None
         The samples.
+    controller_result : ResultCode or None
+        The controller's own code (SUCCESS once its phases ran out); default ``result``.
+    verdict : Verdict or None
+        The acceptance check of the run.
     """
 
     result: ResultCode
@@ -74,17 +91,31 @@ class SimulationResult:
     max_input_step_rad_s: float
     max_switch_step_rad_s: float
     max_lateral_slip_m_s: float
+    joint_limit_margin_min_rad: float = math.nan
     infeasible_selections: int = 0
     relief_phases: int = 0
     phase_elapsed_s: list = field(default_factory=list)
     control_step_s: list = field(default_factory=list)
     selection_s: list = field(default_factory=list)
     log: RunLog | None = None
+    controller_result: ResultCode | None = None
+    verdict: Verdict | None = None
+
+    def __post_init__(self):
+        if self.controller_result is None:
+            self.controller_result = self.result
 
     @property
     def success(self) -> bool:
-        """True when the target shape was reached."""
+        """True when the run was accepted: every guarantee held on the plant."""
+        if self.verdict is not None:
+            return self.verdict.accepted
         return self.result == ResultCode.SUCCESS
+
+    @property
+    def broken(self) -> tuple[str, ...]:
+        """The broken guarantees (:data:`~snake_shape_ros.core.acceptance.GUARANTEES` names)."""
+        return self.verdict.broken if self.verdict is not None else ()
 
 
 def simulate(
@@ -139,7 +170,10 @@ def simulate(
     log = RunLog(target=target.copy(), w_d=w_d.copy()) if record else None
     phi_limit = controller.robot.phi_limit_rad
 
-    pos_err = yaw_err = slip = step_max = switch_max = 0.0
+    slip = step_max = switch_max = 0.0
+    error = w - w_d
+    pos_err = float(np.hypot(error[0], error[1]))
+    yaw_err = float(abs(geometry.wrap_angle(error[2])))
     phi_max = float(np.abs(phi).max())
     violations = 0
     d_min = float(geometry.min_self_distance(model.link_centres(w, phi)))
@@ -182,15 +216,27 @@ def simulate(
         violations += int(np.abs(phi).max() > phi_limit)
         u_prev, lifted_prev, phase_prev = out.u, out.lifted, out.phase
         k += 1
+    final_error = float(np.abs(phi - target).max())
+    evidence = GoalEvidence(
+        phases_done=out.result == ResultCode.SUCCESS,
+        final_joint_error_rad=final_error,
+        head_position_error_max_m=pos_err,
+        head_yaw_error_max_rad=yaw_err,
+        joint_limit_margin_min_rad=phi_limit - phi_max,
+        d_min_m=d_min,
+    )
+    verdict = judge(evidence, AcceptanceLimits.from_params(controller.robot, gains))
+    message = out.message if verdict.accepted else f'{out.message}; {verdict.message}'
     return SimulationResult(
-        result=out.result,
-        message=out.message,
+        result=verdict.code(out.result),
+        message=message,
         elapsed_s=out.elapsed_s,
         head_pos_err_max_m=pos_err,
         head_yaw_err_max_rad=yaw_err,
-        final_joint_err_max_rad=float(np.abs(phi - target).max()),
+        final_joint_err_max_rad=final_error,
         phi_max_rad=phi_max,
         joint_limit_violations=violations,
+        joint_limit_margin_min_rad=phi_limit - phi_max,
         d_min_m=d_min,
         max_input_step_rad_s=step_max,
         max_switch_step_rad_s=switch_max,
@@ -201,4 +247,6 @@ def simulate(
         control_step_s=step_times,
         selection_s=selection_times,
         log=log,
+        controller_result=ResultCode(out.result),
+        verdict=verdict,
     )
