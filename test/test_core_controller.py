@@ -226,7 +226,8 @@ def test_target_attraction_is_per_goal_and_defaults_to_the_profile():
 
 
 def test_success_names_the_joints_the_last_sweep_left_beyond_the_tolerance():
-    """SUCCESS means every phase converged (18); the message tells what the sweeps left off."""
+    """The controller's SUCCESS means every phase converged (18); the message tells what the sweeps
+    left off, and the acceptance check makes the goal FINAL_SHAPE_MISSED."""
     from snake_shape_ros.core.simulator import simulate
 
     robot = params.load_robot()
@@ -236,11 +237,12 @@ def test_success_names_the_joints_the_last_sweep_left_beyond_the_tolerance():
     # eps_p (0.005 rad) ends each phase, so a tolerance below it leaves joints off, with no sweep.
     strict = dataclasses.replace(gains, final_tolerance_rad=1e-4, max_sweeps=1)
     result = simulate(ShapeController(robot, strict), start, target, record=False)
-    assert result.result == ResultCode.SUCCESS
+    assert result.controller_result == ResultCode.SUCCESS
+    assert result.result == ResultCode.FINAL_SHAPE_MISSED and result.broken == ('final_shape',)
     assert result.final_joint_err_max_rad > 1e-4
-    match = re.fullmatch(
+    match = re.match(
         r'every phase converged, but joints ([\d, ]+) are ([\d.]+) rad off at most '
-        r'\(final_tolerance_rad 0\.0001\) after 1 sweep\(s\)',
+        r'\(final_tolerance_rad 0\.0001\) after 1 sweep\(s\); not accepted: final joint error ',
         result.message,
     )
     assert match, result.message

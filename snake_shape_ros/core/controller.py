@@ -42,8 +42,11 @@ Here, in the step:
 - **Infeasible selections are never silent.**  When no candidate meets (22)-(23) the step says
   so (``mode_feasible`` False, ``infeasible_selections`` counted per goal) and
   ``gains.infeasible_policy`` decides: ``least_violating`` applies the candidate with the
-  smallest violation (as the paper's selection would), ``hold`` applies zero input with every
-  wheel down until the selection of a later switching time finds a feasible candidate.
+  smallest violation (as the paper's selection would), ``hold`` brings the input to rest and
+  holds it there with every wheel down until the selection of a later switching time finds a
+  feasible candidate.  The paper's input never jumps, so neither does a hold: while
+  ``max |u| > a dt`` (``input_step_limit_rad_s2``) the mode in force stays and the step bound
+  ramps u down, by at most ``a dt`` per sample; then every wheel comes down with u = 0.
 - **The step bound at phase shifts**: a new SCP's cam starts from rest, so a phase shift, the
   goal's end and a relief phase wait while ``max |u| > a dt`` (the rear joints may still follow
   the old SCP's feedback several times faster than the SCP): a shift or the end waits for the
@@ -159,7 +162,8 @@ class ControlOutput:
     mode_feasible : bool
         The last mode selection found a candidate that meets (22)-(23).
     holding : bool
-        No feasible candidate and ``infeasible_policy`` is ``hold``: zero input, wheels down.
+        No feasible candidate and ``infeasible_policy`` is ``hold``: u ramps to zero within the
+        step bound with the mode in force, then zero input with every wheel down.
     relief : bool
         The running phase is a relief phase (deadlock recovery), not a main phase.
     infeasible_selections, relief_phases : int
@@ -429,7 +433,13 @@ class ShapeController:
         timeout = self._time_limit_output(t_s, w, phi, elapsed)
         if timeout is not None:
             return timeout
-        if goal.holding or goal.waiting_down:  # the cam waits (for a feasible or a pending selection)
+        # Holding ramps u to rest within the step bound, with the mode in force, before every wheel
+        # comes down; waiting_down follows a phase shift or a relief phase, which wait until
+        # max |u| <= a dt (phases.input_too_fast_to_drop), so its drop to zero is within the bound.
+        ramping = goal.holding and phases.input_too_fast_to_drop(goal, g)
+        if (goal.holding or goal.waiting_down) and not ramping:  # the cam waits (for a selection)
+            if goal.holding:
+                goal.lifted = np.zeros(self.n, dtype=bool)
             goal.last_u, goal.last_head_rate = np.zeros(self.n), np.zeros(3)
             out = self._output(w, phi, np.zeros(self.n), elapsed)
             out.selection = selection
@@ -454,7 +464,7 @@ class ShapeController:
             last = goal.last_u if goal.last_u is not None else np.zeros(self.n)
             max_step = g.input_step_limit_rad_s2 * g.sampling_time_s
             cap = 0.0
-            if not goal.braking:
+            if not (goal.braking or ramping):
                 law = self._law(self.scp)
                 cap = speed_cap(law, g, goal, w_eval, phi_eval, terms, speed, t_s - t_k, max_step)
             scale = input_step_scale(u, last, max_step, cap)
@@ -531,10 +541,12 @@ class ShapeController:
         """Take the selected mode, or hold when none is feasible and the policy says so."""
         goal = self._goal
         goal.waiting_down = False
-        goal.mode_index = selection.index
         goal.mode_feasible = selection.any_feasible
         goal.infeasible_selections += int(not goal.mode_feasible)
         goal.holding = not goal.mode_feasible and self.gains.infeasible_policy == 'hold'
+        if goal.holding and goal.lifted is not None and phases.input_too_fast_to_drop(goal, self.gains):
+            return  # the mode in force stays while the step ramps u to rest (step)
+        goal.mode_index = selection.index
         goal.lifted = np.zeros(self.n, dtype=bool) if goal.holding else selection.lifted
 
     def _select_ahead(self, elapsed: float, w, phi, u, head_rate) -> None:
