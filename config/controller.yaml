@@ -34,6 +34,9 @@ controller:
       cam_peak_rate_rad_s: 0.6     # 0.75 made 5 samples pass a joint limit and 2 switch steps > 0.05 rad/s
       cam_waits_for_input_limit: true   # the cam slows while (30) scales u down (not in the paper)
       shift_on_cam_tail: true      # shift once (18) holds and the cam tail is slow (not in the paper)
+      scp_feedforward: true        # the cam's rate in (10), scaled by k_t (not in the paper: (17) has none)
+      cam_waits_for_k_t: true      # the cam advances at k_t / T (not in the paper)
+      collision_cost_head: true    # V_c also sums the head centre, j = 0 (not in the paper: j >= 1)
       prediction_step_s: 0.3       # Euler step of the mode-selection prediction (21)-(25)
       stability_margin_m: 0.005    # COG must be this far inside the support polygon (22)
       min_grounded_wheels: 3
@@ -42,7 +45,7 @@ controller:
       mode_table: all              # all | paper_table_ii
       selection: fast              # fast | exhaustive (the reference): see core/selection.py
       selection_keep: 16           # fast: candidates predicted over the full horizon per round
-      selection_budget: 6000       # fast: coarse prediction budget, candidates x Euler steps
+      selection_budget: 6000       # fast: ranking budget, candidates x Euler steps; exhaustive while candidates x 5 fit (phase 1: n <= 11)
       # No candidate meets (22)-(23): the kinematic benchmark takes the least-violating mode,
       # as the paper does (README "Infeasible selections").
       infeasible_policy: least_violating
@@ -94,10 +97,13 @@ controller:
       cam_peak_rate_rad_s: 0.4
       cam_waits_for_input_limit: true
       shift_on_cam_tail: true
+      scp_feedforward: true
+      cam_waits_for_k_t: true
+      collision_cost_head: true
       prediction_step_s: 0.3
       stability_margin_m: 0.005
       min_grounded_wheels: 3
-      max_lifted_run: 3   # no four adjacent pairs lifted: the hardware realism slipped the head there (README)
+      max_lifted_run: 3   # no four adjacent pairs lifted: the hardware realism slipped the head there (README); restricts every table, "exhaustive" included (phase 1: 91 of 99 candidates at n = 8)
       transition_support: true    # a lift takes 0.3 s: the wheels grounded in both modes carry the body meanwhile (not in the paper)
       mode_table: all
       selection: fast
@@ -139,8 +145,11 @@ controller:
       head_pose: [0.0, 0.0, 3.141592653589793]
     # Paper Table I exactly, none of the project's additions: no hold compensation, no head dead
     # zone, no bound on the null-space rate, no relief phases, no refinement sweep, no cam waiting
-    # for the input limit, no phase shift on a cam tail.  The paper gives no cam length and no
-    # epsilon_p; these are the simulation profile's.  For the reproduction-vs-improvement table.
+    # for k_t or the input limit, no SCP feedforward ((17)), V_c over j >= 1 ((19)), the COG
+    # merely inside the support polygon ((22)), no phase shift on a cam tail.  The paper gives no
+    # cam curve and no epsilon_p: the cam is ours (1.5 s at least, 0.4 rad/s peak; the simulation
+    # profile's is 1.0 s / 0.6 rad/s), epsilon_p the other profiles' 0.005 rad.  For the
+    # reproduction-vs-improvement table.
     paper:
       sampling_time_s: 0.02
       switching_period_s: 3.0
@@ -164,8 +173,11 @@ controller:
       cam_peak_rate_rad_s: 0.4
       cam_waits_for_input_limit: false
       shift_on_cam_tail: false
+      scp_feedforward: false       # (17): the desired velocity is zero, the SCP follows the cam by feedback
+      cam_waits_for_k_t: false     # the cam runs on time
+      collision_cost_head: false   # V_c of (19): j = 1 .. i - 3
       prediction_step_s: 0.3
-      stability_margin_m: 0.005
+      stability_margin_m: 0.0      # (22): the COG inside the support polygon
       min_grounded_wheels: 3
       max_lifted_run: 0   # 0: no limit (not in the paper)
       transition_support: false   # not in the paper

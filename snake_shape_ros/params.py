@@ -270,6 +270,21 @@ class ShapeControlParams:
     cam_waits_for_input_limit: bool = _field(
         False, 'the cam advances at k_t k_u: it slows while (30) scales the input down (not in the paper)'
     )
+    scp_feedforward: bool = _field(
+        False,
+        "the cam's rate enters (10) as the SCP's desired velocity, scaled by k_t (28) with the "
+        'feedback (not in the paper: (17) sets the desired velocity to zero, k_t scales the gain only)',
+    )
+    cam_waits_for_k_t: bool = _field(
+        False,
+        'the cam advances at k_t / T: the reference waits while (28) weakens tracking near a joint '
+        'limit (not in the paper, whose cam runs on time)',
+    )
+    collision_cost_head: bool = _field(
+        False,
+        'V_c (19) also sums the pairs of the head centre p_0 (j = 0), which can touch the tail too '
+        '(not in the paper: j = 1 .. i - 3)',
+    )
     shift_on_cam_tail: bool = _field(
         False, "phase shift once (18) holds and the cam's rate is below K'_scp epsilon_p (not in the paper)"
     )
@@ -294,7 +309,7 @@ class ShapeControlParams:
     selection: str = _field(
         'fast',
         'mode selection: exhaustive (every candidate over the horizon, the reference) or fast '
-        '(screening, coarse prediction, full prediction of the best)',
+        '(screening, ranking prediction, full prediction of the best)',
         choices=('exhaustive', 'fast'),
     )
     selection_keep: int = _field(
@@ -302,14 +317,15 @@ class ShapeControlParams:
     )
     selection_budget: int = _field(
         6000,
-        'fast selection: coarse prediction budget, candidates x Euler steps; a table that fits it '
-        'over the full horizon is selected exhaustively',
+        'fast selection: ranking prediction budget, candidates x Euler steps; a table with '
+        'candidates x max(horizon steps, 5) within it is selected exhaustively',
         100,
         10**7,
     )
     infeasible_policy: str = _field(
         'least_violating',
-        'no candidate meets (22)-(23): apply the least-violating mode, or hold (u = 0, wheels down)',
+        'no candidate meets (22)-(23): apply the least-violating mode, or hold (u ramped to 0 '
+        'within the input step bound, then every wheel down)',
         choices=INFEASIBLE_POLICIES,
     )
     head_deadband_m: float = _field(
@@ -469,6 +485,35 @@ def load_profile(name: str = 'simulation', path: str | Path | None = None) -> Sh
     if name not in section:
         raise ParameterError(f'controller.yaml has no profile {name!r}')
     return from_mapping(ShapeControlParams, section[name], f'profile {name}')
+
+
+def with_overrides(params, assignments, where: str = '--set'):
+    """Return a copy of a parameter dataclass with ``NAME=VALUE`` assignments (YAML values), validated.
+
+    Parameters
+    ----------
+    params : dataclass
+        For example a :class:`ShapeControlParams` from :func:`load_profile`.
+    assignments : iterable of str
+        ``NAME=VALUE``, the value read as YAML (``true``, ``0.0``, ``[1, 2]``).
+    where : str
+        Names the source in error messages.
+
+    Raises
+    ------
+    ParameterError
+        For a malformed assignment, an unknown name, a wrong type or a value out of range.
+    """
+    values = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
+    for text in assignments:
+        name, sep, raw = str(text).partition('=')
+        if not sep or not name.strip():
+            raise ParameterError(f'{where}: {text!r} is not NAME=VALUE')
+        try:
+            values[name.strip()] = yaml.safe_load(raw)
+        except yaml.YAMLError as exc:
+            raise ParameterError(f'{where}: {text!r}: {exc}') from exc
+    return from_mapping(type(params), values, where)
 
 
 def load_mode_table(n_joints: int, path: str | Path | None = None) -> dict[int, list[tuple[bool, ...]]]:

@@ -25,12 +25,12 @@ ONLY = {
 }
 
 
-def evaluate(weights, phase, phi, grounded, target=None):
+def evaluate(weights, phase, phi, grounded, target=None, head_pairs=False):
     """V and eta of one state through the batched API."""
     phi = np.asarray(phi, dtype=float)
     theta = MODEL.link_yaws(W, phi)
     a, _ = MODEL.constraint_matrices(W, phi)
-    cost = CostFunction(MODEL, weights, phase)
+    cost = CostFunction(MODEL, weights, phase, head_pairs)
     value, eta = cost.evaluate(
         phi[None],
         theta[None],
@@ -42,13 +42,14 @@ def evaluate(weights, phase, phi, grounded, target=None):
     return float(value[0]), eta[0]
 
 
-def reference_value(phase, phi, grounded, weights=TABLE_I):
-    """V of (19) with loops, from the reference recursion (pairs j <= i - 3 from the head centre)."""
+def reference_value(phase, phi, grounded, weights=TABLE_I, head_pairs=False):
+    """V of (19) with loops, from the reference recursion (pairs 1 <= j <= i - 3; from the head
+    centre j = 0 with ``head_pairs``)."""
     p = centres(W, phi, L)
     v_l = sum(max(abs(phi[i - 1]) - weights.c_phi, 0.0) ** 3 for i in range(phase + 1, N + 1))
     v_c = 0.0
     for i in range(phase + 1, N + 1):
-        for j in range(0, i - 2):
+        for j in range(0 if head_pairs else 1, i - 2):
             v_c += max(weights.d0 - float(np.linalg.norm(p[i] - p[j])), 0.0) ** 3
     a, _ = MODEL.constraint_matrices(W, phi)
     rows = a[np.asarray(grounded, dtype=bool)]
@@ -72,35 +73,55 @@ for shape_index, shape in enumerate([FIG5_PHI0, *CLOSE_SHAPES]):
 IDS = [f'shape{s}-phase{p}-{modes.describe(m)}' for s, _, p, m in CASES]
 
 
+@pytest.mark.parametrize('head_pairs', [False, True])
 @pytest.mark.parametrize(('shape_index', 'phi', 'phase', 'lifted'), CASES, ids=IDS)
-def test_value_matches_reference(shape_index, phi, phase, lifted):
+def test_value_matches_reference(shape_index, phi, phase, lifted, head_pairs):
     grounded = ~lifted
     assert grounded.sum() >= 3
-    value, _ = evaluate(TABLE_I, phase, phi, grounded)
-    expected, _ = reference_value(phase, phi, grounded)
+    value, _ = evaluate(TABLE_I, phase, phi, grounded, head_pairs=head_pairs)
+    expected, _ = reference_value(phase, phi, grounded, head_pairs=head_pairs)
     assert value == pytest.approx(expected, rel=1e-9)
 
 
+def test_head_pairs_add_the_head_centre_terms_alone():
+    # CLOSE_SHAPES[0] brings centres 5 and 6 near the head centre p_0: V_c with j = 0 exceeds the
+    # paper's (19) by exactly a_c sum_i f(d_{i,0}, d_0), and the gradient differs.
+    phi = np.asarray(CLOSE_SHAPES[0], dtype=float)
+    grounded = np.ones(N, dtype=bool)
+    paper, eta_paper = evaluate(ONLY['V_c'], 1, phi, grounded)
+    head, eta_head = evaluate(ONLY['V_c'], 1, phi, grounded, head_pairs=True)
+    p = centres(W, phi, L)
+    extra = sum(max(TABLE_I.d0 - float(np.linalg.norm(p[i] - p[0])), 0.0) ** 3 for i in range(3, N + 1))
+    assert extra > 1e-6
+    assert head - paper == pytest.approx(TABLE_I.a_c * extra, rel=1e-9)
+    assert np.abs(eta_head - eta_paper).max() > 1e-6
+
+
+@pytest.mark.parametrize('head_pairs', [False, True])
 @pytest.mark.parametrize(('shape_index', 'phi', 'phase', 'lifted'), CASES, ids=IDS)
 @pytest.mark.parametrize('term', list(ONLY))
-def test_gradient_fd(shape_index, phi, phase, lifted, term):
+def test_gradient_fd(shape_index, phi, phase, lifted, term, head_pairs):
     grounded = ~lifted
     weights = ONLY[term]
-    _, eta = evaluate(weights, phase, phi, grounded)
-    fd = central_difference(lambda p: evaluate(weights, phase, p, grounded)[0], phi, h=1e-6)
+    _, eta = evaluate(weights, phase, phi, grounded, head_pairs=head_pairs)
+    fd = central_difference(
+        lambda p: evaluate(weights, phase, p, grounded, head_pairs=head_pairs)[0], phi, h=1e-6
+    )
     scale = max(1.0, np.abs(fd).max())
     np.testing.assert_allclose(eta, fd, atol=2e-6 * scale)
 
 
 def test_cubic_terms_are_active_on_the_test_shapes():
     # The FD checks above must exercise V_L and V_c, not only zeros.
-    for phi in [FIG5_PHI0, *CLOSE_SHAPES]:
-        _, (v_l, v_c, v_s) = reference_value(1, phi, ~modes.candidate_modes(N, 1)[0])
+    # The Fig. 5 start shape's only close pair is (8, 0): its V_c is active with the head pairs.
+    for phi, head_pairs in [(FIG5_PHI0, True), *((shape, False) for shape in CLOSE_SHAPES)]:
+        grounded = ~modes.candidate_modes(N, 1)[0]
+        _, (v_l, v_c, v_s) = reference_value(1, phi, grounded, head_pairs=head_pairs)
         assert v_l > 1e-4
         assert v_c > 1e-7
         assert v_s > 0.0
         for term in ('V_L', 'V_c'):
-            value, eta = evaluate(ONLY[term], 1, phi, ~modes.candidate_modes(N, 1)[0])
+            value, eta = evaluate(ONLY[term], 1, phi, grounded, head_pairs=head_pairs)
             assert value > 0.0
             assert np.abs(eta).max() > 1e-4
 
@@ -120,14 +141,18 @@ def test_front_joints_do_not_count():
 
 def test_self_collision_counts_rear_links_and_head_centre():
     # Pair (8, 0) (tail centre near the head centre) is the only close pair of the Fig. 5 start
-    # shape: it counts in phases 1..7 and not in phase 8.
+    # shape: with the head pairs it counts in phases 1..7 and not in phase 8; the paper's (19)
+    # (j >= 1) does not count it.
     p = centres(W, FIG5_PHI0, L)
     d80 = float(np.linalg.norm(p[8] - p[0]))
     assert d80 < TABLE_I.d0
     grounded = np.ones(N, bool)
-    value, _ = evaluate(ONLY['V_c'], 7, FIG5_PHI0, grounded)
+    value, _ = evaluate(ONLY['V_c'], 7, FIG5_PHI0, grounded, head_pairs=True)
     assert value == pytest.approx(TABLE_I.a_c * (TABLE_I.d0 - d80) ** 3, rel=1e-9)
-    value, eta = evaluate(ONLY['V_c'], 8, FIG5_PHI0, grounded)
+    value, eta = evaluate(ONLY['V_c'], 8, FIG5_PHI0, grounded, head_pairs=True)
+    assert value == 0.0
+    np.testing.assert_allclose(eta, 0.0)
+    value, eta = evaluate(ONLY['V_c'], 7, FIG5_PHI0, grounded)
     assert value == 0.0
     np.testing.assert_allclose(eta, 0.0)
 

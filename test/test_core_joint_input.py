@@ -55,7 +55,7 @@ def call(phase, phi, lifted, k_eta, w=W, scp_offset=0.05, gains=GAINS):
 
 
 def eta_of(phase, phi, grounded):
-    cost = CostFunction(MODEL, CostWeights.from_params(GAINS), phase)
+    cost = CostFunction(MODEL, CostWeights.from_params(GAINS), phase, GAINS.collision_cost_head)
     theta = MODEL.link_yaws(W, phi)
     a, _ = MODEL.constraint_matrices(W, phi)
     _, eta = cost.evaluate(phi[None], theta[None], MODEL.link_centres(W, phi)[None], a[None], grounded[None])

@@ -129,6 +129,9 @@ def test_collision_pairs():
     i, j = geometry.collision_pairs(5, first_rear=5)
     assert set(zip(i.tolist(), j.tolist(), strict=True)) == {(5, 0), (5, 1), (5, 2)}
     assert geometry.collision_pairs(2)[0].size == 0
+    # The paper's V_c (19): j = 1 .. i - 3, without the head centre.
+    i, j = geometry.collision_pairs(5, first_rear=1, first_partner=1)
+    assert set(zip(i.tolist(), j.tolist(), strict=True)) == {(4, 1), (5, 1), (5, 2)}
 
 
 def test_wrap_angle():

@@ -47,6 +47,11 @@ def test_paper_profile_has_none_of_the_additions():
     assert g.max_sweeps == 1
     assert not g.cam_waits_for_input_limit
     assert not g.shift_on_cam_tail
+    # (17): no desired velocity of the SCP; (27): k_t scales the feedback gain only (the cam runs
+    # on time); (19): V_c over j >= 1; (22): the COG merely inside the support polygon.
+    assert not g.scp_feedforward and not g.cam_waits_for_k_t
+    assert not g.collision_cost_head
+    assert g.stability_margin_m == 0.0
     assert g.collision_brake_m == 0.0
     assert not g.transition_support
     assert not g.goal_preview and g.a_g == 0.0
@@ -68,6 +73,10 @@ SIMULATION_CHANGES = {
     'selection',  # fast (issue 12); the paper compares every candidate
     'collision_brake_m',  # the self-collision brake (issue 12), off in the paper profile
     'goal_preview',  # the goal preview with its a_g fallback (issue 12), off in the paper profile
+    'scp_feedforward',  # the cam's rate in (10); the paper's (17) has none
+    'cam_waits_for_k_t',  # the cam advances at k_t / T; the paper's runs on time
+    'collision_cost_head',  # V_c also over the head centre, j = 0; the paper's (19) from j = 1
+    'stability_margin_m',  # 5 mm inside the support polygon; the paper's (22) asks inside
 }
 
 
@@ -166,3 +175,21 @@ def test_spec_metadata_for_ros_parameters():
 def test_boolean_for_a_number_is_refused(data):
     with pytest.raises(ParameterError):
         from_mapping(ShapeControlParams, data, 'test')
+
+
+def test_overrides_are_typed_and_validated():
+    g = params.load_profile('paper')
+    changed = params.with_overrides(
+        g, ['scp_feedforward=true', 'stability_margin_m=0.005', 'k_gains=[1, 1, 1, 1]']
+    )
+    assert changed.scp_feedforward is True and changed.stability_margin_m == 0.005
+    assert changed.k_gains == [1.0, 1.0, 1.0, 1.0] and g.k_gains == [1.0, 1.0, 0.5, 2.0]
+    assert params.with_overrides(g, []) == g
+    for bad, words in [
+        ('scp_feedforward=1', 'wrong type'),
+        ('stability_margin_m=-1', 'below'),
+        ('no_such=1', 'unknown'),
+        ('scp_feedforward', 'NAME=VALUE'),
+    ]:
+        with pytest.raises(ParameterError, match=words):
+            params.with_overrides(g, [bad])

@@ -1,5 +1,6 @@
 """Mode selection (21)-(25): the chosen mode is the cheapest feasible one, and it is stable."""
 
+import dataclasses
 import functools
 import math
 
@@ -70,8 +71,8 @@ def test_unstable_modes_are_refused():
     assert sel.index != index
 
 
-# Below 99 candidates x 5 coarse steps: n = 8 then takes the screening, coarse-to-fine path
-# instead of the exhaustive selection of a small table.
+# Below 99 candidates x 5 ranking steps: n = 8 then takes the screening path instead of the
+# exhaustive selection of a small table (the survivors then fit the budget at the full 3 steps).
 SMALL_BUDGET = 400
 
 
@@ -297,3 +298,43 @@ def test_make_selector_follows_the_parameter():
     )
     fast = make_selector(MODEL, dataclasses.replace(GAINS, selection='fast', selection_keep=7), ROBOT)
     assert isinstance(fast, FastModeSelector) and fast.keep == 7
+
+
+def test_the_exhaustive_threshold_is_candidates_times_five_steps_within_the_budget():
+    # candidates x max(S, 5) <= budget: 99 x 5 = 495 at n = 8 (S = 3 in the simulation profile).
+    candidates, law, cam = _phase1(FIG5_PHI0)
+    assert len(candidates) * 5 == 495
+    for budget, exhaustive in ((495, True), (494, False)):
+        selector = _Counting(MODEL, GAINS, ROBOT, coarse_budget=budget)
+        fast = selector.select(law, candidates, W, FIG5_PHI0, W, cam)
+        assert bool(fast.predicted.all()) is exhaustive
+        assert (selector.calls == [(len(candidates), selector.steps)]) is exhaustive
+
+
+def test_a_ranking_as_fine_as_the_full_prediction_is_the_full_prediction():
+    # 400 // survivors >= 3 = S steps: no ranking, every survivor predicted fully, so the choice
+    # is the exhaustive one's with its cost.
+    candidates, law, cam = _phase1(FIG5_PHI0)
+    selector = _Counting(MODEL, GAINS, ROBOT, coarse_budget=SMALL_BUDGET)
+    fast = selector.select(law, candidates, W, FIG5_PHI0, W, cam)
+    survivors = selector.screen(candidates, W, FIG5_PHI0) >= GAINS.stability_margin_m
+    assert SMALL_BUDGET // survivors.sum() >= selector.steps and survivors.sum() < len(candidates)
+    assert selector.coarse == [] and selector.calls == [(int(survivors.sum()), selector.steps)]
+    np.testing.assert_array_equal(fast.predicted, survivors)
+    exhaustive = ModeSelector(MODEL, GAINS, ROBOT).select(law, candidates, W, FIG5_PHI0, W, cam)
+    assert fast.index == exhaustive.index
+    assert fast.cost[fast.index] == pytest.approx(exhaustive.cost[exhaustive.index], rel=1e-12)
+
+
+def test_the_ranking_is_coarser_than_the_full_prediction():
+    # Delta T = 2.1 s: S = 7 full steps; the budget affords 3-5 per survivor, fewer than S.
+    gains = dataclasses.replace(GAINS, switching_period_s=2.1)
+    candidates = modes.candidate_modes(ROBOT.n_joints, 1)
+    law = JointInput(MODEL, gains, ROBOT.phi_limit_rad, 1)
+    cam = CamCurve.plan(FIG5_PHI0[0], FIG5_PHI0[0] + 0.5, gains.cam_min_duration_s, gains.cam_peak_rate_rad_s)
+    selector = _Counting(MODEL, gains, ROBOT, coarse_budget=SMALL_BUDGET)
+    fast = selector.select(law, candidates, W, FIG5_PHI0, W, cam)
+    assert selector.steps == 7
+    ranking = [steps for count, steps in selector.calls if count > selector.keep]
+    assert ranking and all(steps < selector.steps for steps in ranking)
+    assert fast.feasible[fast.index]

@@ -30,6 +30,10 @@ p99, p99.9, max and ``over_2x_median``, the selections over twice the median.
 of u without a selection.  Each worker runs one untimed short shape change before its first trial,
 so that trial 0 is timed like the others.
 
+``--set NAME=VALUE`` overrides one parameter of the profile (repeatable; the summary lists them in
+``overrides``).  The summary also records the ``command`` and the load average at the start and
+the end.
+
 ``--robot FILE`` takes a robot file for another n, ``--joints N`` derives one from it (or from
 ``config/robot.yaml``) as ``snake_shape_ros.tools.robot_variant`` does.  ``--compare`` also
 runs the exhaustive selector at every selection of the fast one and counts how often the fast
@@ -51,6 +55,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import multiprocessing
+import os
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -355,6 +361,13 @@ def build_parser() -> cli.ArgumentParser:
     parser.add_argument('--plot', default=None, help='Fig. 4-style summary (default: beside --out)')
     parser.add_argument('--profile', default='simulation', choices=params.PROFILES)
     parser.add_argument('--params', default=None, help='controller.yaml with the profiles')
+    parser.add_argument(
+        '--set',
+        action='append',
+        default=[],
+        metavar='NAME=VALUE',
+        help='override a profile parameter (YAML value), e.g. --set scp_feedforward=false; repeatable',
+    )
     parser.add_argument('--only', type=int, default=None, help='run trial K alone')
     parser.add_argument(
         '--summarise',
@@ -381,7 +394,8 @@ def build_parser() -> cli.ArgumentParser:
 
 def main(args=None) -> int:
     """Run the benchmark; exit 0 when every trial was accepted, 1 otherwise."""
-    options = build_parser().parse_args(args)
+    argv = list(sys.argv[1:] if args is None else args)
+    options = build_parser().parse_args(argv)
     jobs = (
         [(options.seed, options.only)]
         if options.only is not None
@@ -391,7 +405,11 @@ def main(args=None) -> int:
     robot = params.load_robot(options.robot)
     if options.joints is not None:
         robot = params.robot_with_joints(robot, options.joints)
-    gains = params.load_profile(options.profile, options.params)
+    try:
+        gains = params.with_overrides(params.load_profile(options.profile, options.params), options.set)
+    except params.ParameterError as exc:
+        print(f'benchmark: {exc}', file=sys.stderr)
+        return 2
     if options.selection is not None:
         gains = dataclasses.replace(gains, selection=options.selection)
     if options.preview is not None:
@@ -402,8 +420,12 @@ def main(args=None) -> int:
         controller.selector = ComparedSelector(controller.selector, reference)
     n_modes = len(controller.candidates[1])
     setup = {
+        'command': shlex.join(['python', '-m', 'snake_shape_ros.apps.benchmark', *map(str, argv)]),
+        **provenance_block(),
+        'load_average_start': list(os.getloadavg()),
         'n_joints': robot.n_joints,
         'profile': options.profile,
+        'overrides': list(options.set),
         'selection': gains.selection,
         'goal_preview': gains.goal_preview,
     }
@@ -446,7 +468,7 @@ def _report(
 ) -> int:
     """Write the JSON and the plot of ``trials``, print the summary; the exit status of main."""
     trials.sort(key=lambda t: t['trial'])
-    summary = summarise(trials, wall_s, n_modes, setup)
+    summary = summarise(trials, wall_s, n_modes, {**setup, 'load_average_end': list(os.getloadavg())})
     out.write_text(json.dumps({**summary, 'per_trial': trials}, indent=1), encoding='utf-8')
     print(json.dumps(summary, indent=1))
     for t in trials:

@@ -9,9 +9,10 @@ choose the cycloid for its smooth start and end, and the duration
 moves faster than ``cam_peak_rate_rad_s`` (the cycloid peaks at ``2 Delta / T``), which keeps
 room under ``u_limit`` for the null-space input.
 
-The cam's progress ``tau`` advances at ``k_t(Phi) / T``: when (28) weakens tracking near a
-joint limit, the reference waits instead of running away from the SCP.  With
-``cam_waits_for_input_limit`` it advances at ``k_t k_u / T``, ``k_u`` the scaling of (30): when the
+The paper's cam runs on time, ``tau = t / T``.  With ``cam_waits_for_k_t`` (not in the paper) its
+progress advances at ``k_t(Phi) / T``: when (28) weakens tracking near a joint limit, the
+reference waits instead of running away from the SCP.  With
+``cam_waits_for_input_limit`` its rate is also multiplied by ``k_u``, the scaling of (30): when the
 joints behind the SCP would need more than ``u_limit``, (30) slows the whole input and the
 reference slows with it, so the cam's time follows the input margin the shape actually has
 (the SCP's feedforward ``k_t d phi_d / dt`` scaled by ``k_u`` is then the reference's own rate,
@@ -68,7 +69,7 @@ class CamCurve:
 
 
 def cam_speed(terms, gains) -> np.ndarray:
-    """Rate factor of the cam's progress per state: ``k_t k_cam``, times ``k_u`` (30) if enabled.
+    """Rate factor of the cam's progress per state: ``k_cam``, times ``k_t`` (28) and ``k_u`` (30) if enabled.
 
     ``k_cam`` is the self-collision brake of the SCP's feedforward
     (:mod:`snake_shape_ros.core.joint_input`), 1 when off or when ``u_t`` is not braked.
@@ -78,8 +79,10 @@ def cam_speed(terms, gains) -> np.ndarray:
     terms : InputTerms
         The input evaluated for the states (``k_t`` and ``k_u``, shape (M,)).
     gains : ShapeControlParams
-        ``cam_waits_for_input_limit`` switches the ``k_u`` factor.
+        ``cam_waits_for_k_t`` switches the ``k_t`` factor, ``cam_waits_for_input_limit`` the
+        ``k_u`` factor.
     """
+    rate = terms.k_t * terms.k_cam if gains.cam_waits_for_k_t else terms.k_cam
     if gains.cam_waits_for_input_limit:
-        return terms.k_t * terms.k_cam * terms.k_u
-    return terms.k_t * terms.k_cam
+        return rate * terms.k_u
+    return rate

@@ -3,8 +3,9 @@
 ``V = a_L V_L + a_c V_c + a_s V_s`` with, in phase n' (SCP = joint n'):
 
 - ``V_L = sum_{i=n'+1}^{n} f(c_phi, |phi_i|)``: joint limits of the rear joints;
-- ``V_c = sum_{i=n'+1}^{n} sum_{j <= i-3} f(d_{i,j}, d_0)``: self-collision of the rear links
-  (``j`` starts at the head centre, see :func:`geometry.collision_pairs`);
+- ``V_c = sum_{i=n'+1}^{n} sum_{j=1}^{i-3} f(d_{i,j}, d_0)``: self-collision of the rear links;
+  with ``collision_cost_head`` (not in the paper) ``j`` starts at the head centre ``j = 0``
+  (:func:`geometry.collision_pairs`);
 - ``V_s = 1 / det(A_sigma^T A_sigma)``: singular configurations of the grounded wheels;
 - ``f(x, y) = (y - x)^3`` if ``x < y``, else 0 (20).
 
@@ -221,12 +222,17 @@ class CostFunction:
         ``a_L, a_c, a_s, c_phi, d_0, a_g``.
     phase : int
         n', the SCP joint (1..n).
+    head_pairs : bool
+        ``V_c`` also sums the pairs of the head centre (``j = 0``; the paper: ``j >= 1``).
     """
 
-    def __init__(self, model, weights: CostWeights, phase: int):
+    def __init__(self, model, weights: CostWeights, phase: int, head_pairs: bool = False):
         self.model = model
         self.phase = phase
-        self.pair_i, self.pair_j = geometry.collision_pairs(model.n, first_rear=phase + 1)
+        first = 0 if head_pairs else 1
+        self.pair_i, self.pair_j = geometry.collision_pairs(
+            model.n, first_rear=phase + 1, first_partner=first
+        )
         self.weight_vector = weights.vector()
 
     def evaluate(self, phi, theta, centres, a_matrix, grounded, target=None):

@@ -115,7 +115,7 @@ def lateral_axes(theta) -> np.ndarray:
 
 
 @functools.cache
-def collision_pairs(n: int, first_rear: int = 1) -> tuple[np.ndarray, np.ndarray]:
+def collision_pairs(n: int, first_rear: int = 1, first_partner: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Index pairs ``(i, j)`` of link centres that can collide: ``j <= i - 3``.
 
     Parameters
@@ -125,15 +125,18 @@ def collision_pairs(n: int, first_rear: int = 1) -> tuple[np.ndarray, np.ndarray
     first_rear : int
         Smallest ``i`` listed.  The cost ``V_c`` of (19) sums over the rear links of the SCP,
         ``i = n' + 1 .. n``; the self-distance ``d_min`` uses ``first_rear = 3``.
+    first_partner : int
+        Smallest ``j`` listed: 0 includes the head centre, which can touch the tail as well (the
+        self-distance ``d_min`` and, with ``collision_cost_head``, ``V_c``); 1 is the paper's
+        ``V_c`` of (19), ``j = 1 .. i - 3``.
 
     Returns
     -------
     i, j : numpy.ndarray of int
-        Pairs with ``first_rear <= i <= n`` and ``0 <= j <= i - 3``.  The head centre
-        (``j = 0``) is included, unlike the paper's ``j >= 1``, because the head link can touch
-        the tail as well.  The arrays are cached and read-only: every step asks for them.
+        Pairs with ``first_rear <= i <= n`` and ``first_partner <= j <= i - 3``.  The arrays are
+        cached and read-only: every step asks for them.
     """
-    rows = [(i, j) for i in range(max(first_rear, 3), n + 1) for j in range(0, i - 2)]
+    rows = [(i, j) for i in range(max(first_rear, 3), n + 1) for j in range(first_partner, i - 2)]
     pairs = np.array(rows, dtype=np.int64).reshape(-1, 2)
     first, second = np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1])
     first.setflags(write=False)

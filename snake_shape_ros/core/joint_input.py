@@ -628,7 +628,10 @@ class JointInput:
         self.model = model
         self.phase = phase
         self.scp = phase - 1
-        self.cost = CostFunction(model, CostWeights.from_params(gains), phase)
+        self.cost = CostFunction(model, CostWeights.from_params(gains), phase, gains.collision_cost_head)
+        # (17) sets the desired velocity of the controlled variable to zero; scp_feedforward adds
+        # the cam's rate (scaled by k_t with the feedback).
+        self.feedforward = bool(gains.scp_feedforward)
         self.target = np.zeros(model.n)
         # The brake's pairs: every centre from the SCP's own link p_{n'} back moves in phase n'.
         self.brake_i, self.brake_j = geometry.collision_pairs(model.n, first_rear=phase)
@@ -690,7 +693,9 @@ class JointInput:
             Desired head pose [m, m, rad].
         scp_ref, scp_rate : float or numpy.ndarray of shape (M,)
             The SCP's desired angle [rad] and rate [rad/s] from the cam curve (un-warped:
-            ``k_t`` scales it here, as the cam itself waits with ``k_t``).
+            ``k_t`` scales it here with the feedback).  The rate is used only with
+            ``scp_feedforward``; without it (the paper's (17)) the SCP follows the reference by
+            the feedback alone.
         k_eta : float
             Null-space gain (16) at this time.
         """
@@ -702,7 +707,7 @@ class JointInput:
             lifted = np.broadcast_to(lifted, (count, n))
         lifted = np.ascontiguousarray(lifted)
         scp_ref = _per_state(scp_ref, count)
-        scp_rate = _per_state(scp_rate, count)
+        scp_rate = _per_state(scp_rate, count) if self.feedforward else np.zeros(count)
         terms = InputTerms(
             u=np.empty((count, n)),
             head_rate=np.empty((count, 3)),

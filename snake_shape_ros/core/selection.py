@@ -19,26 +19,40 @@ selection says so (``feasible`` is False).
 
 Two selectors solve it behind the same ``select`` contract (``selection`` parameter):
 
-- :class:`ModeSelector` (``exhaustive``): the reference, every candidate over the full horizon.
-  The candidates grow as about ``2^(n - n')``: 99 in phase 1 for n = 8, 32,647 for n = 16.
+- :class:`ModeSelector` (``exhaustive``): the reference, every candidate over the full horizon
+  (``S = round(Delta T / prediction_step_s)`` Euler steps).  The candidates grow as about
+  ``2^(n - n')``: 99 in phase 1 for n = 8, 32,647 for n = 16 (``min_grounded_wheels`` 3, no
+  ``max_lifted_run``).  A profile's table may be restricted: the ``experiment`` profile's
+  ``max_lifted_run: 3`` drops every pattern with four adjacent lifted pairs (91 candidates in
+  phase 1 for n = 8, 19,079 for n = 16), and "exhaustive" then means every candidate of that
+  table.
 - :class:`FastModeSelector` (``fast``): the same prediction, spent where it matters.
 
-  0. *Small tables*: when every candidate fits the coarse budget over the full horizon (and at
-     the most coarse steps), it selects as the exhaustive one does, with the same work at
-     every switching time (n <= 10 in the ``simulation`` profile).  With Delta T = 1 s a full
-     prediction has 3 Euler steps, fewer than a coarse one, so predicting every candidate
-     coarsely and the best fully cost more than the exhaustive selection (n = 8: 99 coarse
-     predictions of 5 steps and 16 full ones against 99 full ones).
+  0. *Small tables*: while ``candidates x max(S, max_coarse_steps) <= selection_budget`` it
+     selects as the exhaustive one does, with the same work at every switching time.  With
+     ``max_coarse_steps`` 5 and the budget 6000 that is at most 1,200 candidates: in phase 1
+     n <= 11 in the ``simulation`` profile (968 candidates at n = 11, 1,981 at n = 12) and in
+     the ``experiment`` profile (S = 7: at most 857; 716 at n = 11, 1,382 at n = 12); later
+     phases, with fewer candidates, up to larger n.
   1. *Exact screening at t_k*: (22) must already hold at ``t_k``, and the state at ``t_k`` is
      the same for every candidate, so the support margins of all lift patterns come from one
      sort of the contact points.  A candidate unstable now is infeasible; it is dropped.
-  2. *Coarse prediction*: the survivors are predicted with ``coarse_steps`` Euler steps over
-     ``Delta T`` instead of ``Delta T / prediction_step_s``.  When there are more survivors
-     than ``coarse_budget``, a local search over lift patterns replaces the full sweep: from the
-     best patterns found so far (a beam of ``keep``), every pattern one wheel away is predicted,
-     until no new pattern enters the beam; then from the best patterns not yet expanded, until
-     the budget is spent, so that the work is the same at every switching time.
-  3. *Full prediction* of the ``keep`` best by the coarse cost; the cheapest feasible one is
+  2. *Ranking prediction*: the survivors are predicted with ``steps = min(max_coarse_steps,
+     selection_budget // survivors)`` Euler steps over ``Delta T``, each with the mean of
+     k_eta (16) over the step (the full prediction takes its value at the step's start, zero on
+     the first step).  It is coarser than the full prediction only when ``steps < S``: in the
+     ``experiment`` profile (S = 7) always; in the ``simulation`` profile (S = 3) never, so
+     there, when the budget affords ``steps >= S``, every survivor gets the full prediction
+     instead (the exhaustive selection over the candidates stable at ``t_k``).  When
+     ``steps < min_coarse_steps`` (more survivors than the budget affords at 3 steps: at
+     n = 16), a local search over lift patterns replaces the sweep, each pattern ranked by a
+     ``min_coarse_steps``-step prediction (3 steps: as many as the ``simulation`` profile's
+     full one, different only by the step-mean k_eta): from the best patterns found so far (a
+     beam of ``keep``), every pattern one wheel away is predicted, until no new pattern enters
+     the beam; then from the best patterns not yet expanded, until ``selection_budget //
+     min_coarse_steps`` patterns are ranked, so that the work is the same at every switching
+     time.
+  3. *Full prediction* of the ``keep`` best by the ranking cost; the cheapest feasible one is
      taken.  When none of them is feasible, the next ``keep`` are predicted, twice at most;
      then the smallest violation among those predicted is taken, as the exhaustive one does.
 
@@ -299,19 +313,25 @@ class ModeSelector:
 
 
 class FastModeSelector(ModeSelector):
-    """Solves (21)-(25) by screening, coarse prediction and full prediction of the best (``fast``).
+    """Solves (21)-(25) by screening, a ranking prediction and full prediction of the best (``fast``).
 
-    See the module docstring.  Parameters as :class:`ModeSelector`, and
+    See the module docstring for the stages and what each costs.  Parameters as
+    :class:`ModeSelector`, and
 
     Parameters
     ----------
     keep : int
         Candidates predicted over the full horizon per round (and the local search's beam).
-    coarse_steps : int
-        Euler steps of the coarse prediction over ``Delta T``.
     coarse_budget : int
-        Most candidates given the coarse prediction; more survivors than this switch the
-        coarse stage to the local search.
+        ``selection_budget``: candidates x Euler steps of the ranking stage.  A table with
+        ``candidates x max(S, max_coarse_steps)`` within it is selected exhaustively; more
+        survivors than ``coarse_budget // min_coarse_steps`` switch the ranking to the local
+        search, which ranks that many patterns.
+    min_coarse_steps, max_coarse_steps : int
+        Bounds of the ranking prediction's Euler steps over ``Delta T`` (the local search
+        takes ``min_coarse_steps``).
+    mean_gain : bool
+        The ranking prediction takes each step's mean k_eta (16).
     """
 
     def __init__(
@@ -352,8 +372,14 @@ class FastModeSelector(ModeSelector):
             prediction = self.predict(joint_input, candidates[rows], w, phi, w_d, cam)
             return self._choose(candidates, rows, prediction, margin_now, started)
 
-        # As many coarse steps as the budget affords for every survivor, within bounds.
+        # As many ranking steps as the budget affords for every survivor, within bounds.
         steps = min(self.max_coarse_steps, self.coarse_budget // survivors.size)
+        if survivors.size > self.keep and steps >= self.steps:
+            # A ranking as fine as the full prediction would cost as much: every survivor gets
+            # the full prediction, which is the exhaustive selection over the candidates stable
+            # at t_k (the others are infeasible).
+            prediction = self.predict(joint_input, candidates[survivors], w, phi, w_d, cam)
+            return self._choose(candidates, survivors, prediction, margin_now, started)
 
         def coarse(rows, steps):
             return self.predict(joint_input, candidates[rows], w, phi, w_d, cam, steps, self.mean_gain)

@@ -34,7 +34,7 @@ from snake_shape_ros.apps import cli
 from snake_shape_ros.apps.benchmark import AGREEMENT_TOLERANCE, agrees, draw_shapes, provenance_block
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.precompile import load_kernels
-from snake_shape_ros.core.selection import ModeSelector
+from snake_shape_ros.core.selection import ModeSelector, make_selector
 from snake_shape_ros.core.simulator import simulate
 from snake_shape_ros.tools.selection_spread import RecordingSelector
 
@@ -43,8 +43,53 @@ class _EnoughStatesError(Exception):
     """Raised from the progress callback once enough phase-1 states are recorded."""
 
 
-def measure(n_joints: int, states: int, profile: str = 'simulation', max_trials: int = 200) -> dict:
-    """Record ``states`` phase-1 selections of the profile's selector, then compare each."""
+def _compare(selector, reference_choices, calls) -> list[dict]:
+    """Select with ``selector`` on each recorded call; compare with the exhaustive choice."""
+    rows = []
+    for call, best in zip(calls, reference_choices, strict=True):
+        joint_input, candidates, w, phi, w_d, cam, lifted = call
+        chosen = selector.select(joint_input, candidates, w, phi, w_d, copy.copy(cam), lifted)
+        rows.append(
+            {
+                'agree': agrees(chosen.index, best),
+                'same_mode': int(chosen.index) == int(best.index),
+                'chosen': int(chosen.index),
+                'exhaustive': int(best.index),
+                'cost': float(best.cost[chosen.index]),
+                'exhaustive_cost': float(best.cost[best.index]),
+                'candidates': int(candidates.shape[0]),
+                'fast_cpu_s': chosen.cpu_time_s,
+                'exhaustive_cpu_s': best.cpu_time_s,
+            }
+        )
+    return rows
+
+
+def _figures(rows: list[dict]) -> dict:
+    agree = np.array([r['agree'] for r in rows], dtype=bool)
+    same = np.array([r['same_mode'] for r in rows], dtype=bool)
+    finite = [r for r in rows if np.isfinite(r['exhaustive_cost']) and r['exhaustive_cost'] != 0.0]
+    excess = np.array([r['cost'] / r['exhaustive_cost'] - 1.0 for r in finite]) if finite else np.zeros(0)
+    return {
+        'agree': int(agree.sum()),
+        'share': float(agree.mean()) if rows else None,
+        'same_mode': int(same.sum()),
+        'cost_excess': {
+            'median': float(np.median(excess)) if excess.size else None,
+            'max': float(excess.max()) if excess.size else None,
+        },
+        'fast_cpu_s_median': float(np.median([r['fast_cpu_s'] for r in rows])) if rows else None,
+    }
+
+
+def measure(
+    n_joints: int, states: int, profile: str = 'simulation', max_trials: int = 200, variants=()
+) -> dict:
+    """Record ``states`` phase-1 selections of the profile's selector, then compare each.
+
+    ``variants`` are lists of ``NAME=VALUE`` profile overrides: the selector each one builds is
+    compared on the same recorded states (the states come from the profile's own runs).
+    """
     robot = params.robot_with_joints(params.load_robot(), n_joints)
     gains = params.load_profile(profile)
     controller = ShapeController(robot, gains)
@@ -72,46 +117,31 @@ def measure(n_joints: int, states: int, profile: str = 'simulation', max_trials:
             flush=True,
         )
     reference = ModeSelector(controller.model, gains, robot)
-    rows = []
-    for index, call in enumerate(recorder.calls[:states]):
+    calls = recorder.calls[:states]
+    best = []
+    for index, call in enumerate(calls):
         joint_input, candidates, w, phi, w_d, cam, lifted = call
-        chosen = selector.select(joint_input, candidates, w, phi, w_d, copy.copy(cam), lifted)
-        best = reference.select(joint_input, candidates, w, phi, w_d, copy.copy(cam), lifted)
-        rows.append(
-            {
-                'agree': agrees(chosen.index, best),
-                'same_mode': int(chosen.index) == int(best.index),
-                'chosen': int(chosen.index),
-                'exhaustive': int(best.index),
-                'cost': float(best.cost[chosen.index]),
-                'exhaustive_cost': float(best.cost[best.index]),
-                'candidates': int(candidates.shape[0]),
-                'fast_cpu_s': chosen.cpu_time_s,
-                'exhaustive_cpu_s': best.cpu_time_s,
-            }
-        )
+        best.append(reference.select(joint_input, candidates, w, phi, w_d, copy.copy(cam), lifted))
         if (index + 1) % 20 == 0:
-            print(f'  compared {index + 1}/{min(states, len(recorder.calls))}', file=sys.stderr, flush=True)
-    agree = np.array([r['agree'] for r in rows], dtype=bool)
-    same = np.array([r['same_mode'] for r in rows], dtype=bool)
-    finite = [r for r in rows if np.isfinite(r['exhaustive_cost']) and r['exhaustive_cost'] != 0.0]
-    excess = np.array([r['cost'] / r['exhaustive_cost'] - 1.0 for r in finite]) if finite else np.zeros(0)
+            print(f'  exhaustive {index + 1}/{len(calls)}', file=sys.stderr, flush=True)
+    rows = _compare(selector, best, calls)
+    tried = []
+    for overrides in variants:
+        other = make_selector(controller.model, params.with_overrides(gains, overrides), robot)
+        tried.append({'overrides': list(overrides), **_figures(_compare(other, best, calls))})
+        print(f'  variant {overrides}: {tried[-1]["share"]:.3f}', file=sys.stderr, flush=True)
     return {
         'n': n_joints,
         'profile': profile,
         'selection': gains.selection,
+        'selection_keep': gains.selection_keep,
+        'selection_budget': gains.selection_budget,
         'trials': trials,
         'states': len(rows),
         'tolerance': AGREEMENT_TOLERANCE,
-        'agree': int(agree.sum()),
-        'share': float(agree.mean()) if rows else None,
-        'same_mode': int(same.sum()),
-        'cost_excess': {
-            'median': float(np.median(excess)) if excess.size else None,
-            'max': float(excess.max()) if excess.size else None,
-        },
-        'fast_cpu_s_median': float(np.median([r['fast_cpu_s'] for r in rows])) if rows else None,
+        **_figures(rows),
         'exhaustive_cpu_s_median': float(np.median([r['exhaustive_cpu_s'] for r in rows])) if rows else None,
+        'variants': tried,
         'per_state': rows,
     }
 
@@ -122,6 +152,13 @@ def build_parser() -> cli.ArgumentParser:
     parser.add_argument('--joints', type=int, default=16)
     parser.add_argument('--states', type=int, default=200, help='phase-1 states to compare')
     parser.add_argument('--profile', default='simulation', choices=params.PROFILES)
+    parser.add_argument(
+        '--variant',
+        action='append',
+        default=[],
+        metavar='NAME=VALUE[,NAME=VALUE]',
+        help='also compare the selector of the profile with these overrides on the same states',
+    )
     parser.add_argument('--out', default='selection_agreement.json')
     return parser
 
@@ -133,7 +170,10 @@ def main(args=None) -> int:
     load_kernels()
     started = time.perf_counter()
     load_start = os.getloadavg()
-    result = measure(options.joints, options.states, options.profile)
+    variants = [text.split(',') for text in options.variant]
+    for overrides in variants:  # refuse a bad variant before the long run
+        params.with_overrides(params.load_profile(options.profile), overrides)
+    result = measure(options.joints, options.states, options.profile, variants=variants)
     document = {
         'command': command,
         **provenance_block(),
