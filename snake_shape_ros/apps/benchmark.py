@@ -56,6 +56,7 @@ from snake_shape_ros.core.precompile import precompile, warm_up
 from snake_shape_ros.core.preview import preview_goal
 from snake_shape_ros.core.selection import ModeSelector
 from snake_shape_ros.core.simulator import simulate
+from snake_shape_ros.tools import provenance
 
 # The fast selection agrees with the exhaustive one when its cost is within this share.
 AGREEMENT_TOLERANCE = 0.01
@@ -354,6 +355,7 @@ def main(args=None) -> int:
         'profile': options.profile,
         'selection': gains.selection,
         'goal_preview': gains.goal_preview,
+        'provenance': provenance.collect(__spec__.name, args),
     }
     _worker.update(robot=robot, controller=controller)
     # Compiled once here, the kernels are inherited by the forked workers.

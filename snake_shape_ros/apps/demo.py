@@ -36,6 +36,7 @@ from snake_shape_ros.apps.processes import ProcessGroup
 from snake_shape_ros.core import geometry
 from snake_shape_ros.core.model import SnakeModel
 from snake_shape_ros.ros.spin_thread import SpinThread, wait_for
+from snake_shape_ros.tools import provenance
 
 HEAD_POSE = [0.0, 0.0, math.pi]  # the paper's w_d (Table I)
 DEFAULT_DOMAIN_ID = 73
@@ -337,7 +338,8 @@ def main(args=None) -> int:
         return 1
     if len(logs) > 1:
         plots.plot_comparison(logs, robot, Path(options.plots) / 'head_error_comparison.png')
-    out = {**summaries[methods[0]], 'runs': summaries} if len(methods) > 1 else summaries[methods[0]]
+    out = {**summaries[methods[0]], 'runs': summaries} if len(methods) > 1 else dict(summaries[methods[0]])
+    out['provenance'] = provenance.collect(__spec__.name, args)
     Path(options.summary).parent.mkdir(parents=True, exist_ok=True)
     Path(options.summary).write_text(json.dumps(out, indent=1), encoding='utf-8')
     print(f'summary: {options.summary}; plots: {options.plots}', file=sys.stderr)

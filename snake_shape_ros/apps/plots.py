@@ -22,7 +22,8 @@ GROUNDED_COLOUR = 'black'
 LIFTED_COLOUR = 'tab:red'
 LIMIT_STYLE = {'color': 'grey', 'linestyle': '--', 'linewidth': 1.0}
 TARGET_STYLE = {'linestyle': ':', 'linewidth': 1.4}
-DPI = 110
+# Small enough that the figures the results page cites keep doc/results/ within 2 MB.
+DPI = 80
 
 
 def _new_figure(width: float, height: float) -> Figure:
@@ -685,6 +686,8 @@ def main(args=None) -> int:
     if options.summary:
         import json
 
+        from snake_shape_ros.tools import provenance
+
         summary = {
             'bag': str(options.bag),
             'bag_bytes': Path(options.bag).stat().st_size,
@@ -692,6 +695,7 @@ def main(args=None) -> int:
             'message_counts': found.message_counts,
             'topics_read': found.topics,
             'goals': {name: goal_summary(log) for name, log in logs.items()},
+            'provenance': provenance.collect(__spec__.name, args),
         }
         Path(options.summary).parent.mkdir(parents=True, exist_ok=True)
         Path(options.summary).write_text(json.dumps(summary, indent=1), encoding='utf-8')

@@ -59,6 +59,7 @@ import numpy as np
 
 from snake_shape_ros import params
 from snake_shape_ros.apps import cli
+from snake_shape_ros.tools import provenance
 
 FIG5 = 'fig5'
 SHORT_PAIR = ([0.4, -0.4, 0.4, -0.4, 0.4, -0.4, 0.4, -0.4], [0.3, -0.3, 0.3, -0.3, 0.3, -0.3, 0.3, -0.3])
@@ -342,7 +343,7 @@ def plot(rows: list[dict], path: Path) -> None:
     fig.suptitle('Robustness matrix: pybullet bridge + controller node (worst over repeats)')
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=80)
     plt.close(fig)
 
 
@@ -490,6 +491,7 @@ def main(args=None) -> int:
         },
         'summary': summarise(rows),
         'rows': rows,
+        'provenance': provenance.collect(__spec__.name, args),
     }
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(data, indent=1, default=float), encoding='utf-8')

@@ -4,7 +4,7 @@ Usage::
 
     python -m snake_shape_ros.apps.simulate --initial NAME|a1,...,an --target NAME|b1,...,bn \\
         [--params FILE] [--profile simulation|experiment] [--method proposed|naive] \\
-        [--log FILE.csv] [--plot FILE.png]
+        [--log FILE.csv] [--plot FILE.png] [--summary FILE.json]
 
 ``--initial`` and ``--target`` take a name of ``config/shapes.yaml`` (``change_shape --list``)
 or comma-separated joint angles [rad]; a first angle may be negative (``--initial -0.19,...``).
@@ -12,7 +12,7 @@ or comma-separated joint angles [rad]; a first angle may be negative (``--initia
 With the profile's ``goal_preview`` the proposed method runs as the controller node runs a goal
 (:mod:`snake_shape_ros.core.preview`): when the profile's ``a_g`` would not reach the target,
 each ``preview_fallback_a_g`` in turn; the run shown is the first that succeeds, and a line
-lists every run.
+lists every run.  ``--summary`` writes the run's figures as JSON, with their provenance.
 
 Exit status: 0 when the target is reached, 1 when it is not (deadlock or time limit), 2 for bad
 input (a wrong count, a non-numeric value, a value outside the joint limits, a self-colliding
@@ -21,7 +21,9 @@ shape), with a one-line reason on stderr.
 
 from __future__ import annotations
 
+import json
 import sys
+from pathlib import Path
 
 from snake_shape_ros import params
 from snake_shape_ros.apps import cli
@@ -30,6 +32,7 @@ from snake_shape_ros.core.naive import NaiveController
 from snake_shape_ros.core.preview import preview_goal
 from snake_shape_ros.core.simulator import simulate
 from snake_shape_ros.core.status import GoalError
+from snake_shape_ros.tools import provenance
 
 METHODS = {'proposed': ShapeController, 'naive': NaiveController}
 
@@ -47,6 +50,7 @@ def build_parser() -> cli.ArgumentParser:
     parser.add_argument('--method', default='proposed', choices=sorted(METHODS), help='controller')
     parser.add_argument('--log', default=None, help='write the samples as CSV here')
     parser.add_argument('--plot', default=None, help='write Fig. 5-style time responses and top views here')
+    parser.add_argument('--summary', default=None, help="write the run's figures as JSON here")
     parser.add_argument('--quiet', action='store_true', help='no progress line')
     return parser
 
@@ -100,6 +104,28 @@ def main(args=None) -> int:
     )
     if options.log:
         result.log.write_csv(options.log)
+    if options.summary:
+        summary = {
+            'method': options.method,
+            'profile': options.profile,
+            'initial': [float(v) for v in initial],
+            'target': [float(v) for v in target],
+            'success': bool(result.success),
+            'result': result.result.name,
+            'message': result.message,
+            'elapsed_s': float(result.elapsed_s),
+            'head_pos_err_max_m': float(result.head_pos_err_max_m),
+            'head_yaw_err_max_rad': float(result.head_yaw_err_max_rad),
+            'final_joint_err_max_rad': float(result.final_joint_err_max_rad),
+            'joint_limit_violations': int(result.joint_limit_violations),
+            'd_min_m': float(result.d_min_m),
+            'phi_max_rad': float(result.phi_max_rad),
+            'max_input_step_rad_s': float(result.max_input_step_rad_s),
+            'max_switch_step_rad_s': float(result.max_switch_step_rad_s),
+            'provenance': provenance.collect(__spec__.name, args),
+        }
+        Path(options.summary).parent.mkdir(parents=True, exist_ok=True)
+        Path(options.summary).write_text(json.dumps(summary, indent=1) + '\n', encoding='utf-8')
     if options.plot:
         from snake_shape_ros.apps import plots
 

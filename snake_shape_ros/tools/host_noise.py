@@ -38,6 +38,7 @@ from snake_shape_ros.apps.benchmark import draw_shapes, selection_figures
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.precompile import load_kernels
 from snake_shape_ros.core.simulator import simulate
+from snake_shape_ros.tools import provenance
 
 
 class _FirstPhase1Recorder:
@@ -147,6 +148,7 @@ def main(args=None) -> int:
     result = measure(options.joints, options.repeats, options.profile)
     out = Path(options.out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    result['provenance'] = provenance.collect(__spec__.name, args)
     text = json.dumps(result, indent=1) + '\n'
     out.write_text(text, encoding='utf-8')
     print(text, end='')

@@ -22,6 +22,7 @@ from rclpy.utilities import remove_ros_args
 from std_msgs.msg import Float64MultiArray
 
 from snake_shape_ros.apps import cli
+from snake_shape_ros.tools import provenance
 
 
 def period_statistics(stamps, nominal_s: float | None = None) -> dict:
@@ -93,6 +94,7 @@ def main(args=None):
     stats = period_statistics(stamps, opts.nominal or None)
     stats['nonzero_commands'] = nonzero[0]
     stats['loadavg_1min'] = _load_average()
+    stats['provenance'] = provenance.collect(__spec__.name, argv[1:])
     text = json.dumps(stats, indent=2)
     print(text)
     if opts.out:

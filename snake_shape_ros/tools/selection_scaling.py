@@ -28,6 +28,7 @@ from snake_shape_ros.apps.benchmark import AGREEMENT_TOLERANCE, draw_shapes
 from snake_shape_ros.core.cam import CamCurve
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.selection import FastModeSelector, ModeSelector
+from snake_shape_ros.tools import provenance
 
 
 def measure(n_joints: int, states: int, profile: str = 'simulation') -> dict:
@@ -100,7 +101,8 @@ def main(args=None) -> int:
     rows = [measure(n, options.states, options.profile) for n in options.joints]
     out = Path(options.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({'profile': options.profile, 'rows': rows}, indent=1) + '\n', encoding='utf-8')
+    data = {'profile': options.profile, 'rows': rows, 'provenance': provenance.collect(__spec__.name, args)}
+    out.write_text(json.dumps(data, indent=1) + '\n', encoding='utf-8')
     with open(out.with_suffix('.csv'), 'w', newline='', encoding='utf-8') as stream:
         writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
         writer.writeheader()

@@ -24,6 +24,7 @@ from pathlib import Path
 
 from snake_shape_ros import params, shapes
 from snake_shape_ros.apps import cli
+from snake_shape_ros.tools import provenance
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -107,6 +108,7 @@ def main(args=None) -> int:
         'successes': sum(run['success'] for run in runs),
         'wall_s': time.monotonic() - started,
         'transitions': runs,
+        'provenance': provenance.collect(__spec__.name, args),
     }
     if options.out:
         Path(options.out).parent.mkdir(parents=True, exist_ok=True)
