@@ -14,7 +14,7 @@ REQUIREMENTS := requirements/ros.txt requirements/runtime.txt requirements/dev.t
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 17
 
-.PHONY: setup test lint demo benchmark robustness clean
+.PHONY: setup test lint demo benchmark robustness report clean
 
 setup: $(STAMPS)/editable
 
@@ -62,6 +62,12 @@ benchmark: setup
 # The robustness matrix (issue 11): the nodes under ideal, hardware and harsher conditions.
 robustness: setup
 	$(VPY) -m snake_shape_ros.apps.robustness --jobs 2 --out results/robustness.json
+
+# The results page doc/results.md and the README's headline table, written from the artifacts in
+# doc/results/ as doc/results/manifest.yaml lists them (REPORT_ARGS=--check: write nothing, fail
+# when either would change).
+report: setup
+	$(VPY) -m snake_shape_ros.tools.report $(REPORT_ARGS)
 
 clean:
 	rm -rf $(VENV) build install log results

@@ -1,0 +1,168 @@
+# The results page (doc/results.md) and the README's headline table, made from this file by
+# `make report` (python -m snake_shape_ros.tools.report); `make report` again changes nothing.
+#
+# One entry per section, in page order:
+#   title:     the heading; its anchor (doc/results.md#...) is the GitHub / MyST slug of it
+#   renderer:  benchmark | run | robustness | demo | bag | selection_scaling | host_noise |
+#              jitter | shape_transitions (snake_shape_ros/tools/report.py, RENDERERS)
+#   artifacts: JSON files of this folder; every figure of the section is read from them.  A file
+#              name, or {file: ..., label: ..., command: ...}: the label names its column or row,
+#              the command is used when the file's provenance block has none
+#   plots:     PNG files of this folder shown under the section (optional)
+#   files:     other files of this folder the section links, such as a script (optional)
+#   text:      what the section shows, for a reader (optional)
+#   headline:  the label of its row in the README's headline table (optional, at most 10)
+#
+# A file of this folder that no section cites fails `report --check` and test/test_report.py.
+page:
+  title: Results
+  intro: >
+    Every figure on this page is read from the JSON files in `doc/results/` by `make report`
+    (`python -m snake_shape_ros.tools.report`), which also writes the headline table of the
+    README. Each section ends with its files, the command that made each, the commit it was
+    measured on and the machine. Where a file says "machine not recorded", its commit is the one
+    that added the file to the repository.
+    Kinematic runs repeat to the last digit on any machine; wall and CPU times depend on the
+    machine and its load.
+
+sections:
+  - title: Fig. 5 shape change, kinematic
+    renderer: run
+    headline: The paper's Fig. 5 shape change (kinematic simulator)
+    text: >
+      The shape change of the paper's Fig. 5, from `fig5_initial` to `fig5_target`, on the
+      kinematic simulator with the `simulation` profile (0.02 s sampling). The head stays where
+      it is while the SCP moves from head to tail; top: joint angles against their targets, below:
+      the head's position and yaw errors and the lift pattern.
+    artifacts: [fig5_kinematic.json]
+    plots: [fig5_kinematic.png]
+
+  - title: Section V benchmark
+    renderer: benchmark
+    headline: "Section V benchmark: 500 random shape changes (`make benchmark`)"
+    text: >
+      The paper's Section V benchmark: 500 random pairs of initial and target shapes (seed 0, every
+      joint uniform within its limits, no two links closer than 0.18 m), each run on the kinematic
+      simulator with the `simulation` profile and the goal preview the controller node runs. The
+      file is the summary of `--out` (the same JSON without `per_trial`, also printed). The plot
+      shows per trial the largest joint angle, the smallest self-distance, the time to finish, the
+      head error and the time spent per phase.
+    artifacts: [benchmark_seed0_summary.json]
+    plots: [benchmark_seed0.png]
+
+  - title: The paper's method as written
+    renderer: benchmark
+    headline: The paper's method as written (`paper` profile)
+    text: >
+      The `paper` profile is the paper's Table I with none of this package's additions (no hold
+      compensation, head dead zone, bound on the input step or null-space rate, self-collision
+      brake, relief phases or refinement sweep). The same 500 trials against the `simulation`
+      profile. The paper reports 496 of 500 successes (4 deadlocks), elapsed 27 to 180 s and a
+      smallest self-distance of 0.18 m. The relief phases are what makes every trial succeed here;
+      without them a rear joint at its limit stops the SCP, most often in phase 1.
+    artifacts:
+      - {file: benchmark_seed0_paper_summary.json, label: "`paper` profile"}
+      - {file: benchmark_seed0_summary.json, label: "`simulation` profile"}
+    plots: [benchmark_seed0_paper.png]
+
+  - title: Larger snakes
+    renderer: benchmark
+    headline: Larger snakes, n = 8 to 16 joints
+    text: >
+      The benchmark on robots of n joints derived from `config/robot.yaml` (`--joints N`), one
+      process (`--jobs 1`), with the fast mode selector: exhaustive while the phase's table fits its
+      budget (n ≤ 10), coarse-to-fine at n = 12 and a local search over one-wheel changes at n = 16.
+      With `--compare` every selection also runs the exhaustive selector and counts how often the
+      fast one chose its mode or one within 1 % of its cost. Selection times are CPU times of the
+      selecting thread in phase 1, where the table is largest.
+    artifacts:
+      - {file: benchmark_fast_n8_seed0_summary.json, label: n = 8}
+      - {file: benchmark_fast_n10_seed0_summary.json, label: "n = 10, `--compare`"}
+      - {file: benchmark_fast_n12_seed0_summary.json, label: n = 12}
+      - {file: selection_agreement_n12_summary.json, label: "n = 12, `--compare`"}
+      - {file: benchmark_fast_n16_seed0_summary.json, label: n = 16}
+    plots: [benchmark_fast_n12_seed0.png, benchmark_fast_n16_seed0.png]
+
+  - title: Mode selection time against n
+    renderer: selection_scaling
+    headline: Mode selection time at n = 16 joints
+    text: >
+      Both selectors choose the phase-1 mode at the start shapes of the first benchmark trials, in
+      one process: wall time, with the selecting thread's CPU time in brackets, and how often the
+      fast choice was the exhaustive one (or within 1 % of its cost).
+    artifacts: [selection_scaling.json]
+
+  - title: The demo through pybullet
+    renderer: demo
+    headline: "`make demo`: pybullet bridge and controller node"
+    text: >
+      `make demo` runs the `sim_bridge` (pybullet, lockstep, `ideal` realism) and the `controller`
+      node, sends the Fig. 5 goal through `change_shape`, then runs the naive baseline of the
+      paper's Fig. 7(a) (every joint at once, every wheel down). Head errors are the simulator's
+      ground truth; wheel slip is the sideways travel of the grounded wheels.
+    artifacts: [demo_summary.json]
+    plots: [demo_proposed_time_response.png, demo_head_error_comparison.png]
+
+  - title: Robustness matrix
+    renderer: robustness
+    headline: Robustness matrix (pybullet, ideal to harsh conditions)
+    text: >
+      `make robustness`: shape changes through the bridge and the controller node under the
+      conditions `ideal`; `hardware` (the MX-106 servos on a 1 Mbit/s bus, optical mocap, a real
+      floor); `hardware` with one group of models doubled (`x2_*`); `low_friction` (μ 0.5); and
+      `real_time` (the bridge on the wall clock instead of lockstep). Pairs: the Fig. 5 goal
+      (`fig5`), a short change (`short`) and five benchmark draws with each joint's change capped at
+      0.3 rad (`sec5f_0` to `sec5f_4`). The targets apply to `ideal`, `hardware` and `real_time`; a
+      doubled condition has to end with a clear result code.
+    artifacts: [robustness_default_preview.json]
+    plots: [robustness_default_preview.png]
+
+  - title: Repeated runs on the hardware model
+    renderer: robustness
+    text: >
+      The runs of the matrix that vary most, repeated: lockstep physics does not depend on the
+      machine's speed, but the controller node's timing does, so runs through the nodes spread.
+    artifacts:
+      - {file: robustness_fig5_actuation_delay_repeat5.json, label: "Fig. 5 five times, lockstep and real time"}
+      - {file: robustness_sec5f023_actuation_delay_repeat4.json, label: "Three benchmark draws, four times each"}
+    plots: [robustness_fig5_actuation_delay_repeat5.png, robustness_sec5f023_actuation_delay_repeat4.png]
+
+  - title: A recorded run read back
+    renderer: bag
+    text: >
+      `make demo` records every topic of each run to an MCAP bag (rosbag2 format, zstd chunks).
+      `python -m snake_shape_ros.apps.plots --bag` draws the figures of a bag and computes the head
+      and final joint errors from the recorded messages alone.
+    artifacts: [demo_bag_summary.json]
+
+  - title: Every named shape
+    renderer: shape_transitions
+    headline: Every named shape, into and out of
+    text: >
+      The kinematic simulator from `fig5_initial` into each shape of `config/shapes.yaml` and from
+      each to `fig5_target`, with the `simulation` profile.
+    artifacts: [shape_transitions.json]
+    plots: [shapes.png]
+
+  - title: Command period at 5 Hz
+    renderer: jitter
+    headline: 5 Hz command period with n = 12 joints
+    text: >
+      The period of the controller node's yaw-rate commands during phase 1 of an n = 12 goal (the
+      `experiment` profile, 0.2 s sampling, the mode selection in its worker thread), over a 20 s
+      window, measured by `python -m snake_shape_ros.tools.measure_jitter` beside the node and a
+      kinematic stand-in for the robot (the script below). The second run had other jobs loading
+      the machine to 4 times its cores.
+    artifacts:
+      - {file: jitter_n12_phase1.json, label: quiet machine}
+      - {file: jitter_n12_phase1_load8.json, label: loaded machine}
+    files: [jitter_n12.sh]
+
+  - title: Timing noise of the machine
+    renderer: host_noise
+    text: >
+      The spread of work that never changes, timed 30,000 times in thread CPU time: the first
+      phase-1 selection of benchmark trial 0 (n = 8) run again on its recorded inputs, and a
+      pure-Python loop of the same median length. Whatever spread these show is the machine's,
+      and it bounds what a selection's max / median can show on it.
+    artifacts: [host_noise_n8.json]
