@@ -24,7 +24,9 @@ def test_the_command_line_quotes_what_a_shell_would_split():
 def test_collect_names_the_checkout_commit_and_this_machine():
     block = provenance.collect('snake_shape_ros.tools.host_noise', ['--repeats', '5'])
     assert block['commit'] == _git('rev-parse', 'HEAD')
-    assert block['dirty'] == bool(_git('status', '--porcelain', '--untracked-files=no'))
+    assert block['dirty'] == bool(
+        _git('status', '--porcelain', '--untracked-files=no', '--', *provenance.CODE_PATHS)
+    )
     assert block['command'] == 'python -m snake_shape_ros.tools.host_noise --repeats 5'
     assert block['machine']['cores'] >= 1 and block['machine']['hostname']
     assert len(block['load_average_start']) == 3 and len(block['load_average']) == 3
@@ -42,14 +44,32 @@ def test_a_tool_run_with_python_m_names_its_own_module():
     assert out.strip() == 'python -m snake_shape_ros.tools.host_noise --flag'
 
 
-def test_the_block_from_history_names_the_commit_that_added_the_file(tmp_path):
+def _repository(tmp_path: Path, files: dict) -> Path:
+    """A git repository with ``files`` (path: text) committed."""
     repo = tmp_path / 'repo'
     repo.mkdir()
     for args in (('init', '-q'), ('config', 'user.email', 'a@b'), ('config', 'user.name', 'a')):
         subprocess.run(('git', *args), cwd=repo, check=True)
-    (repo / 'r.json').write_text('{}', encoding='utf-8')
-    subprocess.run(('git', 'add', 'r.json'), cwd=repo, check=True)
+    for name, text in files.items():
+        (repo / name).parent.mkdir(parents=True, exist_ok=True)
+        (repo / name).write_text(text, encoding='utf-8')
+    subprocess.run(('git', 'add', '.'), cwd=repo, check=True)
     subprocess.run(('git', 'commit', '-qm', 'add'), cwd=repo, check=True)
+    return repo
+
+
+def test_dirty_means_changed_code_not_changed_results_or_docs(tmp_path):
+    repo = _repository(tmp_path, {'a.py': 'x = 1\n', 'doc/results/r.json': '{}', 'README.md': '# r\n'})
+    assert provenance.collect('m', [], repository=repo)['dirty'] is False
+    (repo / 'doc/results/r.json').write_text('{"a": 1}', encoding='utf-8')
+    (repo / 'README.md').write_text('# r2\n', encoding='utf-8')
+    assert provenance.collect('m', [], repository=repo)['dirty'] is False
+    (repo / 'a.py').write_text('x = 2\n', encoding='utf-8')
+    assert provenance.collect('m', [], repository=repo)['dirty'] is True
+
+
+def test_the_block_from_history_names_the_commit_that_added_the_file(tmp_path):
+    repo = _repository(tmp_path, {'r.json': '{}'})
     added = subprocess.run(
         ('git', 'log', '--diff-filter=A', '--format=%H', '-1', '--', 'r.json'),
         cwd=repo,

@@ -11,8 +11,9 @@ Usage (in a tool that writes a result)::
 ``command``
     The command line that made the artifact (``python -m <module> <args>``).
 ``commit``, ``dirty``
-    ``git rev-parse HEAD`` of the checkout the package runs from, and whether tracked files
-    differed from it (``None`` for both outside a git checkout).
+    ``git rev-parse HEAD`` of the checkout the package runs from, and whether its tracked files
+    differed from it (``None`` for both outside a git checkout).  Documentation and results
+    (``doc/``, Markdown files) do not count: a run that rewrites an artifact stays clean.
 ``date``
     UTC time of the call, ISO 8601 to the second.
 ``machine``
@@ -41,6 +42,9 @@ from pathlib import Path
 
 # The checkout this package runs from (an editable install: the repository).
 REPOSITORY = Path(__file__).resolve().parents[2]
+
+# What ``dirty`` looks at: everything tracked but the documentation and the results.
+CODE_PATHS = ('.', ':(exclude)doc', ':(exclude)*.md')
 
 # When the tool started: the tools import this module at start-up.
 LOAD_AVERAGE_START = list(os.getloadavg())
@@ -87,10 +91,14 @@ def command_line(module: str, args=None) -> str:
     return ' '.join(['python', '-m', module, *(shlex.quote(str(a)) for a in args)])
 
 
-def collect(module: str, args=None) -> dict:
+def collect(module: str, args=None, repository: Path = REPOSITORY) -> dict:
     """Return the provenance block of an artifact made now by ``python -m module args``."""
-    commit = _git('rev-parse', 'HEAD')
-    status = _git('status', '--porcelain', '--untracked-files=no') if commit else None
+    commit = _git('rev-parse', 'HEAD', cwd=repository)
+    status = (
+        _git('status', '--porcelain', '--untracked-files=no', '--', *CODE_PATHS, cwd=repository)
+        if commit
+        else None
+    )
     return {
         'command': command_line(module, args),
         'commit': commit,
