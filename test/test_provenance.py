@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from snake_shape_ros.tools import provenance
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -81,3 +83,31 @@ def test_the_block_from_history_names_the_commit_that_added_the_file(tmp_path):
     assert block['commit'] == added
     assert block['recorded'] is False and block['machine'] is None
     assert block['command'] == 'python -m x'
+
+
+@pytest.mark.parametrize(
+    ('module', 'args'),
+    [
+        (
+            'snake_shape_ros.apps.simulate',
+            ['--initial', 'fig5_initial', '--target', 'fig5_target', '--quiet'],
+        ),
+        ('snake_shape_ros.tools.host_noise', ['--repeats', '3']),
+        ('snake_shape_ros.apps.benchmark', ['--trials', '1', '--jobs', '1']),
+    ],
+)
+def test_a_tool_writes_its_command_and_this_checkout_into_its_artifact(tmp_path, module, args):
+    out = tmp_path / 'artifact.json'
+    option = '--summary' if module.endswith('simulate') else '--out'
+    done = subprocess.run(
+        [sys.executable, '-m', module, *args, option, str(out)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    block = json.loads(out.read_text(encoding='utf-8'))['provenance']
+    assert block['command'] == provenance.command_line(module, [*args, option, str(out)])
+    assert block['commit'] == _git('rev-parse', 'HEAD')
+    assert block['recorded'] is True
