@@ -1,0 +1,291 @@
+"""Goal life cycle of the ``controller`` node: the ``change_shape`` action server's callbacks.
+
+Single-goal policy: a new valid goal preempts the running one.  Every goal is accepted by the
+server and then either refused at once (with a code and a message the client can print) or
+started; it ends by the core's result, a cancel, a preemption, a sensor timeout or a fault, and
+its execute callback returns the result.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from rclpy.action import CancelResponse, GoalResponse
+
+from snake_shape_interfaces.action import ChangeShape
+from snake_shape_ros import params as P  # noqa: N812 - short name for the shared loader
+from snake_shape_ros.core.preview import PreviewStoppedError
+
+R = ChangeShape.Result
+CODE_NAMES = {
+    R.SUCCESS: 'SUCCESS',
+    R.INVALID_GOAL: 'INVALID_GOAL',
+    R.DEADLOCK: 'DEADLOCK',
+    R.TIMEOUT: 'TIMEOUT',
+    R.SENSOR_TIMEOUT: 'SENSOR_TIMEOUT',
+    R.CANCELED: 'CANCELED',
+    R.PREEMPTED: 'PREEMPTED',
+    R.HARDWARE_FAULT: 'HARDWARE_FAULT',
+}
+# Results after which the status stays STATE_ERROR until the next goal.
+FAILURE_CODES = (R.DEADLOCK, R.TIMEOUT, R.SENSOR_TIMEOUT, R.HARDWARE_FAULT)
+
+
+@dataclass
+class RunningGoal:
+    """One accepted goal: its handle, the way it ended and its running maxima."""
+
+    handle: object
+    target: np.ndarray
+    done: threading.Event = field(default_factory=threading.Event)
+    code: int | None = None
+    message: str = ''
+    start_s: float = 0.0
+    elapsed_s: float = 0.0
+    head_position_error_max: float = 0.0
+    head_yaw_error_max: float = 0.0
+    final_joint_error_max: float = float('nan')
+    step_time_max_s: float = 0.0  # wall time of the slowest controller step (mode selection)
+    infeasible_selections: int = 0
+    relief_phases: int = 0
+    shape_guard: bool = False
+    serial: int = 0  # order of arrival: a goal whose preview ends after a newer one arrived yields
+    preview_note: str = ''  # what the goal preview chose, for the result message
+
+    @property
+    def key(self) -> bytes:
+        """Goal UUID bytes."""
+        return bytes(self.handle.goal_id.uuid)
+
+
+class GoalLifeCycle:
+    """Mixin of :class:`~snake_shape_ros.nodes.controller.node.ShapeControllerNode`: its goals.
+
+    Uses the node's ``_lock``, ``_controller``, ``_gains``, the selection worker's
+    ``_controller_for_goal`` and the topic I/O's ``_snapshot``, ``_joints`` and
+    ``_publish_commands``.
+    """
+
+    def _on_goal(self, request) -> GoalResponse:
+        # Accept everything: a refused goal is aborted at once with a code and a message,
+        # which the client can print (a rejection carries neither).
+        if self._shutting_down:
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def _on_cancel(self, goal_handle) -> CancelResponse:
+        with self._lock:
+            goal = self._goal
+            if goal is not None and goal.key == bytes(goal_handle.goal_id.uuid):
+                self._end_goal(goal, R.CANCELED, 'canceled by the client')
+                self._publish_commands(self._zeros, self._down)  # now, not at the next tick
+                self._idle_sent = True
+        return CancelResponse.ACCEPT
+
+    def _execute(self, goal_handle):
+        with self._lock:
+            self._running_executes += 1
+        try:
+            return self._run_goal(goal_handle)
+        finally:
+            with self._lock:
+                self._running_executes -= 1
+
+    def _run_goal(self, goal_handle):
+        goal = RunningGoal(goal_handle, np.asarray(goal_handle.request.target_joint_angles, dtype=float))
+        with self._lock:
+            self._goal_serial += 1
+            goal.serial = self._goal_serial
+        refusal, a_g, previewed = None, None, False
+        try:
+            controller = self._controller_for_goal()
+        except (P.ParameterError, ValueError, ImportError) as exc:
+            controller, refusal = None, (R.INVALID_GOAL, f'cannot build the controller: {exc}')
+        wants_preview = self._gains.goal_preview and getattr(controller, 'supports_preview', False)
+        if controller is not None and wants_preview:
+            previewed = True
+            refusal, a_g = self._preview(goal, goal_handle, controller)
+        with self._lock:
+            if controller is None or refusal is not None:
+                pass
+            elif goal_handle.is_cancel_requested:
+                refusal = (R.CANCELED, 'canceled before it started')
+            elif previewed and goal.serial != self._goal_serial:
+                refusal = (R.PREEMPTED, 'a newer goal arrived during its goal preview')
+            else:
+                refusal = self._start_goal(goal, goal_handle.request, controller, a_g)
+        if refusal is not None:
+            goal.code, goal.message = refusal
+            goal.final_joint_error_max = self._measured_shape_error(goal.target)
+            with self._lock:
+                self._last_code, self._last_message = goal.code, goal.message
+            self.get_logger().warning(f'goal refused: {CODE_NAMES[goal.code]}: {goal.message}')
+            return self._finish_handle(goal)
+        self.get_logger().info(f'goal accepted: target {np.round(goal.target, 3).tolist()}')
+        goal.done.wait()
+        if goal.preview_note:
+            goal.message = f'{goal.message} ({goal.preview_note})'
+        text = (
+            f'goal ended: {CODE_NAMES[goal.code]}: {goal.message} ({goal.elapsed_s:.1f} s, '
+            f'slowest step {goal.step_time_max_s * 1e3:.0f} ms)'
+        )
+        # One severity per call site: rclpy raises when one site changes its severity.
+        if goal.code == R.SUCCESS:
+            self.get_logger().info(text)
+        else:
+            self.get_logger().warning(text)
+        return self._finish_handle(goal)
+
+    def _measured_shape_error(self, target: np.ndarray) -> float:
+        """max_i |phi_i - phi_di| of the newest joint state [rad]; NaN without one or its shape."""
+        with self._sensor_lock:
+            phi = self._joints.value
+        if phi is None or phi.shape != target.shape:
+            return float('nan')
+        return float(np.max(np.abs(phi - target)))
+
+    def _finish_handle(self, goal: RunningGoal):
+        result = ChangeShape.Result(
+            error_code=int(goal.code),
+            message=goal.message,
+            final_joint_error_max=float(goal.final_joint_error_max),
+            head_position_error_max=float(goal.head_position_error_max),
+            head_yaw_error_max=float(goal.head_yaw_error_max),
+            elapsed_s=float(goal.elapsed_s),
+            infeasible_selections=int(goal.infeasible_selections),
+            relief_phases=int(goal.relief_phases),
+        )
+        handle = goal.handle
+        try:
+            if goal.code == R.SUCCESS:
+                handle.succeed()
+            elif goal.code == R.CANCELED:
+                # The server marks the goal CANCELING just after our cancel callback returns.
+                deadline = time.monotonic() + 1.0
+                while not handle.is_cancel_requested and time.monotonic() < deadline:
+                    time.sleep(0.005)
+                handle.canceled() if handle.is_cancel_requested else handle.abort()
+            else:
+                handle.abort()
+        except Exception as exc:  # a goal ending during shutdown must not raise
+            self.get_logger().debug(f'could not set the goal state: {exc}')
+        return result
+
+    def _checked_goal(self, goal: RunningGoal, request, controller):
+        """Return ``(refusal, (w, phi, w_desired, core_limit))``: refusal (code, message) or None.
+
+        The checks of a goal against the newest robot state, shared by the preview and the start.
+        """
+        w, phi, _, _, problem = self._snapshot(self._now_s())
+        if problem:
+            return (R.SENSOR_TIMEOUT, f'no fresh robot state: {problem}'), None
+        limit = request.time_limit_s
+        if not math.isfinite(limit) or limit < 0.0:
+            return (R.INVALID_GOAL, f'time_limit_s must be finite and >= 0, got {limit}'), None
+        if limit == 0.0:
+            limit = self.get_parameter('default_time_limit_s').value
+        w_desired = None
+        if request.use_head_pose:
+            w_desired = np.array([request.head_x, request.head_y, request.head_yaw], dtype=float)
+            if not np.all(np.isfinite(w_desired)):
+                return (R.INVALID_GOAL, 'head pose has a non-finite value'), None
+        try:
+            controller.validate_goal(goal.target)
+        except ValueError as exc:  # core GoalError is a ValueError with a code
+            return (getattr(exc, 'code', R.INVALID_GOAL), str(getattr(exc, 'message', exc))), None
+        try:
+            controller.validate_state(w, phi)
+        except ValueError as exc:
+            message = f'start state: {getattr(exc, "message", exc)}'
+            return (getattr(exc, 'code', R.INVALID_GOAL), message), None
+        # The core takes a negative limit as none (and 0 as its own profile default).
+        core_limit = float(limit) if limit > 0.0 else -1.0
+        return None, (w, phi, w_desired, core_limit)
+
+    def _preview(self, goal: RunningGoal, goal_handle, controller):
+        """Run the goal on the kinematic model first (``goal_preview``); return (refusal, a_g).
+
+        Runs in the goal's execute thread while the control loop keeps the safe state (or an
+        older goal) going.  A cancel, a newer goal or a shutdown stops it.  When no strategy of
+        the preview reaches the target, the goal is refused with the code of the profile's own
+        run, and the robot has not moved.
+        """
+        refusal, checked = self._checked_goal(goal, goal_handle.request, controller)
+        if refusal is not None:
+            return refusal, None
+        # The goal's own time limit bounds its motion, not its preview: a short limit still runs
+        # (and ends TIMEOUT), so the preview uses the profile's.
+        w, phi, w_desired, _ = checked
+
+        def should_stop() -> bool:
+            newer = goal.serial != self._goal_serial
+            return bool(goal_handle.is_cancel_requested or self._shutting_down or newer)
+
+        self.get_logger().info('goal preview: running the goal on the kinematic model before moving')
+        try:
+            with self._preview_lock:
+                outcome = controller.preview(w, phi, goal.target, w_desired, 0.0, should_stop)
+        except PreviewStoppedError:
+            if goal_handle.is_cancel_requested or self._shutting_down:
+                return (R.CANCELED, 'canceled during its goal preview'), None
+            return (R.PREEMPTED, 'a newer goal arrived during its goal preview'), None
+        except ValueError as exc:
+            return (getattr(exc, 'code', R.INVALID_GOAL), str(getattr(exc, 'message', exc))), None
+        except Exception as exc:  # a fault of the model run must end the goal with a code, not raise
+            return (R.HARDWARE_FAULT, f'goal preview failed: {type(exc).__name__}: {exc}'), None
+        self.get_logger().info(outcome.summary())
+        if not outcome.success:
+            code = int(outcome.attempts[0].result)
+            message = f'{outcome.summary()}: no strategy reaches the target; the robot was not moved'
+            return (code, message), None
+        if len(outcome.attempts) > 1:
+            goal.preview_note = f'goal preview: a_g {outcome.a_g:g}; {outcome.summary()}'
+        return None, outcome.a_g
+
+    def _start_goal(self, goal: RunningGoal, request, controller, a_g: float | None = None):
+        """Validate and start a goal (caller holds the lock); return (code, message) on refusal.
+
+        ``a_g`` is the target attraction the goal preview chose (None: the profile's).
+        """
+        now = self._now_s()
+        refusal, checked = self._checked_goal(goal, request, controller)
+        if refusal is not None:
+            return refusal
+        w, phi, w_desired, core_limit = checked
+        old = self._goal
+        if old is not None:
+            self._end_goal(old, R.PREEMPTED, 'preempted by a newer goal')
+        try:
+            options = {} if a_g is None else {'target_attraction': a_g}
+            controller.start(
+                now, w, phi, goal.target, w_desired=w_desired, time_limit_s=core_limit, **options
+            )
+        except ValueError as exc:
+            return getattr(exc, 'code', R.INVALID_GOAL), str(getattr(exc, 'message', exc))
+        self._controller = controller
+        self._ensure_timer(self._gains.sampling_time_s)
+        goal.start_s = now
+        goal.final_joint_error_max = float(np.max(np.abs(phi - goal.target)))
+        self._goal = goal
+        return None
+
+    def _end_goal(self, goal: RunningGoal, code: int, message: str) -> None:
+        """Stop the controller and wake the goal's execute callback (caller holds the lock)."""
+        if goal.done.is_set():
+            return
+        self._controller.stop()
+        goal.code, goal.message = code, message
+        goal.elapsed_s = max(0.0, self._now_s() - goal.start_s)
+        with self._sensor_lock:
+            phi = self._joints.value
+        if phi is not None and phi.shape == goal.target.shape:
+            goal.final_joint_error_max = float(np.max(np.abs(phi - goal.target)))
+        if self._goal is goal:
+            self._goal = None
+            self._last_output = None
+        self._last_code, self._last_message = code, message
+        goal.done.set()
