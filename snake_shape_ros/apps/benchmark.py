@@ -56,7 +56,6 @@ import dataclasses
 import json
 import multiprocessing
 import os
-import shlex
 import sys
 import time
 from pathlib import Path
@@ -72,6 +71,7 @@ from snake_shape_ros.core.precompile import precompile, warm_up
 from snake_shape_ros.core.preview import preview_goal
 from snake_shape_ros.core.selection import ModeSelector
 from snake_shape_ros.core.simulator import simulate
+from snake_shape_ros.tools import provenance
 
 # The fast selection agrees with the exhaustive one when its cost is within this share.
 AGREEMENT_TOLERANCE = 0.01
@@ -111,15 +111,6 @@ def agrees(index: int, best) -> bool:
     return bool(
         index == best.index or (np.isfinite(exact) and cost <= exact + AGREEMENT_TOLERANCE * abs(exact))
     )
-
-
-def provenance_block() -> dict:
-    """Return ``{'provenance': ...}`` from :mod:`snake_shape_ros.tools.provenance` when it exists."""
-    try:
-        from snake_shape_ros.tools import provenance
-    except ImportError:
-        return {}
-    return {'provenance': provenance.collect()}
 
 
 def draw_shapes(seed: int, trial: int, robot) -> tuple[np.ndarray, np.ndarray]:
@@ -420,14 +411,14 @@ def main(args=None) -> int:
         controller.selector = ComparedSelector(controller.selector, reference)
     n_modes = len(controller.candidates[1])
     setup = {
-        'command': shlex.join(['python', '-m', 'snake_shape_ros.apps.benchmark', *map(str, argv)]),
-        **provenance_block(),
+        'command': provenance.command_line(__spec__.name, argv),
         'load_average_start': list(os.getloadavg()),
         'n_joints': robot.n_joints,
         'profile': options.profile,
         'overrides': list(options.set),
         'selection': gains.selection,
         'goal_preview': gains.goal_preview,
+        'provenance': provenance.collect(__spec__.name, args),
     }
     _worker.update(robot=robot, controller=controller)
     # Compiled once here, the kernels are inherited by the forked workers.

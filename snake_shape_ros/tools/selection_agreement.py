@@ -31,11 +31,12 @@ import numpy as np
 
 from snake_shape_ros import params
 from snake_shape_ros.apps import cli
-from snake_shape_ros.apps.benchmark import AGREEMENT_TOLERANCE, agrees, draw_shapes, provenance_block
+from snake_shape_ros.apps.benchmark import AGREEMENT_TOLERANCE, agrees, draw_shapes
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.precompile import load_kernels
 from snake_shape_ros.core.selection import ModeSelector, make_selector
 from snake_shape_ros.core.simulator import simulate
+from snake_shape_ros.tools import provenance
 from snake_shape_ros.tools.selection_spread import RecordingSelector
 
 
@@ -166,7 +167,6 @@ def build_parser() -> cli.ArgumentParser:
 def main(args=None) -> int:
     """Measure, write the JSON, print the summary; exit 0 when >= 95 % agree, 1 otherwise."""
     options = build_parser().parse_args(args)
-    command = ' '.join(['python -m snake_shape_ros.tools.selection_agreement', *sys.argv[1:]])
     load_kernels()
     started = time.perf_counter()
     load_start = os.getloadavg()
@@ -174,9 +174,10 @@ def main(args=None) -> int:
     for overrides in variants:  # refuse a bad variant before the long run
         params.with_overrides(params.load_profile(options.profile), overrides)
     result = measure(options.joints, options.states, options.profile, variants=variants)
+    block = provenance.collect(__spec__.name, args)
     document = {
-        'command': command,
-        **provenance_block(),
+        'command': block['command'],
+        'provenance': block,
         'load_average': {'start': list(load_start), 'end': list(os.getloadavg())},
         'wall_s': time.perf_counter() - started,
         **result,
