@@ -83,8 +83,9 @@ def _trial(k, result, broken, success):
         'trial': k,
         'success': success,
         'result': result,
+        'controller_result': 'DEADLOCK' if result == 'DEADLOCK' else 'SUCCESS',
+        'elapsed_s': 30.0 + k,
         'broken': broken,
-        'elapsed_s': 30.0,
         'head_pos_err_max_m': 1e-5,
         'head_yaw_err_max_rad': 1e-5,
         'final_joint_err_max_rad': 1e-3,
@@ -123,6 +124,10 @@ def test_benchmark_counts_accepted_trials_per_guarantee():
         'phases': 1,
     }
     assert counts['results'] == {'DEADLOCK': 1, 'FINAL_SHAPE_MISSED': 1, 'HEAD_NOT_HELD': 1, 'SUCCESS': 1}
+    assert counts['trials'] == 4 and counts['guarantees']['final_shape'] == {'accepted': 1, 'trials': 4}
+    assert counts['guarantees']['joint_limit'] == {'accepted': 4, 'trials': 4}
+    # The paper's success: the phases ran out in the three trials whose controller said SUCCESS.
+    assert counts['phases_done'] == {'trials': 3, 'elapsed_s': {'min': 30.0, 'median': 31.0, 'max': 32.0}}
     assert summary['failed_trials'] == [1, 2, 3]
     assert summary['joint_limit_margin_min_rad'] == pytest.approx(0.04)
 

@@ -3,7 +3,8 @@
 #
 # One entry per section, in page order:
 #   title:     the heading; its anchor (doc/results.md#...) is the GitHub / MyST slug of it
-#   renderer:  benchmark | run | robustness | demo | bag | selection_scaling | host_noise |
+#   renderer:  benchmark | run | robustness | demo | bag | selection_scaling | selection_agreement |
+#              host_noise |
 #              jitter | shape_transitions (snake_shape_ros/tools/report.py, RENDERERS)
 #   artifacts: JSON files of this folder; every figure of the section is read from them.  A file
 #              name, or {file: ..., label: ..., command: ...}: the label names its column or row,
@@ -70,8 +71,10 @@ sections:
     headline: Larger snakes, n = 8 to 16 joints
     text: >
       The benchmark on robots of n joints derived from `config/robot.yaml` (`--joints N`), one
-      process (`--jobs 1`), with the fast mode selector: exhaustive while the phase's table fits its
-      budget (n ≤ 10), coarse-to-fine at n = 12 and a local search over one-wheel changes at n = 16.
+      process (`--jobs 1`), with the fast mode selector: exhaustive while the phase's candidates
+      times 5 Euler steps fit its budget of 6000 (phase 1: n ≤ 11), every candidate stable at t_k
+      predicted fully when the budget affords the full 3 steps to each (n = 12), and a local search
+      over one-wheel changes, ranked by 3-step predictions, at n = 16.
       With `--compare` every selection also runs the exhaustive selector and counts how often the
       fast one chose its mode or one within 1 % of its cost. Selection times are CPU times of the
       selecting thread in phase 1, where the table is largest.
@@ -82,6 +85,17 @@ sections:
       - {file: selection_agreement_n12_summary.json, label: "n = 12, `--compare`"}
       - {file: benchmark_fast_n16_seed0_summary.json, label: n = 16}
     plots: [benchmark_fast_n12_seed0.png, benchmark_fast_n16_seed0.png]
+
+  - title: Fast against exhaustive selection at n = 16
+    renderer: selection_agreement
+    text: >
+      At n = 16 the fast selector's local search decides the phase-1 mode among 32,647 candidates.
+      Benchmark trials (seed 0, `simulation` profile) run until 200 phase-1 selections are
+      recorded; each is solved again by the exhaustive selector, and the fast choice counts as
+      agreeing when it is the same mode or its cost is within 1 % of the exhaustive optimum (as
+      `benchmark --compare` counts). The variants are other selector settings compared on the
+      same states.
+    artifacts: [selection_agreement_n16.json]
 
   - title: Mode selection time against n
     renderer: selection_scaling

@@ -236,17 +236,28 @@ def selection_figures(times) -> dict:
 
 
 def acceptance_counts(trials: list[dict]) -> dict:
-    """Count the accepted trials and, per guarantee, the trials that broke it (``acceptance.judge``).
+    """Count the accepted trials and, per guarantee, the trials that kept and broke it (``acceptance.judge``).
 
-    A trial may break several guarantees; ``results`` counts the trials per result code (the
-    code of the first broken guarantee, or the controller's DEADLOCK / TIMEOUT).
+    A trial may break several guarantees; ``guarantees`` gives per guarantee the trials that kept
+    it (``{accepted, trials}``), ``broken`` those that broke it, ``results`` the trials per result
+    code (the code of the first broken guarantee, or the controller's DEADLOCK / TIMEOUT), and
+    ``phases_done`` the trials whose phases ran out (the paper's "converged" success) with their
+    elapsed times.
     """
     results = {}
     for t in trials:
         results[t['result']] = results.get(t['result'], 0) + 1
+    broken = {name: sum(name in t.get('broken', ()) for t in trials) for name in acceptance.GUARANTEES}
+    # The paper's success: the phases ran out (the controller's SUCCESS), whatever the figures.
+    done = [t for t in trials if t.get('controller_result', t['result']) == 'SUCCESS']
     return {
+        'phases_done': {'trials': len(done), 'elapsed_s': _spread([t['elapsed_s'] for t in done])},
         'accepted': sum(bool(t['success']) for t in trials),
-        'broken': {name: sum(name in t.get('broken', ()) for t in trials) for name in acceptance.GUARANTEES},
+        'trials': len(trials),
+        'guarantees': {
+            name: {'accepted': len(trials) - k, 'trials': len(trials)} for name, k in broken.items()
+        },
+        'broken': broken,
         'results': dict(sorted(results.items())),
     }
 

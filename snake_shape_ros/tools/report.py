@@ -617,9 +617,51 @@ def render_shape_transitions(section: Section) -> tuple[list[str], str]:
     return lines, f'{data.get("successes")}/{data.get("runs")} SUCCESS'
 
 
+def render_selection_agreement(section: Section) -> tuple[list[str], str]:
+    """Render the profile's selector against the exhaustive one on phase-1 states (``selection_agreement``).
+
+    One row for the profile's settings, then one per variant compared on the same states.
+    """
+    data = section.artifacts[0].data
+    states = data.get('states')
+
+    def percent(value, fmt):
+        return num(value, fmt, 100.0)
+
+    def cells(name, block):
+        excess = block.get('cost_excess') or {}
+        return [
+            name,
+            f'{block.get("agree")}/{states} ({percent(block.get("share"), ".1f")} %)',
+            f'{block.get("same_mode")}/{states}',
+            f'{percent(excess.get("median"), ".2g")} / {percent(excess.get("max"), ".2g")}',
+            num(block.get('fast_cpu_s_median'), '.3g', 1e3),
+        ]
+
+    own = f'`{data.get("profile")}`: keep {data.get("selection_keep")}, budget {data.get("selection_budget")}'
+    rows = [cells(own, data)]
+    rows += [cells(', '.join(f'`{o}`' for o in v.get('overrides', [])), v) for v in data.get('variants', [])]
+    header = [
+        'selector',
+        f'same mode or within {percent(data.get("tolerance"), "g")} % of its cost',
+        'same mode',
+        'cost above the exhaustive one, median / max [%]',
+        'CPU median [ms]',
+    ]
+    lines = [
+        f'n = {data.get("n")}: {states} phase-1 states of {data.get("trials")} trials; the '
+        f'exhaustive selection took {num(data.get("exhaustive_cpu_s_median"), ".3g", 1e3)} ms CPU (median).',
+        '',
+        *table(header, rows),
+    ]
+    headline = f'n = {data.get("n")}: {percent(data.get("share"), ".1f")} % of {states} phase-1 states'
+    return lines, headline
+
+
 #: renderer name (the manifest's ``renderer``) -> function(section) -> (Markdown lines, headline figure)
 RENDERERS = {
     'benchmark': render_benchmark,
+    'selection_agreement': render_selection_agreement,
     'run': render_run,
     'robustness': render_robustness,
     'demo': render_demo,
