@@ -46,6 +46,7 @@ controller:
       selection: fast              # fast | exhaustive (the reference): see core/selection.py
       selection_keep: 16           # fast: candidates predicted over the full horizon per round
       selection_budget: 6000       # fast: ranking budget, candidates x Euler steps; exhaustive while candidates x 5 fit (phase 1: n <= 11)
+      selection_mean_gain: true    # fast: the ranking takes each step's mean k_eta (the full prediction: its start value)
       # No candidate meets (22)-(23): the kinematic benchmark takes the least-violating mode,
       # as the paper does (README "Infeasible selections").
       infeasible_policy: least_violating
@@ -109,6 +110,7 @@ controller:
       selection: fast
       selection_keep: 16
       selection_budget: 6000
+      selection_mean_gain: true
       # On the robot a mode predicted to tip over or to pass a joint limit is not applied: the
       # body holds (u = 0, every wheel down) until a candidate is feasible again.
       infeasible_policy: hold
@@ -185,6 +187,7 @@ controller:
       selection: exhaustive        # the paper compares J over every candidate (21)
       selection_keep: 16           # unused with exhaustive; every profile holds every field
       selection_budget: 6000
+      selection_mean_gain: true    # unused with exhaustive
       infeasible_policy: least_violating   # as the paper's selection would
       head_deadband_m: 0.0
       head_deadband_rad: 0.0

@@ -322,6 +322,11 @@ class ShapeControlParams:
         100,
         10**7,
     )
+    selection_mean_gain: bool = _field(
+        True,
+        "fast selection: the ranking prediction takes each Euler step's mean k_eta (16); false: its "
+        "value at the step's start, as the full prediction does",
+    )
     infeasible_policy: str = _field(
         'least_violating',
         'no candidate meets (22)-(23): apply the least-violating mode, or hold (u ramped to 0 '

@@ -496,7 +496,12 @@ def make_selector(model, gains, robot) -> ModeSelector:
     if gains.selection == 'exhaustive':
         return ModeSelector(model, gains, robot)
     return FastModeSelector(
-        model, gains, robot, keep=gains.selection_keep, coarse_budget=gains.selection_budget
+        model,
+        gains,
+        robot,
+        keep=gains.selection_keep,
+        coarse_budget=gains.selection_budget,
+        mean_gain=gains.selection_mean_gain,
     )
 
 
