@@ -55,12 +55,19 @@ sections:
     renderer: benchmark
     headline: The paper's method as written (`paper` profile)
     text: >
-      The `paper` profile is the paper's Table I with none of this package's additions (no hold
-      compensation, head dead zone, bound on the input step or null-space rate, self-collision
-      brake, relief phases or refinement sweep). The same 500 trials against the `simulation`
-      profile. The paper reports 496 of 500 successes (4 deadlocks), elapsed 27 to 180 s and a
-      smallest self-distance of 0.18 m. The relief phases are what makes every trial succeed here;
-      without them a rear joint at its limit stops the SCP, most often in phase 1.
+      The `paper` profile is the paper's Table I and equations with none of this package's
+      additions: no hold compensation, head dead zone, bound on the input step or null-space rate,
+      self-collision brake, relief phases or refinement sweep; no SCP feedforward ((17): the
+      desired velocity is zero), k_t scaling the feedback gain only (the cam runs on time), V_c
+      over j ≥ 1 (19) and the centre of gravity merely inside the support polygon (22). The same
+      500 trials against the `simulation` profile. A trial counts as succeeded only when it is
+      accepted: the phases done, the final error within `final_tolerance_rad`, the head within its
+      tolerance, no joint past its limit and d_min ≥ d_s, all from the simulator's state. The
+      paper counts a trial as a success when it converged, the row "accepted: phases" here
+      (without a refinement sweep the finished joints drift, so most of those miss the final
+      shape). The paper reports 496 of 500 successes (4 deadlocks), elapsed 27 to 180 s and a
+      smallest self-distance of 0.18 m. Without relief phases a rear joint at its limit stops the
+      SCP, most often in phase 1.
     artifacts:
       - {file: benchmark_seed0_paper_summary.json, label: "`paper` profile"}
       - {file: benchmark_seed0_summary.json, label: "`simulation` profile"}

@@ -437,7 +437,7 @@ def plot_benchmark(
                 color='tab:red',
                 markersize=7,
                 markeredgewidth=1.5,
-                label='failure',
+                label='not accepted',
             )
         ax.axhline(line, label=line_label, **LIMIT_STYLE)
         ax.set_xlabel('trial')
