@@ -34,11 +34,15 @@ controller:
       cam_peak_rate_rad_s: 0.6     # 0.75 made 5 samples pass a joint limit and 2 switch steps > 0.05 rad/s
       cam_waits_for_input_limit: true   # the cam slows while (30) scales u down (not in the paper)
       shift_on_cam_tail: true      # shift once (18) holds and the cam tail is slow (not in the paper)
+      # The paper's deviations as switches (doc/results.md, "The paper's deviations, one switch at a time",
+      # seed 0, 100 trials each): without the feedforward 100/100 accepted but elapsed median/max 80/176 s
+      # against 70/135 s; with the cam on time 89/100 accepted (11 deadlocks); with V_c over j >= 1
+      # (first 40 trials) 40/40 but d_min 0.1849 m against 0.1895 m.
       scp_feedforward: true        # the cam's rate in (10), scaled by k_t (not in the paper: (17) has none)
-      cam_waits_for_k_t: true      # the cam advances at k_t / T (not in the paper)
+      cam_waits_for_k_t: true      # the cam advances at k_t / T (not in the paper: k_t scales the gain only)
       collision_cost_head: true    # V_c also sums the head centre, j = 0 (not in the paper: j >= 1)
       prediction_step_s: 0.3       # Euler step of the mode-selection prediction (21)-(25)
-      stability_margin_m: 0.005    # COG must be this far inside the support polygon (22)
+      stability_margin_m: 0.005    # COG this far inside the support polygon (the paper's (22): inside); 0 gave 40/40, elapsed 67.5/132 s against 69.5/135 s (first 40 trials, within their spread): kept as the experiment profile's buffer against tipping
       min_grounded_wheels: 3
       max_lifted_run: 0   # 0: no limit, as the paper
       transition_support: false   # lifts are instantaneous in the kinematic model
@@ -98,7 +102,7 @@ controller:
       cam_peak_rate_rad_s: 0.4
       cam_waits_for_input_limit: true
       shift_on_cam_tail: true
-      scp_feedforward: true
+      scp_feedforward: true        # as the simulation profile (measured there)
       cam_waits_for_k_t: true
       collision_cost_head: true
       prediction_step_s: 0.3

@@ -73,6 +73,38 @@ sections:
       - {file: benchmark_seed0_summary.json, label: "`simulation` profile"}
     plots: [benchmark_seed0_paper.png]
 
+  - title: The paper's deviations, one switch at a time
+    renderer: benchmark
+    text: >
+      Each of the package's departures from the paper's equations is a named switch of the
+      profiles: `scp_feedforward` (the cam's rate in (10); the paper's (17) sets the desired
+      velocity to zero), `cam_waits_for_k_t` (the cam advances at k_t / T; in the paper k_t of
+      (27)-(28) scales the feedback gain only), `collision_cost_head` (V_c also over the head
+      centre; the paper's (19) sums j ≥ 1) and `stability_margin_m` (the paper's (22) asks the
+      centre of gravity inside the support polygon). Each column turns one of them from the
+      `simulation` profile's setting to the paper's (`benchmark --set`), on the same seeded
+      trials; the first three columns over 100 trials, the last three over the first 40.
+    artifacts:
+      - {file: switches_simulation.json, label: "`simulation` (100)"}
+      - {file: switches_simulation_scp_feedforward_off.json, label: "no SCP feedforward (100)"}
+      - {file: switches_simulation_cam_waits_for_k_t_off.json, label: "cam on time (100)"}
+      - {file: switches_simulation_first40.json, label: "`simulation` (40)"}
+      - {file: switches_simulation_collision_cost_head_off.json, label: "V_c over j ≥ 1 (40)"}
+      - {file: switches_simulation_stability_margin_0.json, label: "COG inside the polygon (40)"}
+
+  - title: The paper's method with one addition at a time
+    renderer: benchmark
+    text: >
+      The same switches the other way: the `paper` profile with one of them set as in the
+      `simulation` profile, over the first 100 trials of the Section V benchmark.
+    artifacts:
+      - {file: switches_paper.json, label: "`paper`"}
+      - {file: switches_paper_scp_feedforward_on.json, label: "+ SCP feedforward"}
+      - {file: switches_paper_cam_waits_for_k_t_on.json, label: "+ cam waits for k_t"}
+      - {file: switches_paper_scp_feedforward_and_cam_waits_on.json, label: "+ both"}
+      - {file: switches_paper_collision_cost_head_on.json, label: "+ V_c over j ≥ 0"}
+      - {file: switches_paper_stability_margin_5mm.json, label: "+ 5 mm stability margin"}
+
   - title: Larger snakes
     renderer: benchmark
     headline: Larger snakes, n = 8 to 16 joints
