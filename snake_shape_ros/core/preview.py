@@ -10,7 +10,9 @@ and target, and the kinematic simulator (:func:`~snake_shape_ros.core.simulator.
 controller's own model and code) tells it in a fraction of the goal's time.
 
 So, with ``goal_preview``, :func:`preview_goal` runs the goal from the measured state with the
-profile's gains first, and when that run would not end SUCCESS it tries the target attractions
+profile's gains first, and when its phases would not run out (the controller's SUCCESS; the
+head, limit and shape figures of the run are judged by the caller,
+:mod:`~snake_shape_ros.core.acceptance`) it tries the target attractions
 ``a_g`` of ``preview_fallback_a_g`` in turn (:mod:`~snake_shape_ros.core.cost`: ``V_g`` draws the
 rear joints towards their targets, so the rear takes the target's side before the front is
 fixed; it is not in the profiles because it costs other goals their success, README).  The goal
@@ -181,11 +183,14 @@ def preview_goal(
                 time_limit_s=time_limit_s,
                 target_attraction=a_g,
             )
+            # The preview foresees deadlocks: a strategy succeeds when its phases run out (the
+            # controller's SUCCESS); the run's acceptance (run.result) is the caller's to judge.
+            code = run.controller_result
             outcome.attempts.append(
-                PreviewAttempt(a_g, run.result, run.message, run.elapsed_s, time.perf_counter() - started)
+                PreviewAttempt(a_g, code, run.message, run.elapsed_s, time.perf_counter() - started)
             )
             outcome.run = run
-            if run.success:
+            if code == ResultCode.SUCCESS:
                 break
     finally:
         controller.stop()
