@@ -49,8 +49,13 @@ controller:
       mode_table: all              # all | paper_table_ii
       selection: fast              # fast | exhaustive (the reference): see core/selection.py
       selection_keep: 16           # fast: candidates predicted over the full horizon per round
-      selection_budget: 6000       # fast: ranking budget, candidates x Euler steps; exhaustive while candidates x 5 fit (phase 1: n <= 11)
-      selection_mean_gain: true    # fast: the ranking takes each step's mean k_eta (the full prediction: its start value)
+      # fast: ranking budget, candidates x Euler steps; exhaustive while candidates x 5 fit (phase 1:
+      # n <= 12, 1,981 x 5 at n = 12).  With the ranking's k_eta as the full prediction's (start value)
+      # and this budget the fast choice at n = 16 was the exhaustive mode or within 1 % of its cost in
+      # 95.0 % of 200 phase-1 states, against 87.5 % with 6000 and each step's mean k_eta
+      # (doc/results/selection_agreement_n16.json).
+      selection_budget: 12000
+      selection_mean_gain: false
       # No candidate meets (22)-(23): the kinematic benchmark takes the least-violating mode,
       # as the paper does (README "Infeasible selections").
       infeasible_policy: least_violating

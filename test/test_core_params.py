@@ -71,6 +71,8 @@ SIMULATION_CHANGES = {
     'cam_waits_for_input_limit',
     'shift_on_cam_tail',
     'selection',  # fast (issue 12); the paper compares every candidate
+    'selection_budget',  # 12000: the fast choice within 1 % of the exhaustive one in 95 % at n = 16
+    'selection_mean_gain',  # the ranking's k_eta as the full prediction's (unused by exhaustive)
     'collision_brake_m',  # the self-collision brake (issue 12), off in the paper profile
     'goal_preview',  # the goal preview with its a_g fallback (issue 12), off in the paper profile
     'scp_feedforward',  # the cam's rate in (10); the paper's (17) has none

@@ -111,9 +111,9 @@ sections:
     text: >
       The benchmark on robots of n joints derived from `config/robot.yaml` (`--joints N`), one
       process (`--jobs 1`), with the fast mode selector: exhaustive while the phase's candidates
-      times 5 Euler steps fit its budget of 6000 (phase 1: n ≤ 11), every candidate stable at t_k
-      predicted fully when the budget affords the full 3 steps to each (n = 12), and a local search
-      over one-wheel changes, ranked by 3-step predictions, at n = 16.
+      times 5 Euler steps fit its budget (phase 1: n ≤ 11 with the budget of 6000 these runs had,
+      n ≤ 12 with the profile's 12000 now), and a local search over one-wheel changes, ranked by
+      3-step predictions, at n = 16.
       With `--compare` every selection also runs the exhaustive selector and counts how often the
       fast one chose its mode or one within 1 % of its cost. Selection times are CPU times of the
       selecting thread in phase 1, where the table is largest.

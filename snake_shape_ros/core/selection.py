@@ -30,28 +30,27 @@ Two selectors solve it behind the same ``select`` contract (``selection`` parame
 
   0. *Small tables*: while ``candidates x max(S, max_coarse_steps) <= selection_budget`` it
      selects as the exhaustive one does, with the same work at every switching time.  With
-     ``max_coarse_steps`` 5 and the budget 6000 that is at most 1,200 candidates: in phase 1
-     n <= 11 in the ``simulation`` profile (968 candidates at n = 11, 1,981 at n = 12) and in
-     the ``experiment`` profile (S = 7: at most 857; 716 at n = 11, 1,382 at n = 12); later
-     phases, with fewer candidates, up to larger n.
+     ``max_coarse_steps`` 5: in the ``simulation`` profile (budget 12000, S = 3) at most 2,400
+     candidates, phase 1 up to n = 12 (1,981 candidates; 4,017 at n = 13); in the
+     ``experiment`` profile (budget 6000, S = 7) at most 857, phase 1 up to n = 11 (716; 1,382
+     at n = 12); later phases, with fewer candidates, up to larger n.
   1. *Exact screening at t_k*: (22) must already hold at ``t_k``, and the state at ``t_k`` is
      the same for every candidate, so the support margins of all lift patterns come from one
      sort of the contact points.  A candidate unstable now is infeasible; it is dropped.
   2. *Ranking prediction*: the survivors are predicted with ``steps = min(max_coarse_steps,
-     selection_budget // survivors)`` Euler steps over ``Delta T``, each with the mean of
-     k_eta (16) over the step (the full prediction takes its value at the step's start, zero on
-     the first step).  It is coarser than the full prediction only when ``steps < S``: in the
-     ``experiment`` profile (S = 7) always; in the ``simulation`` profile (S = 3) never, so
-     there, when the budget affords ``steps >= S``, every survivor gets the full prediction
-     instead (the exhaustive selection over the candidates stable at ``t_k``).  When
-     ``steps < min_coarse_steps`` (more survivors than the budget affords at 3 steps: at
-     n = 16), a local search over lift patterns replaces the sweep, each pattern ranked by a
-     ``min_coarse_steps``-step prediction (3 steps: as many as the ``simulation`` profile's
-     full one, different only by the step-mean k_eta): from the best patterns found so far (a
-     beam of ``keep``), every pattern one wheel away is predicted, until no new pattern enters
-     the beam; then from the best patterns not yet expanded, until ``selection_budget //
-     min_coarse_steps`` patterns are ranked, so that the work is the same at every switching
-     time.
+     selection_budget // survivors)`` Euler steps over ``Delta T``, each with the mean of k_eta
+     (16) over the step (``selection_mean_gain``) or, as the full prediction, its value at the
+     step's start (zero on the first step).  It is coarser than the full prediction only when
+     ``steps < S``: in the ``experiment`` profile (S = 7) always; in the ``simulation`` profile
+     (S = 3) never, so there, when the budget affords ``steps >= S``, every survivor gets the full
+     prediction instead (the exhaustive selection over the candidates stable at ``t_k``).  When
+     ``steps < min_coarse_steps`` (more survivors than the budget affords at 3 steps: at n = 16),
+     a local search over lift patterns replaces the sweep, each pattern ranked by a
+     ``min_coarse_steps``-step prediction (3 steps: as many as the ``simulation`` profile's full
+     one, which with ``selection_mean_gain: false`` it then equals): from the best patterns found
+     so far (a beam of ``keep``), every pattern one wheel away is predicted, until no new pattern
+     enters the beam; then from the best patterns not yet expanded, until ``selection_budget //
+     min_coarse_steps`` patterns are ranked, so that the work is the same at every switching time.
   3. *Full prediction* of the ``keep`` best by the ranking cost; the cheapest feasible one is
      taken.  When none of them is feasible, the next ``keep`` are predicted, twice at most;
      then the smallest violation among those predicted is taken, as the exhaustive one does.
