@@ -173,8 +173,10 @@ def main(args=None) -> int:
     variants = [text.split(',') for text in options.variant]
     for overrides in variants:  # refuse a bad variant before the long run
         params.with_overrides(params.load_profile(options.profile), overrides)
-    result = measure(options.joints, options.states, options.profile, variants=variants)
+    # At the start: the commit the measurement runs on (the checkout may move while it runs).
     block = provenance.collect(__spec__.name, args)
+    result = measure(options.joints, options.states, options.profile, variants=variants)
+    block['load_average'] = list(os.getloadavg())
     document = {
         'command': block['command'],
         'provenance': block,
