@@ -96,7 +96,9 @@ def test_every_value_option_takes_a_negative_list_as_written(module):
             other.type, other.choices = None, None
         option = next(a for a in _value_options(parser) if a.dest == action.dest)
         options = parser.parse_args([*_required_args(parser, option), option.option_strings[0], NEGATIVE])
-        assert getattr(options, option.dest) == NEGATIVE, option.option_strings
+        # A repeatable option (action 'append') collects its values in a list.
+        expected = [NEGATIVE] if isinstance(option, argparse._AppendAction) else NEGATIVE
+        assert getattr(options, option.dest) == expected, option.option_strings
         checked += 1
     assert checked > 0
 
