@@ -9,7 +9,9 @@ It subscribes to the yaw-rate and pitch commands, integrates the wheel constrain
   only after the command of the previous period arrived, so a 100 s shape change takes seconds.
 
 Fault injection for the tests: ``publish_head``, ``publish_joints``, ``nan_pose``,
-``drop_joint``, ``frame_id``, ``frozen``.
+``drop_joint``, ``frame_id``, ``frozen``; disturbances of the plant: ``push`` (the body is pushed:
+the state jumps and stays) and ``publish_transient`` (one reading between two control samples,
+of a state the body passes through and leaves before the next sample).
 
 Run as a script it feeds a controller node in real time (for the jitter measurement):
 ``python test/kinematic_standin.py --seconds 40``.
@@ -79,6 +81,7 @@ class KinematicStandin(Node):
         self.pitch_log: list[list[float]] = []
         self.max_abs_u = 0.0
         self.sim_time_ns = 0
+        self.published = (self.w.copy(), self.phi.copy())  # the newest state sent: (w, phi)
         self.stale_ticks: list[tuple[float, str]] = []  # of the last lockstep call (see there)
         self._sim_time = sim_time
         self._last_integration = None
@@ -118,6 +121,7 @@ class KinematicStandin(Node):
     def publish_state(self):
         """Publish joint_states and head_pose (honouring the fault-injection flags)."""
         stamp = self.stamp()
+        self.published = (self.w.copy(), self.phi.copy())
         if self.publish_joints:
             names = list(self.robot.yaw_joint_names) + list(self.robot.pitch_joint_names)
             pitch = self.robot.pitch_commands(self.lifted)
@@ -127,6 +131,23 @@ class KinematicStandin(Node):
         if self.publish_head:
             w = [math.nan, self.w[1], self.w[2]] if self.nan_pose else self.w
             self.head_pub.publish(pose_stamped(stamp, self.frame_id, w))
+
+    def push(self, dw=(0.0, 0.0, 0.0), dphi=None):
+        """Push the body: the head pose moves by ``dw`` [m, m, rad], the joints by ``dphi`` [rad]."""
+        self.w = self.w + np.asarray(dw, dtype=float)
+        if dphi is not None:
+            self.phi = self.phi + np.asarray(dphi, dtype=float)
+
+    def publish_transient(self, phi, lead_ns: int):
+        """Publish one joint state ``phi`` [rad] stamped ``lead_ns`` after the newest state.
+
+        In lockstep, call it between two steps with ``lead_ns`` shorter than a period: the
+        controller's next step sees the true state again, stamped later.
+        """
+        stamp_ns = (self.sim_time_ns if self._sim_time else self.get_clock().now().nanoseconds) + lead_ns
+        names = list(self.robot.yaw_joint_names) + list(self.robot.pitch_joint_names)
+        values = [float(v) for v in phi] + list(self.robot.pitch_commands(self.lifted))
+        self.joint_pub.publish(joint_state(_time_msg(stamp_ns), names, values))
 
     def integrate(self, duration: float, substeps: int = 10):
         """Advance the model ``duration`` [s] with the newest command held."""

@@ -1,7 +1,8 @@
-"""``change_shape`` exits non-zero whenever the goal did not end SUCCEEDED with code SUCCESS (issue 10).
+"""``change_shape`` exits 0 only for an accepted goal: SUCCEEDED with code SUCCESS.
 
-A server that fails inside its execute callback answers ABORTED with a default result (code 0 =
-SUCCESS, no message); the client once printed ``SUCCESS (0)`` and exited 0 for it.
+Any other end exits 1: the controller's failures, the codes of a broken guarantee (HEAD_NOT_HELD,
+FINAL_SHAPE_MISSED, JOINT_LIMIT_PASSED, SELF_DISTANCE_BROKEN), and a server that fails inside its
+execute callback, which answers ABORTED with a default result (code 0 = SUCCESS, no message).
 """
 
 import subprocess
@@ -31,6 +32,10 @@ R = ChangeShape.Result
         (GoalStatus.STATUS_ABORTED, R.TIMEOUT, EXIT_FAILED),
         (GoalStatus.STATUS_CANCELED, R.CANCELED, EXIT_FAILED),
         (GoalStatus.STATUS_UNKNOWN, R.SUCCESS, EXIT_FAILED),
+        (GoalStatus.STATUS_ABORTED, R.HEAD_NOT_HELD, EXIT_FAILED),
+        (GoalStatus.STATUS_ABORTED, R.FINAL_SHAPE_MISSED, EXIT_FAILED),
+        (GoalStatus.STATUS_ABORTED, R.JOINT_LIMIT_PASSED, EXIT_FAILED),
+        (GoalStatus.STATUS_ABORTED, R.SELF_DISTANCE_BROKEN, EXIT_FAILED),
     ],
 )
 def test_exit_status(status, code, exit_code):
@@ -48,11 +53,22 @@ class FakeServer(Node):
     def _execute(self, handle):
         if self.ending == 'crash':
             raise ValueError('Logger severity cannot be changed between calls.')
+        if self.ending == 'head_not_held':
+            handle.abort()
+            return R(
+                error_code=R.HEAD_NOT_HELD,
+                message='not accepted: head moved 15.0 mm > 10.0 mm; the controller: target shape reached',
+                head_position_error_max=0.015,
+                min_self_distance=0.25,
+                joint_limit_margin_min=0.3,
+            )
         handle.succeed()
-        return R(error_code=R.SUCCESS, message='target shape reached')
+        return R(error_code=R.SUCCESS, message='target shape reached', min_self_distance=0.25)
 
 
-@pytest.mark.parametrize(('ending', 'exit_code'), [('crash', EXIT_FAILED), ('success', EXIT_OK)])
+@pytest.mark.parametrize(
+    ('ending', 'exit_code'), [('crash', EXIT_FAILED), ('success', EXIT_OK), ('head_not_held', EXIT_FAILED)]
+)
 def test_client_process_exit_code(ros_domain, ending, exit_code):
     namespace = unique_namespace()
     context = rclpy.Context()
@@ -87,3 +103,7 @@ def test_client_process_exit_code(ros_domain, ending, exit_code):
     assert done.returncode == exit_code, (done.stdout, done.stderr)
     if ending == 'crash':
         assert 'ended ABORTED without a result' in done.stderr, done.stderr
+    if ending == 'head_not_held':
+        assert 'HEAD_NOT_HELD (8): not accepted: head moved 15.0 mm' in done.stdout, done.stdout
+        assert 'head position error max 15.0 mm' in done.stdout, done.stdout
+        assert 'min self distance 0.2500 m, joint limit margin min 0.3000 rad' in done.stdout, done.stdout

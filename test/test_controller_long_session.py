@@ -1,9 +1,15 @@
-"""One live controller node through many goals of every kind (issue 10): what each client hears is true.
+"""One live controller node through many goals of every kind: what each client hears is true.
 
 A single node, in lockstep sim time against the kinematic stand-in, runs a seeded random order of
 goals that end with every result code that can occur in simulation.  For every goal the action
 status, the code, the message and the figures the client receives must match what the node's own
 status topic, its feedback and the stand-in say, and the commands must be zero between goals.
+
+The codes of the acceptance check come from the plant, not from a stubbed controller: the body is
+pushed while the goal runs (the head: HEAD_NOT_HELD; a joint the goal has finished:
+FINAL_SHAPE_MISSED), or the stand-in reports one joint state between two control samples in which
+a joint is past its limit (JOINT_LIMIT_PASSED) or the body closes on itself (SELF_DISTANCE_BROKEN).
+The controller's steps never see such a transient; the node's result must.
 One goal ending another way than the last used to make rclpy raise inside the execute callback
 (a logging call site changing its severity), which answered the client with an empty result.
 """
@@ -12,6 +18,7 @@ import collections
 import math
 import random
 
+import core_reference
 import numpy as np
 import pytest
 from action_msgs.msg import GoalStatus
@@ -41,7 +48,12 @@ FAST_GAINS = {
     # refuse them before they move; the kinds below are about goals that run (the preview's
     # own refusals, fallbacks, cancels and preemptions: test_controller_preview.py).
     'experiment.goal_preview': False,
+    # The coarse convergence test eps_p leaves joints up to about 0.02 rad off: the acceptance
+    # line of the final error is set above it (at it, half the successes would miss it).
+    'experiment.final_tolerance_rad': 0.04,
 }
+FINAL_TOLERANCE_RAD = FAST_GAINS['experiment.final_tolerance_rad']
+ACCEPT_HEAD_M = P.load_profile('experiment').accept_head_position_m
 BASE_SHAPE = [0.3, -0.3, 0.4, -0.4, 0.3, -0.3, 0.2, -0.2]
 # goal kind -> how many; a PREEMPT is a pair: the preempted goal and the small goal that wins
 PLAN = {
@@ -53,6 +65,10 @@ PLAN = {
     'sensor_during': 2,
     'cancel': 4,
     'preempt': 4,
+    'head_pushed': 2,
+    'joint_pushed': 2,
+    'limit_transient': 2,
+    'collision_transient': 2,
 }
 EXPECTED = {
     'success': (GoalStatus.STATUS_SUCCEEDED, R.SUCCESS),
@@ -63,10 +79,29 @@ EXPECTED = {
     'sensor_during': (GoalStatus.STATUS_ABORTED, R.SENSOR_TIMEOUT),
     'cancel': (GoalStatus.STATUS_CANCELED, R.CANCELED),
     'preempt': (GoalStatus.STATUS_ABORTED, R.PREEMPTED),
+    'head_pushed': (GoalStatus.STATUS_ABORTED, R.HEAD_NOT_HELD),
+    'joint_pushed': (GoalStatus.STATUS_ABORTED, R.FINAL_SHAPE_MISSED),
+    'limit_transient': (GoalStatus.STATUS_ABORTED, R.JOINT_LIMIT_PASSED),
+    'collision_transient': (GoalStatus.STATUS_ABORTED, R.SELF_DISTANCE_BROKEN),
 }
-ERROR_STATE_CODES = (R.DEADLOCK, R.TIMEOUT, R.SENSOR_TIMEOUT)
+ERROR_STATE_CODES = (
+    R.DEADLOCK,
+    R.TIMEOUT,
+    R.SENSOR_TIMEOUT,
+    R.HEAD_NOT_HELD,
+    R.FINAL_SHAPE_MISSED,
+    R.JOINT_LIMIT_PASSED,
+    R.SELF_DISTANCE_BROKEN,
+)
 R_NAMES = {getattr(R, name): name for name in dir(R) if name.isupper() and isinstance(getattr(R, name), int)}
 MODEL = SnakeModel.from_params(ROBOT)
+
+
+def _joint_figures(phi) -> tuple[float, float]:
+    """(joint-limit margin [rad], d_min [m]) of one shape, d_min over every pair |i - j| >= 3."""
+    phi = np.asarray(phi, dtype=float)
+    d_min = core_reference.min_distance(core_reference.centres(np.zeros(3), phi, ROBOT.half_link_length_m))
+    return float(ROBOT.phi_limit_rad - np.max(np.abs(phi))), d_min
 
 
 def _valid(target) -> bool:
@@ -83,6 +118,8 @@ class Session:
     def __init__(self, h, rng):
         self.h, self.s, self.rng = h, h.standin, rng
         self.records = []
+        self.start_phi = None  # the newest joint state the node had when the goal was sent
+        self.transients = []  # joint states published between two samples during the goal
 
     def ticks(self, count, until=None):
         return self.s.lockstep(self.h.executor, PERIOD_S, until or (lambda: False), count, wait_s=10.0)
@@ -101,6 +138,7 @@ class Session:
         return target if _valid(target) else np.array(BASE_SHAPE) * -1.0
 
     def send(self, target, time_limit_s=0.0):
+        self.start_phi, self.transients = self.s.published[1].copy(), []
         feedback = []
         goal = ChangeShape.Goal(target_joint_angles=[float(v) for v in target], time_limit_s=time_limit_s)
         future = self.h.client.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback))
@@ -133,8 +171,15 @@ class Session:
         assert node_status.state == want_state, (kind, node_status)
         # figures: from the feedback of every step, and the stand-in's final shape
         if feedback:
-            assert res.head_position_error_max == pytest.approx(max(f.head_position_error for f in feedback))
-            assert res.head_yaw_error_max == pytest.approx(max(f.head_yaw_error for f in feedback))
+            head = max(f.head_position_error for f in feedback), max(f.head_yaw_error for f in feedback)
+            if kind == 'sensor_during':
+                # the head pose still came after the joint states stopped: the node judged those
+                # readings too, which no step (and no feedback) used
+                assert res.head_position_error_max >= head[0] - 1e-12, kind
+                assert res.head_yaw_error_max >= head[1] - 1e-12, kind
+            else:
+                assert res.head_position_error_max == pytest.approx(head[0]), kind
+                assert res.head_yaw_error_max == pytest.approx(head[1]), kind
             assert abs(res.elapsed_s - feedback[-1].elapsed_s) <= PERIOD_S + 1e-6, kind
             measured = np.asarray(feedback[-1].joint_angles)  # the node's last reading
             off = float(np.max(np.abs(measured - target)))
@@ -143,8 +188,24 @@ class Session:
                 assert np.allclose(self.s.phi, measured, atol=1e-9), kind
         else:  # refused before it started
             assert res.elapsed_s == 0.0 and res.head_position_error_max == 0.0, kind
+        # joint figures: every reading the node had while the goal ran (all of them lockstep
+        # sends: its start state, one per step, and the transients); the start state for a refusal
+        readings = [self.start_phi, *(f.joint_angles for f in feedback), *self.transients]
+        margins, distances = zip(*(_joint_figures(phi) for phi in readings), strict=True)
+        assert res.joint_limit_margin_min == pytest.approx(min(margins), abs=1e-9), kind
+        assert res.min_self_distance == pytest.approx(min(distances), abs=1e-9), kind
         if kind == 'success':
-            assert res.final_joint_error_max < 0.1
+            assert res.final_joint_error_max <= FINAL_TOLERANCE_RAD
+            assert min(margins) >= 0.0 and min(distances) >= ROBOT.self_collision_distance_m
+            assert res.head_position_error_max <= ACCEPT_HEAD_M, 'accepted: the head was held'
+        if kind == 'head_pushed':
+            assert res.head_position_error_max > ACCEPT_HEAD_M and 'head moved' in res.message
+        if kind == 'joint_pushed':
+            assert res.final_joint_error_max > FINAL_TOLERANCE_RAD and 'final joint error' in res.message
+        if kind == 'limit_transient':
+            assert res.joint_limit_margin_min < 0.0 and 'passed its limit' in res.message
+        if kind == 'collision_transient':
+            assert res.min_self_distance < ROBOT.self_collision_distance_m and 'd_min' in res.message
         if kind != 'preempt':  # a preempted goal's successor moves on at once
             assert np.all(np.array([d for _, d in self.s.yaw_log[mark_yaw:]]) == 0.0), f'{kind}: not zero'
             assert np.all(np.array(self.s.pitch_log[mark_pitch:]) == ROBOT.pitch_grounded_rad), kind
@@ -207,6 +268,58 @@ class Session:
         assert self.h.spin(5.0, future.done)
         self.finish('cancel', target, handle, result, feedback, max_ticks=5)
 
+    def _running(self, feedback, result, until=None):
+        """Step until the goal's feedback came (and ``until(feedback)``); it must still run."""
+        ready = (lambda: bool(feedback)) if until is None else (lambda: bool(feedback) and until(feedback))
+        self.ticks(50, lambda: ready() or result.done())
+        assert ready() and not result.done(), 'the goal still runs for its disturbance'
+
+    def head_pushed(self):
+        """The head is pushed 1.5 times the acceptance line sideways while the goal runs."""
+        target = self.small_target()
+        handle, result, feedback = self.send(target)
+        self._running(feedback, result)
+        self.s.push(dw=(0.0, 1.5 * ACCEPT_HEAD_M, 0.0))
+        self.finish('head_pushed', target, handle, result, feedback)
+
+    def joint_pushed(self):
+        """Joint 1, finished in phase 1, is pushed 2.5 times the final line off once phase 2 runs.
+
+        The joints ahead of the SCP stand still, so it stays off: the phases run out, the shape
+        is missed.
+        """
+        target = self.small_target()
+        handle, result, feedback = self.send(target)
+        self._running(feedback, result, lambda fb: fb[-1].phase >= 2)
+        dphi = np.zeros(N)
+        dphi[0] = -math.copysign(2.5 * FINAL_TOLERANCE_RAD, self.s.phi[0])  # toward straight
+        assert _valid(self.s.phi + dphi)
+        self.s.push(dphi=dphi)
+        self.finish('joint_pushed', target, handle, result, feedback)
+
+    def _transient(self, kind, phi):
+        target = self.small_target()
+        handle, result, feedback = self.send(target)
+        self._running(feedback, result)
+        self.s.publish_transient(phi, lead_ns=round(PERIOD_S * 1e9) // 2)
+        self.transients.append(np.asarray(phi, dtype=float))
+        self.h.spin(0.05)  # delivered before the next sample
+        self.finish(kind, target, handle, result, feedback)
+
+    def limit_transient(self):
+        """One reading with the tail joint 0.05 rad past its limit (and the body clear of itself)."""
+        phi = self.s.phi.copy()
+        phi[-1] = math.copysign(ROBOT.phi_limit_rad + 0.05, phi[-1])
+        assert _joint_figures(phi)[1] >= ROBOT.self_collision_distance_m, 'only the limit is passed'
+        self._transient('limit_transient', phi)
+
+    def collision_transient(self):
+        """One reading of a body curled onto itself, every joint inside its limit."""
+        phi = np.full(N, 1.45)
+        margin, d_min = _joint_figures(phi)
+        assert margin > 0.0 and d_min < ROBOT.self_collision_distance_m, 'only d_s is broken'
+        self._transient('collision_transient', phi)
+
     def preempt(self):
         target = self.far_target()
         first = self.send(target)
@@ -252,4 +365,8 @@ def test_one_node_many_goals_every_code(ros_domain):
         R.SENSOR_TIMEOUT,
         R.CANCELED,
         R.PREEMPTED,
+        R.HEAD_NOT_HELD,
+        R.FINAL_SHAPE_MISSED,
+        R.JOINT_LIMIT_PASSED,
+        R.SELF_DISTANCE_BROKEN,
     }

@@ -4,6 +4,7 @@ import math
 import time
 from dataclasses import dataclass, field
 
+import core_reference
 import numpy as np
 import pytest
 from action_msgs.msg import GoalStatus
@@ -123,6 +124,14 @@ def test_refusals_carry_code_and_message(harness):
             assert result.final_joint_error_max == pytest.approx(np.max(np.abs(target - FIG5_PHI0)), abs=1e-3)
         else:
             assert math.isnan(result.final_joint_error_max)
+        # The joint figures are those of the standing robot.
+        assert result.joint_limit_margin_min == pytest.approx(ROBOT.phi_limit_rad - np.max(np.abs(FIG5_PHI0)))
+        assert result.min_self_distance == pytest.approx(
+            core_reference.min_distance(
+                core_reference.centres(np.zeros(3), FIG5_PHI0, ROBOT.half_link_length_m)
+            ),
+            abs=1e-6,
+        )
     assert h.spin(1.0, lambda: h.statuses[-1].last_error_code == R.INVALID_GOAL)
     assert np.all(h.yaw_since(mark) == 0.0), 'a refused goal never moves the robot'
 
@@ -313,7 +322,9 @@ def test_naive_method_moves_every_joint_with_every_wheel_down(harness):
     status, result = h.result(
         h.send(FIG5_TARGET, feedback=lambda m: feedback.append(m.feedback)), timeout=8.0
     )
-    assert status == GoalStatus.STATUS_SUCCEEDED and result.error_code == R.SUCCESS, result.message
+    # Every joint reaches its target, but the head drifts (Fig. 7(a)): not accepted.
+    assert status == GoalStatus.STATUS_ABORTED and result.error_code == R.HEAD_NOT_HELD, result.message
+    assert 'target shape reached' in result.message and 'head moved' in result.message, result.message
     assert feedback and not any(any(fb.lifted) for fb in feedback), 'the baseline never lifts a wheel'
     first = h.yaw_since(0)
     assert np.isclose(np.max(np.abs(first)), U_LIMIT), 'all joints at once at u_limit'

@@ -142,6 +142,8 @@ FAST_GAINS = {
     'experiment.deadlock_timeout_s': 2.0,
     'experiment.max_reliefs_per_phase': 0,
     'experiment.goal_preview': True,
+    # the coarse eps_p leaves up to about 0.02 rad: the final line sits above it, not at it
+    'experiment.final_tolerance_rad': 0.04,
 }
 BASE_SHAPE = [0.3, -0.3, 0.4, -0.4, 0.3, -0.3, 0.2, -0.2]
 

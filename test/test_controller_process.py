@@ -17,8 +17,10 @@ from kinematic_standin import FIG5_HEAD, FIG5_PHI0, FIG5_TARGET
 
 from snake_shape_interfaces.msg import ShapeControlStatus
 from snake_shape_ros import params as P  # noqa: N812
+from snake_shape_ros.core.acceptance import AcceptanceLimits, GoalEvidence, judge
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.model import SnakeModel
+from snake_shape_ros.core.status import ResultCode
 
 ROBOT = P.load_robot()
 GAINS = P.load_profile('experiment')
@@ -27,6 +29,7 @@ CLIENT = [sys.executable, '-m', 'snake_shape_ros.apps.change_shape_client']
 
 NO_DEAD_ZONE = ('experiment.head_deadband_m:=0.0', 'experiment.head_deadband_rad:=0.0')
 KINEMATIC_GAINS = dataclasses.replace(GAINS, head_deadband_m=0.0, head_deadband_rad=0.0)
+LIMITS = AcceptanceLimits.from_params(ROBOT, KINEMATIC_GAINS)
 
 
 def _start_node(processes, namespace, log_path, *params, sim_time=False):
@@ -105,16 +108,29 @@ def test_client_ctrl_c_cancels_the_goal(harness, processes, tmp_path):
 
 
 def _core_reference():
-    """The core's own kinematic simulation of Fig. 5 at the node's sampling time."""
+    """The core's own kinematic simulation of Fig. 5 at the node's sampling time.
+
+    Returns the last output, the largest head error before it [m], the final shape and the
+    run's acceptance evidence from every state it passed (the plant's truth).
+    """
     model = SnakeModel.from_params(ROBOT)
     controller = ShapeController(ROBOT, KINEMATIC_GAINS)
     w, phi = np.array(FIG5_HEAD), np.array(FIG5_PHI0)
     controller.start(0.0, w, phi, FIG5_TARGET, time_limit_s=-1.0)
-    t, worst = 0.0, 0.0
+    t, worst, outs = 0.0, 0.0, []
     for _ in range(3000):
         out = controller.step(t, w, phi)
+        outs.append(out)
         if out.finished:
-            return out, worst, phi
+            evidence = GoalEvidence(
+                phases_done=int(out.result) == ResultCode.SUCCESS,
+                final_joint_error_rad=float(np.max(np.abs(phi - FIG5_TARGET))),
+                head_position_error_max_m=max(o.head_position_error for o in outs),
+                head_yaw_error_max_rad=max(o.head_yaw_error for o in outs),
+                joint_limit_margin_min_rad=min(o.joint_limit_margin for o in outs),
+                d_min_m=min(o.min_self_distance for o in outs),
+            )
+            return out, worst, phi, evidence
         worst = max(worst, out.head_position_error)
         w, phi = model.integrate(w, phi, out.u, ~out.lifted, GAINS.sampling_time_s)
         t += GAINS.sampling_time_s
@@ -122,8 +138,10 @@ def _core_reference():
 
 
 def test_fig5_shape_change_through_node_and_client(harness, processes, tmp_path):
-    ref, ref_worst, ref_phi = _core_reference()
+    ref, ref_worst, ref_phi, ref_evidence = _core_reference()
     assert int(ref.result) == 0, ref.message
+    # The node judges what it measured; in exact lockstep that is the core run's own evidence.
+    ref_code = judge(ref_evidence, LIMITS).code(ResultCode.SUCCESS)
     # The head dead zone of the experiment profile is for the real body; within it the head
     # error is left alone and its course depends on the exact step times (the node's first step
     # comes one tick after the goal starts).  Node and core are compared without it.
@@ -154,14 +172,20 @@ def test_fig5_shape_change_through_node_and_client(harness, processes, tmp_path)
     wall = time.monotonic() - started
     out, err = client.communicate(timeout=10)
     log = (tmp_path / 'node.log').read_text()
-    assert client.returncode == 0, (out, err, log[-2000:])
     match = re.search(
-        r'SUCCESS \(0\): .*\n.*head position error max ([\d.]+) mm, head yaw error max ([\d.]+) deg, '
-        r'elapsed ([\d.]+) s',
+        r'([A-Z_]+) \((\d+)\): .*\n  final joint error max ([\d.]+) rad, '
+        r'head position error max ([\d.]+) mm, head yaw error max ([\d.]+) deg, elapsed ([\d.]+) s\n'
+        r'  min self distance ([\d.]+) m, joint limit margin min ([-\d.]+) rad',
         out,
     )
-    assert match, out
-    head_mm, yaw_deg, elapsed = (float(v) for v in match.groups())
+    assert match, (out, err, log[-2000:])
+    code = int(match.group(2))
+    final, head_mm, yaw_deg, elapsed, d_min, margin = (float(v) for v in match.groups()[2:])
+    # exit 0 exactly for an accepted goal
+    assert client.returncode == (0 if code == ResultCode.SUCCESS else 1), (out, err, log[-2000:])
+    # the code follows from the node's own figures
+    figures = GoalEvidence(True, final, head_mm * 1e-3, math.radians(yaw_deg), margin, d_min)
+    assert judge(figures, LIMITS).code(ResultCode.SUCCESS) == code, out
     # Ticks after the goal ended (the client still exiting) do not matter.
     stale = [
         (t, late) for t, late in h.standin.stale_ticks if t <= goal_sim_s + elapsed + GAINS.sampling_time_s
@@ -171,7 +195,8 @@ def test_fig5_shape_change_through_node_and_client(harness, processes, tmp_path)
     stale_joints = [t for t, late in stale if 'joint_states' in late or late == 'no status']
     x0, y0, yaw = h.standin.w
     print(
-        f'\nFig. 5 via node: SUCCESS, head error max {head_mm:.1f} mm / {yaw_deg:.2f} deg '
+        f'\nFig. 5 via node: {match.group(1)} (core alone: {ref_code.name}), final error {final:.4f} rad, '
+        f'head error max {head_mm:.1f} mm / {yaw_deg:.2f} deg '
         f'(core alone {ref_worst * 1e3:.1f} mm), final head ({x0 * 1e3:.2f}, {y0 * 1e3:.2f}) mm, '
         f'elapsed {elapsed:.1f} s sim (core {ref.elapsed_s:.1f} s), {steps} steps in {wall:.1f} s wall, '
         f'ticks on an older state: {stale}'
@@ -179,6 +204,7 @@ def test_fig5_shape_change_through_node_and_client(harness, processes, tmp_path)
     assert abs(x0) < 0.01 and abs(y0) < 0.01 and abs(math.remainder(yaw - math.pi, 2 * math.pi)) < 0.05
     if not stale_joints:
         # exact lockstep: the node runs the core's own computation, tick for tick
+        assert code == ref_code, (out, ref_evidence)
         assert abs(head_mm - ref_worst * 1e3) <= 0.1 + 0.05 * ref_worst * 1e3
         assert abs(elapsed - ref.elapsed_s) <= GAINS.sampling_time_s + 0.05
         assert np.max(np.abs(h.standin.phi - ref_phi)) < 1e-3

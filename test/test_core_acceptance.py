@@ -62,3 +62,23 @@ def test_a_controller_failure_keeps_its_code_and_several_breaks_are_listed_in_or
     assert verdict.broken == ('self_distance', 'final_shape', 'phases')
     assert verdict.code(ResultCode.DEADLOCK) == ResultCode.DEADLOCK
     assert verdict.code(ResultCode.SUCCESS) == ResultCode.SELF_DISTANCE_BROKEN
+
+
+def test_limits_from_params_take_each_line_from_its_own_field():
+    import dataclasses
+
+    from snake_shape_ros import params as P  # noqa: N812
+
+    robot = dataclasses.replace(P.load_robot(), self_collision_distance_m=0.171)
+    gains = dataclasses.replace(
+        P.load_profile('experiment'),
+        final_tolerance_rad=0.011,
+        accept_head_position_m=0.012,
+        accept_head_yaw_rad=0.013,
+    )
+    assert AcceptanceLimits.from_params(robot, gains) == AcceptanceLimits(
+        final_tolerance_rad=0.011,
+        head_position_tolerance_m=0.012,
+        head_yaw_tolerance_rad=0.013,
+        self_collision_distance_m=0.171,
+    )

@@ -13,10 +13,15 @@ is the goal's time limit [s] (the controller stops the robot and ends with TIMEO
 it the node's ``default_time_limit_s`` applies.  Ctrl-C cancels the goal and waits for the
 CANCELED result.
 
-Exit status: 0 when the goal ended SUCCEEDED with code SUCCESS; 1 any other end (an ABORTED
-status that carries a default result, code 0 and no message, is a failure too); 2 bad
-arguments; 3 no action server, the goal was rejected or no result arrived; 130 interrupted
-(the goal was canceled).
+Exit status: 0 only for an accepted goal: it ended SUCCEEDED with code SUCCESS, which the
+controller gives only when every guarantee held (phases done, final error within
+``final_tolerance_rad``, head within ``accept_head_position_m`` / ``accept_head_yaw_rad``, no joint
+past its limit, d_min >= d_s); 1 any other end: a failure of the controller (INVALID_GOAL,
+DEADLOCK, TIMEOUT, SENSOR_TIMEOUT, CANCELED by another client, PREEMPTED, HARDWARE_FAULT), a
+broken guarantee (HEAD_NOT_HELD, FINAL_SHAPE_MISSED, JOINT_LIMIT_PASSED, SELF_DISTANCE_BROKEN),
+or an ABORTED status that carries a default result (code 0 and no message); 2 bad arguments;
+3 no action server, the goal was rejected or no result arrived; 130 interrupted (the goal was
+canceled).
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ from rclpy.utilities import remove_ros_args
 from snake_shape_interfaces.action import ChangeShape
 from snake_shape_ros import shapes
 from snake_shape_ros.apps import cli
+from snake_shape_ros.core.status import code_name
 from snake_shape_ros.params import ParameterError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_NO_SERVER, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
@@ -43,19 +49,6 @@ STATUS_NAMES = {
     GoalStatus.STATUS_SUCCEEDED: 'SUCCEEDED',
     GoalStatus.STATUS_CANCELED: 'CANCELED',
     GoalStatus.STATUS_ABORTED: 'ABORTED',
-}
-CODE_NAMES = {
-    getattr(ChangeShape.Result, name): name
-    for name in (
-        'SUCCESS',
-        'INVALID_GOAL',
-        'DEADLOCK',
-        'TIMEOUT',
-        'SENSOR_TIMEOUT',
-        'CANCELED',
-        'PREEMPTED',
-        'HARDWARE_FAULT',
-    )
 }
 
 
@@ -112,12 +105,14 @@ def format_feedback(fb) -> str:
 
 def format_result(result) -> str:
     """Return the result text: code name, message and the numbers."""
-    name = CODE_NAMES.get(result.error_code, f'code {result.error_code}')
+    name = code_name(result.error_code)
     return (
         f'{name} ({result.error_code}): {result.message}\n'
         f'  final joint error max {result.final_joint_error_max:.4f} rad, head position error max '
         f'{result.head_position_error_max * 1e3:.1f} mm, head yaw error max '
-        f'{math.degrees(result.head_yaw_error_max):.2f} deg, elapsed {result.elapsed_s:.1f} s'
+        f'{math.degrees(result.head_yaw_error_max):.2f} deg, elapsed {result.elapsed_s:.1f} s\n'
+        f'  min self distance {result.min_self_distance:.4f} m, joint limit margin min '
+        f'{result.joint_limit_margin_min:.4f} rad'
     )
 
 
@@ -147,7 +142,7 @@ class _Progress:
 
 
 def exit_status(status: int, result) -> int:
-    """EXIT_OK only for a goal that ended SUCCEEDED with code SUCCESS; else EXIT_FAILED.
+    """EXIT_OK only for an accepted goal (SUCCEEDED with code SUCCESS); else EXIT_FAILED.
 
     A server that fails inside its execute callback answers ABORTED with a default result
     (code 0 = SUCCESS, no message): that is a failure, and it is said so.

@@ -56,6 +56,24 @@ class AcceptanceLimits:
     head_yaw_tolerance_rad: float
     self_collision_distance_m: float
 
+    @classmethod
+    def from_params(cls, robot, gains) -> AcceptanceLimits:
+        """Return the lines of a robot and a gain profile.
+
+        Parameters
+        ----------
+        robot : snake_shape_ros.params.RobotParams
+            Gives d_s (``self_collision_distance_m``); the joint limit is in the evidence.
+        gains : snake_shape_ros.params.ShapeControlParams
+            Gives ``final_tolerance_rad``, ``accept_head_position_m`` and ``accept_head_yaw_rad``.
+        """
+        return cls(
+            final_tolerance_rad=float(gains.final_tolerance_rad),
+            head_position_tolerance_m=float(gains.accept_head_position_m),
+            head_yaw_tolerance_rad=float(gains.accept_head_yaw_rad),
+            self_collision_distance_m=float(robot.self_collision_distance_m),
+        )
+
 
 @dataclass(frozen=True)
 class GoalEvidence:

@@ -23,6 +23,14 @@ class ResultCode(enum.IntEnum):
     SELF_DISTANCE_BROKEN = 11
 
 
+def code_name(code: int) -> str:
+    """Return the name of a result code, or ``code N`` for a number that is none."""
+    try:
+        return ResultCode(code).name
+    except ValueError:
+        return f'code {code}'
+
+
 class GoalError(ValueError):
     """A goal or a start state that must not be executed.
 

@@ -63,8 +63,6 @@ class ControlLoop:
         limit = self._gains.u_limit_rad_s
         u = np.clip(u, -limit, limit)  # the core promises this; the node makes sure
         self._last_output = out
-        goal.head_position_error_max = max(goal.head_position_error_max, float(out.head_position_error))
-        goal.head_yaw_error_max = max(goal.head_yaw_error_max, abs(float(out.head_yaw_error)))
         goal.elapsed_s = float(out.elapsed_s)
         self._report_selection(goal, out)
         self._report_shape_guard(goal, out)

@@ -4,6 +4,11 @@ Single-goal policy: a new valid goal preempts the running one.  Every goal is ac
 server and then either refused at once (with a code and a message the client can print) or
 started; it ends by the core's result, a cancel, a preemption, a sensor timeout or a fault, and
 its execute callback returns the result.
+
+A goal the core ends SUCCESS is judged by :func:`snake_shape_ros.core.acceptance.judge` on what
+the node measured while it ran (:mod:`.evidence`): the result says SUCCESS only when every
+guarantee held, otherwise the code of the first broken one (HEAD_NOT_HELD, FINAL_SHAPE_MISSED,
+JOINT_LIMIT_PASSED, SELF_DISTANCE_BROKEN) with a message that says by how much.
 """
 
 from __future__ import annotations
@@ -18,26 +23,28 @@ from rclpy.action import CancelResponse, GoalResponse
 
 from snake_shape_interfaces.action import ChangeShape
 from snake_shape_ros import params as P  # noqa: N812 - short name for the shared loader
+from snake_shape_ros.core.acceptance import AcceptanceLimits, judge
 from snake_shape_ros.core.preview import PreviewStoppedError
+from snake_shape_ros.core.status import ResultCode, code_name
+from snake_shape_ros.nodes.controller.evidence import GoalWitness
 
 R = ChangeShape.Result
-CODE_NAMES = {
-    R.SUCCESS: 'SUCCESS',
-    R.INVALID_GOAL: 'INVALID_GOAL',
-    R.DEADLOCK: 'DEADLOCK',
-    R.TIMEOUT: 'TIMEOUT',
-    R.SENSOR_TIMEOUT: 'SENSOR_TIMEOUT',
-    R.CANCELED: 'CANCELED',
-    R.PREEMPTED: 'PREEMPTED',
-    R.HARDWARE_FAULT: 'HARDWARE_FAULT',
-}
 # Results after which the status stays STATE_ERROR until the next goal.
-FAILURE_CODES = (R.DEADLOCK, R.TIMEOUT, R.SENSOR_TIMEOUT, R.HARDWARE_FAULT)
+FAILURE_CODES = (
+    R.DEADLOCK,
+    R.TIMEOUT,
+    R.SENSOR_TIMEOUT,
+    R.HARDWARE_FAULT,
+    R.HEAD_NOT_HELD,
+    R.FINAL_SHAPE_MISSED,
+    R.JOINT_LIMIT_PASSED,
+    R.SELF_DISTANCE_BROKEN,
+)
 
 
 @dataclass
 class RunningGoal:
-    """One accepted goal: its handle, the way it ended and its running maxima."""
+    """One accepted goal: its handle, the way it ended and its measured figures."""
 
     handle: object
     target: np.ndarray
@@ -49,6 +56,9 @@ class RunningGoal:
     head_position_error_max: float = 0.0
     head_yaw_error_max: float = 0.0
     final_joint_error_max: float = float('nan')
+    min_self_distance: float = float('nan')
+    joint_limit_margin_min: float = float('nan')
+    witness: GoalWitness | None = None  # what the node measures while the goal runs
     step_time_max_s: float = 0.0  # wall time of the slowest controller step (mode selection)
     infeasible_selections: int = 0
     relief_phases: int = 0
@@ -121,16 +131,17 @@ class GoalLifeCycle:
         if refusal is not None:
             goal.code, goal.message = refusal
             goal.final_joint_error_max = self._measured_shape_error(goal.target)
+            self._measure_refused(goal)
             with self._lock:
                 self._last_code, self._last_message = goal.code, goal.message
-            self.get_logger().warning(f'goal refused: {CODE_NAMES[goal.code]}: {goal.message}')
+            self.get_logger().warning(f'goal refused: {code_name(goal.code)}: {goal.message}')
             return self._finish_handle(goal)
         self.get_logger().info(f'goal accepted: target {np.round(goal.target, 3).tolist()}')
         goal.done.wait()
         if goal.preview_note:
             goal.message = f'{goal.message} ({goal.preview_note})'
         text = (
-            f'goal ended: {CODE_NAMES[goal.code]}: {goal.message} ({goal.elapsed_s:.1f} s, '
+            f'goal ended: {code_name(goal.code)}: {goal.message} ({goal.elapsed_s:.1f} s, '
             f'slowest step {goal.step_time_max_s * 1e3:.0f} ms)'
         )
         # One severity per call site: rclpy raises when one site changes its severity.
@@ -148,6 +159,17 @@ class GoalLifeCycle:
             return float('nan')
         return float(np.max(np.abs(phi - target)))
 
+    def _measure_refused(self, goal: RunningGoal) -> None:
+        """Give a refused goal the joint figures of the newest joint state (NaN without one)."""
+        with self._sensor_lock:
+            phi = self._joints.value
+        if phi is None:
+            return
+        witness = GoalWitness(self._model, self._robot.phi_limit_rad)
+        witness.joints(phi)
+        goal.min_self_distance = witness.min_self_distance
+        goal.joint_limit_margin_min = witness.joint_limit_margin_min
+
     def _finish_handle(self, goal: RunningGoal):
         result = ChangeShape.Result(
             error_code=int(goal.code),
@@ -155,6 +177,8 @@ class GoalLifeCycle:
             final_joint_error_max=float(goal.final_joint_error_max),
             head_position_error_max=float(goal.head_position_error_max),
             head_yaw_error_max=float(goal.head_yaw_error_max),
+            min_self_distance=float(goal.min_self_distance),
+            joint_limit_margin_min=float(goal.joint_limit_margin_min),
             elapsed_s=float(goal.elapsed_s),
             infeasible_selections=int(goal.infeasible_selections),
             relief_phases=int(goal.relief_phases),
@@ -270,22 +294,58 @@ class GoalLifeCycle:
         self._ensure_timer(self._gains.sampling_time_s)
         goal.start_s = now
         goal.final_joint_error_max = float(np.max(np.abs(phi - goal.target)))
+        self._watch(goal, w if w_desired is None else w_desired, w, phi)
         self._goal = goal
         return None
+
+    def _watch(self, goal: RunningGoal, w_hold, w, phi) -> None:
+        """Start measuring ``goal`` from its start state; the sensor callbacks feed it from now on."""
+        witness = GoalWitness(self._model, self._robot.phi_limit_rad, w_hold)
+        witness.head(w)
+        witness.joints(phi)
+        goal.witness = witness
+        with self._sensor_lock:
+            self._witness = witness
 
     def _end_goal(self, goal: RunningGoal, code: int, message: str) -> None:
         """Stop the controller and wake the goal's execute callback (caller holds the lock)."""
         if goal.done.is_set():
             return
         self._controller.stop()
-        goal.code, goal.message = code, message
         goal.elapsed_s = max(0.0, self._now_s() - goal.start_s)
         with self._sensor_lock:
             phi = self._joints.value
+            if self._witness is goal.witness:
+                self._witness = None
         if phi is not None and phi.shape == goal.target.shape:
             goal.final_joint_error_max = float(np.max(np.abs(phi - goal.target)))
+        code, message = self._judge(goal, code, message)
+        goal.code, goal.message = code, message
         if self._goal is goal:
             self._goal = None
             self._last_output = None
         self._last_code, self._last_message = code, message
         goal.done.set()
+
+    def _judge(self, goal: RunningGoal, code: int, message: str) -> tuple[int, str]:
+        """Judge a started goal on what the node measured; return its (code, message).
+
+        The core's SUCCESS only says that the phases ran out: the goal keeps it when every
+        guarantee held, and gets the code of the first broken one otherwise.  Any other code of
+        the core stands.  The measured figures go into the goal's result fields.
+        """
+        witness = goal.witness
+        if witness is None:  # never started: nothing was measured
+            return code, message
+        witness.close()
+        goal.head_position_error_max = witness.head_position_error_max
+        goal.head_yaw_error_max = witness.head_yaw_error_max
+        goal.min_self_distance = witness.min_self_distance
+        goal.joint_limit_margin_min = witness.joint_limit_margin_min
+        if code != R.SUCCESS:
+            return code, message
+        evidence = witness.evidence(True, goal.final_joint_error_max)
+        verdict = judge(evidence, AcceptanceLimits.from_params(self._robot, self._gains))
+        if verdict.accepted:
+            return code, message
+        return int(verdict.code(ResultCode.SUCCESS)), f'{verdict.message}; the controller: {message}'

@@ -19,6 +19,8 @@ from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from snake_shape_interfaces.msg import ShapeControlStatus
+from snake_shape_ros.core.model import SnakeModel
+from snake_shape_ros.nodes.controller.evidence import GoalWitness
 from snake_shape_ros.nodes.controller.goals import FAILURE_CODES
 from snake_shape_ros.ros.conversions import (
     LATCHED_QOS,
@@ -54,12 +56,13 @@ class TopicIO:
 
     def _init_topics(self) -> None:
         """Create the sensor state, the publishers and the subscriptions (in ``_sensor_group``)."""
-        self._model = None
+        self._model = SnakeModel.from_params(self._robot)  # markers and the goal's d_min
         self._markers_failed = False
         self._last_marker_s = -math.inf
         self._sensor_lock = threading.Lock()  # newest readings only; held for microseconds
         self._head = _Sensor()
         self._joints = _Sensor()
+        self._witness: GoalWitness | None = None  # the running goal's, fed by every valid reading
         self._yaw_pub = self.create_publisher(Float64MultiArray, 'yaw_velocity_controller/commands', 10)
         self._pitch_pub = self.create_publisher(Float64MultiArray, 'pitch_position_controller/commands', 10)
         self._status_pub = self.create_publisher(ShapeControlStatus, 'shape_control/status', LATCHED_QOS)
@@ -98,7 +101,8 @@ class TopicIO:
         except BadMessageError as exc:
             self._drop(self._head, 'head_pose', str(exc))
             return
-        self._store(self._head, w, None, msg.header.stamp)
+        if self._store(self._head, w, None, msg.header.stamp):
+            self._witness_reading(self._head, w)
 
     def _on_joint_states(self, msg: JointState) -> None:
         try:
@@ -110,17 +114,33 @@ class TopicIO:
             pitch = joint_positions(msg, self._robot.pitch_joint_names)
         except BadMessageError:
             pitch = None  # the pitch angles are only shown, never used for control
-        self._store(self._joints, phi, pitch, msg.header.stamp)
+        if self._store(self._joints, phi, pitch, msg.header.stamp):
+            self._witness_reading(self._joints, phi)
 
-    def _store(self, sensor: _Sensor, value, pitch, header_stamp) -> None:
-        """Keep a valid reading unless an older message overtook a newer one (parallel callbacks)."""
+    def _store(self, sensor: _Sensor, value, pitch, header_stamp) -> bool:
+        """Keep a valid reading unless an older message overtook a newer one (parallel callbacks).
+
+        Returns True when it was kept.
+        """
         stamp_ns = header_stamp.sec * 1_000_000_000 + header_stamp.nanosec
         now = self._now_s()
         with self._sensor_lock:
             if 0 < sensor.header_ns - stamp_ns < REORDER_WINDOW_NS:
-                return  # overtaken by a newer one; a larger jump back is a restarted source: take it
+                return False  # overtaken by a newer one; a larger jump back is a restarted source: take it
             sensor.value, sensor.pitch, sensor.header_ns = value, pitch, stamp_ns
             sensor.stamp_s, sensor.problem = now, ''
+            return True
+
+    def _witness_reading(self, sensor: _Sensor, value) -> None:
+        """Hand a kept reading to the running goal's witness (outside the sensor lock)."""
+        with self._sensor_lock:
+            witness = self._witness
+        if witness is None:
+            return
+        if sensor is self._head:
+            witness.head(value)
+        elif value.shape == (self._robot.n_joints,):
+            witness.joints(value)
 
     def _snapshot(self, now: float):
         """Return (w, phi, head_age, joint_age, problem): ages -1 when never received."""
@@ -192,11 +212,8 @@ class TopicIO:
         self._last_marker_s = now
         try:
             from snake_shape_ros.core import stability
-            from snake_shape_ros.core.model import SnakeModel
             from snake_shape_ros.ros.markers import shape_markers
 
-            if self._model is None:
-                self._model = SnakeModel.from_params(self._robot)
             grounded = ~np.asarray(lifted, dtype=bool)
             points = stability.contact_points(self._model, w, phi, grounded, self._robot.track_m)
             msg = shape_markers(
