@@ -14,7 +14,7 @@ REQUIREMENTS := requirements/ros.txt requirements/runtime.txt requirements/dev.t
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 17
 
-.PHONY: setup test lint demo benchmark robustness clean
+.PHONY: setup test lint docs demo benchmark robustness clean
 
 setup: $(STAMPS)/editable
 
@@ -53,13 +53,18 @@ test: setup
 	if test -x $(ROS_TOOLS); then $(ROS_TOOLS) $(VENV); fi
 	$(VPY) -m pytest test
 
+# The manual (Sphinx + MyST) into build/docs/html: warnings are errors and every reference is
+# checked (-n), so a broken link, a missing page or a stale reference marker fails the build.
+docs: setup
+	$(VENV)/bin/sphinx-build -E -W --keep-going -n -q -b html -d build/docs/doctrees doc build/docs/html
+
 demo: setup
 	$(VPY) -m snake_shape_ros.apps.demo
 
 benchmark: setup
 	$(VPY) -m snake_shape_ros.apps.benchmark --trials 500 --seed 0 --jobs 2 --out results/benchmark.json
 
-# The robustness matrix (issue 11): the nodes under ideal, hardware and harsher conditions.
+# The robustness matrix: the nodes under ideal, hardware and harsher conditions.
 robustness: setup
 	$(VPY) -m snake_shape_ros.apps.robustness --jobs 2 --out results/robustness.json
 

@@ -264,7 +264,7 @@ def listing(shapes: dict[str, Shape]) -> str:
 
 
 def markdown_table(shapes: dict[str, Shape] | None = None) -> list[str]:
-    """Rows of the README's shape table."""
+    """Rows of the manual's shape table (the reference page)."""
     shapes = package_shapes() if shapes is None else shapes
     rows = [
         '| Name | Angles [rad], head to tail | d_min [m] | max \\|φ\\| [rad] | singular | Description '

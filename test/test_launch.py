@@ -21,6 +21,7 @@ from ros_workspace import (
 
 from snake_shape_ros import params
 from snake_shape_ros.dynamixel import control_table as ct
+from snake_shape_ros.tools import reference
 
 LAUNCH_DIR = REPO / 'launch'
 LAUNCH_FILES = sorted(LAUNCH_DIR.glob('*.launch.py'))
@@ -34,14 +35,11 @@ GOAL_TIMEOUT_S = 400.0  # the Fig. 5 change: ~100 s of sim time, lockstep 1-3x r
 
 
 def _launch_argument_table():
-    """README rows ``| `X.launch.py` | `name` | `default` | ...``: {file: {name: default}}."""
-    rows = re.findall(
-        r'^\s*\| `(\w+\.launch\.py)` \| `(\w+)` \| `([^`]*)` \|', (REPO / 'README.md').read_text(), re.M
-    )
-    table = {}
-    for launch_file, name, default in rows:
-        table.setdefault(launch_file, {})[name] = default
-    return table
+    """The manual's launch arguments (generated from the files' source): {file: {name: default}}."""
+    return {
+        launch_file: {name: default for name, (default, _) in arguments.items()}
+        for launch_file, arguments in reference.launch_arguments().items()
+    }
 
 
 def test_launch_files_exist_and_compile():
@@ -51,7 +49,7 @@ def test_launch_files_exist_and_compile():
         compile(path.read_text(encoding='utf-8'), str(path), 'exec')
 
 
-def test_readme_documents_the_arguments_of_every_launch_file():
+def test_the_manual_documents_the_arguments_of_every_launch_file():
     assert set(_launch_argument_table()) == {path.name for path in LAUNCH_FILES}
 
 

@@ -3,8 +3,8 @@
 The imports of snake_shape_ros/, sim_bridge/ and launch/ are read from the source (AST, every
 ``import`` anywhere in a file, optional ones too); the standard library and the package's own
 modules are left out.  Each remaining top-level module must be in :data:`IMPORT_TO_ROSDEP`, and
-its rosdep key in package.xml, or in :data:`PIP_ONLY` with its pip step in the README's robot-PC
-section.  A new import fails here until it is given one.
+its rosdep key in package.xml, or in :data:`PIP_ONLY` with its pip step on the manual's robot-PC
+page (``doc/robot_pc.md``).  A new import fails here until it is given one.
 """
 
 import ast
@@ -47,7 +47,7 @@ IMPORT_TO_ROSDEP = {
     'serial': 'python3-serial',
     'pybullet': 'python3-pybullet-pip',
 }
-# Import name -> the pip package the README's robot-PC steps install: no usable rosdep key.
+# Import name -> the pip package the robot-PC page's steps install: no usable rosdep key.
 # python3-numba's rosdep entry names Ubuntu bionic and focal only, not 24.04 (noble).
 PIP_ONLY = {'numba': 'numba', 'mcap': 'mcap', 'mcap_ros2': 'mcap-ros2-support'}  # mcap: no rosdep key
 # Dependencies that no import of the package needs: tests only.
@@ -113,9 +113,8 @@ def test_imported_module_is_a_dependency_in_package_xml(name):
 
 
 @pytest.mark.parametrize('name', sorted(PIP_ONLY))
-def test_pip_only_module_has_its_pip_step_in_the_robot_pc_section(name):
-    readme = (REPO / 'README.md').read_text(encoding='utf-8')
-    robot_pc = readme[readme.index('<!-- section: robot_pc -->') : readme.index('<!-- end: robot_pc -->')]
+def test_pip_only_module_has_its_pip_step_on_the_robot_pc_page(name):
+    robot_pc = (REPO / 'doc' / 'robot_pc.md').read_text(encoding='utf-8')
     assert re.search(rf'pip install [^`]*\b{re.escape(PIP_ONLY[name])}==', robot_pc), name
     assert IMPORT_TO_ROSDEP.get(name) not in declared_keys()
 

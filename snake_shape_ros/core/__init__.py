@@ -1,7 +1,7 @@
 """ROS-free core of snake_shape_ros: Tanaka & Tanaka's shape control method.
 
 Model convention (used by every module here, by the bridge and by the tests)
----------------------------------------------------------------------------
+----------------------------------------------------------------------------
 - There are n yaw joints and n + 1 links, each ``2 l`` long.  Yaw joint i (i = 1..n) joins
   link i and link i + 1.  Wheel pair i sits at the centre of link i + 1.  Link 1, the head,
   has no wheel.

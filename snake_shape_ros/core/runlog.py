@@ -171,9 +171,10 @@ def append_commands(log: RunLog, times, commands, head, joints, periods=None, li
         Yaw rates [rad/s].
     head, joints : tuple of (stamps (H,), values (H, 3)) and (stamps (J,), values (J, n))
         Head poses [m, m, rad] and joint angles [rad] with their stamps [s].
-    periods : tuple of (stamps, active, phase, mode, lifted (S, n), sent), optional
-        The controller's status messages: header stamp [s], state ACTIVE, phase, mode, lifted
-        wheels, and the time each was sent [s] (None when unknown).
+    periods : tuple, optional
+        The controller's status messages, ``(stamps, active, phase, mode, lifted (S, n), sent)``:
+        header stamp [s], state ACTIVE, phase, mode, lifted wheels, and the time each was sent
+        [s] (None when unknown).
     lifted : array_like (C, n) of bool, optional
         Lifted wheels per command, used without ``periods`` (all down when neither is given).
     sent : array_like (C,), optional

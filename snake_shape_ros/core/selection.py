@@ -2,7 +2,7 @@
 
 At each switching time ``t_k`` the selector predicts ``q^(t, sigma)`` over ``[t_k, t_k + Delta T]``
 for every candidate by integrating the joint input (9) (:class:`JointInput`, the same code the
-controller runs) and the head error dynamics (13), and picks
+controller runs) and the head error dynamics (13), and picks::
 
     min_sigma  J = a_scp V_scp(q^(t_{k+1})) + integral V(q^(tau)) dtau            (21), (24)
     s.t.       statically stable on [t_k, t_{k+1}]                                 (22)

@@ -1,11 +1,12 @@
-"""Print the README's parameter tables from the dataclasses and the YAML profiles.
+"""Print the parameter tables of the manual from the dataclasses and the YAML profiles.
 
 Usage::
 
     python -m snake_shape_ros.tools.parameter_tables
 
-The README's tables of ``config/robot.yaml``, of the two gain profiles and of the named shapes
-of ``config/shapes.yaml`` are this output, so a test can tell when one of them has gone stale.
+The manual's tables of ``config/robot.yaml``, of the gain profiles and of the named shapes of
+``config/shapes.yaml`` are this output, put into the reference page at build time by
+:mod:`snake_shape_ros.tools.reference`, so that they cannot go stale.
 """
 
 from __future__ import annotations
@@ -69,16 +70,24 @@ def robot_table() -> list[str]:
     return rows
 
 
-def profile_table() -> list[str]:
-    """Rows of the profile table: field, type, every profile's value, range, description."""
-    profiles = {name: params.load_profile(name) for name in params.PROFILES}
-    under = ', '.join(f'`{name}.`' for name in profiles)
+def fields_by_profile(cls, profiles: dict, first_column: str = 'Field') -> list[str]:
+    """Rows of a table of dataclass ``cls``: field, type, every profile's value, range, description.
+
+    Parameters
+    ----------
+    cls : type
+        A parameter dataclass whose fields carry :func:`snake_shape_ros.params.spec` metadata.
+    profiles : dict
+        Profile name -> instance of ``cls``, one value column each, in this order.
+    first_column : str
+        Heading of the field column.
+    """
     columns = ' | '.join(f'`{name}`' for name in profiles)
     rows = [
-        f'| Field (under {under}) | Type | {columns} | Range | Description |',
+        f'| {first_column} | Type | {columns} | Range | Description |',
         '|---|---|' + '---|' * len(profiles) + '---|---|',
     ]
-    for f in dataclasses.fields(params.ShapeControlParams):
+    for f in dataclasses.fields(cls):
         values = [getattr(profile, f.name) for profile in profiles.values()]
         shown = ' | '.join(_value(value) for value in values)
         rows.append(
@@ -86,6 +95,13 @@ def profile_table() -> list[str]:
             f'{_text(f.metadata["description"])} |'
         )
     return rows
+
+
+def profile_table() -> list[str]:
+    """Rows of the profile table: field, type, every profile's value, range, description."""
+    profiles = {name: params.load_profile(name) for name in params.PROFILES}
+    under = ', '.join(f'`{name}.`' for name in profiles)
+    return fields_by_profile(params.ShapeControlParams, profiles, f'Field (under {under})')
 
 
 def shape_table() -> list[str]:

@@ -1,4 +1,4 @@
-"""Time the exhaustive and the fast mode selection in phase 1 for several n (the README's table).
+"""Time the exhaustive and the fast mode selection in phase 1 for several n (the results page's table).
 
 Usage::
 
@@ -65,7 +65,7 @@ def measure(n_joints: int, states: int, profile: str = 'simulation') -> dict:
 
 
 def markdown(rows: list[dict]) -> str:
-    """Return the README table: n, modes, median wall (CPU) [ms] of both selectors."""
+    """Return the table: n, modes, median wall (CPU) [ms] of both selectors."""
     lines = [
         '| n | modes in phase 1 | exhaustive: median wall (CPU) | fast: median wall (CPU) '
         '| fast: max wall | fast = exhaustive |',
