@@ -44,7 +44,7 @@ controller:
       selection_keep: 16           # fast: candidates predicted over the full horizon per round
       selection_budget: 6000       # fast: coarse prediction budget, candidates x Euler steps
       # No candidate meets (22)-(23): the kinematic benchmark takes the least-violating mode,
-      # as the paper does (README "Infeasible selections").
+      # as the paper does (doc/method.md, "Mode selection").
       infeasible_policy: least_violating
       head_deadband_m: 0.0         # no dead zone on the head feedback in the kinematic simulation
       head_deadband_rad: 0.0
@@ -69,8 +69,8 @@ controller:
       time_limit_s: 600.0
       head_pose: [0.0, 0.0, 3.141592653589793]   # w_d of Table I, the simulator's head pose
     # Paper Section VI experiment: 0.2 s sampling, a_c = 67, K' = diag(1, 1, 0.5, 0.5), k'_eta = 1.
-    # Issue 13 made it faster (Fig. 5 through pybullet in 54 s, was 99 s): the values marked
-    # below, chosen over pybullet runs in the ideal and the hardware realism (README).
+    # Faster than the paper's values (Fig. 5 through pybullet in about 54 s against 99 s): the
+    # values marked below, chosen over pybullet runs in the ideal and the hardware realism.
     experiment:
       sampling_time_s: 0.2
       switching_period_s: 2.0      # Table I: 3 s
@@ -97,7 +97,7 @@ controller:
       prediction_step_s: 0.3
       stability_margin_m: 0.005
       min_grounded_wheels: 3
-      max_lifted_run: 3   # no four adjacent pairs lifted: the hardware realism slipped the head there (README)
+      max_lifted_run: 3   # no four adjacent pairs lifted: the hardware realism slipped the head there (doc/method.md)
       transition_support: true    # a lift takes 0.3 s: the wheels grounded in both modes carry the body meanwhile (not in the paper)
       mode_table: all
       selection: fast
@@ -106,12 +106,12 @@ controller:
       # On the robot a mode predicted to tip over or to pass a joint limit is not applied: the
       # body holds (u = 0, every wheel down) until a candidate is feasible again.
       infeasible_policy: hold
-      # The head feedback acts only outside the head target box (2 cm / 0.05 rad, issue 11): inside
+      # The head feedback acts only outside the head target box (2 cm / 0.05 rad): inside
       # it, slip is left alone, because with the wheels ahead of the SCP grounded every correction
-      # turns finished joints (README, sec5f_0 in hardware: final 0.016-0.036 rad with 12 mm / 0.02 rad,
+      # turns finished joints (sec5f_0 in hardware: final 0.016-0.036 rad with 12 mm / 0.02 rad,
       # 0.003-0.010 with this; its head yaw 0.039-0.056 rad, once past the box).
-      head_deadband_m: 0.02        # was 0.012 (and 0.006 before issue 13)
-      head_deadband_rad: 0.05      # was 0.02
+      head_deadband_m: 0.02
+      head_deadband_rad: 0.05
       # Shape guard (not in the paper): once a finished joint is shape_guard_rad off, the head
       # feedback takes the wider zones below.  Off (0): the zones above are already the target box.
       shape_guard_rad: 0.0         # was 0.015

@@ -1,4 +1,4 @@
-# Dynamixel bus of the robot PC: serial port, baud rate and the servo ID map (issue 6).
+# Dynamixel bus of the robot PC: serial port, baud rate and the servo ID map.
 # One file for two readers:
 #  - the driver's loader (snake_shape_ros.dynamixel.dynamixel_robot.load_bus_config) reads the
 #    whole section, including the `joints` ID map; the node finds it through its `config_file`

@@ -28,7 +28,7 @@ profiles:
     # e-manual 8.0 N m at 11.1 V) to zero at the no-load speed (servo_max_speed_rad_s, 45 rpm).
     torque_speed_limit: true
     # Command to motion: ROS hand-over ~0.5 ms + USB latency timer 1 ms (set by the udev rule
-    # of the README) + SYNC_WRITE of 16 goal velocities at 1 Mbit/s: 14 + 16 x 5 = 94 bytes
+    # of doc/robot_pc.md) + SYNC_WRITE of 16 goal velocities at 1 Mbit/s: 14 + 16 x 5 = 94 bytes
     # = 0.94 ms + a read cycle in progress (mean ~1.5 ms of its 4.3 ms) + one servo control
     # cycle ~1 ms: about 5 ms.
     command_latency_s: 0.005
@@ -50,7 +50,7 @@ profiles:
     # test_a_lift_takes_time_tilts_the_links_and_loads_the_neighbours).  Off because the
     # method's mode tables do not fit that body: a bend at pair 1 tips the wheel-less head
     # onto the floor, and three adjacent bent links let the units between them sag onto it
-    # (Fig. 5 in lockstep with it on: DEADLOCK, head 79.6 mm off; see the README).
+    # (Fig. 5 in lockstep with it on: DEADLOCK, head 79.6 mm off; see doc/simulation.md).
     lift_tilt: false
     # The pitch servos' position loop (MX-106 2.0 e-manual, Position P Gain addr 84, default
     # 800; KPP = 800 / 128 per position count into PWM, 885 = 100 % = the stall torque; I and
@@ -67,7 +67,7 @@ profiles:
     yaw_unit_pitch_stiffness_nm_per_rad: 0.0
     # --- motion capture (typical optical system, e.g. OptiTrack Prime at 120 Hz) -----------
     mocap_rate_hz: 120.0
-    mocap_position_noise_m: 0.0005     # rigid-body jitter ~0.5 mm (issue 11; vendor: < 0.3 mm)
+    mocap_position_noise_m: 0.0005     # rigid-body jitter ~0.5 mm (vendor: < 0.3 mm)
     mocap_yaw_noise_rad: 0.002         # ~0.1 degree for a head-sized marker set
     mocap_latency_s: 0.010             # 10-20 ms from capture to the ROS message:
     mocap_latency_jitter_s: 0.010      #   10 ms plus uniform 0-10 ms per frame

@@ -1,6 +1,6 @@
 """The ``sim_bridge`` node: the pybullet snake behind the topics of the real robot.
 
-Topics and parameters are listed in the README section ``sim_bridge``.  The physics runs in a
+Topics and parameters are listed in the manual's reference page (``doc/reference.md``).  The physics runs in a
 thread of its own; subscription and service callbacks only validate and hand over under a lock,
 so the node stays responsive and every pybullet call happens on one thread.
 
@@ -140,7 +140,7 @@ def _descriptor(name, default, description, low, high, read_only) -> ParameterDe
 
 
 class SimBridgeNode(Node):
-    """The pybullet snake as a ROS node (see the module docstring and the README)."""
+    """The pybullet snake as a ROS node (see the module docstring and ``doc/simulation.md``)."""
 
     def __init__(self, **kwargs):
         super().__init__('sim_bridge', **kwargs)

@@ -24,6 +24,8 @@ REPO = Path(__file__).resolve().parents[1]
 DOC = REPO / 'doc'
 PAGES = {path.name: path.read_text(encoding='utf-8') for path in sorted(DOC.glob('*.md'))}
 # rosidl type names of the built classes -> the .msg / .action spelling.
+# Where the controller node's code lives (its package and its entry point).
+CONTROLLER_SOURCES = 'snake_shape_ros/nodes/controller'
 ROSIDL_TYPES = {'double': 'float64', 'boolean': 'bool', 'octet': 'byte'}
 
 
@@ -167,7 +169,7 @@ def test_the_graph_read_from_the_source_is_the_live_controller_s(harness):
     """Every topic, service and action the controller node creates, and no other, is in the table."""
     node = harness.start(standin=False, relaxed=False).node
     namespace = harness.namespace
-    entries = [e for e in reference.graph_entries() if e.module == 'snake_shape_ros/nodes/controller_node.py']
+    entries = [e for e in reference.graph_entries() if e.module.startswith(CONTROLLER_SOURCES)]
 
     def full(name):
         return name if name.startswith('/') else f'{namespace}/{name}'

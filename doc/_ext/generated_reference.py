@@ -12,11 +12,13 @@
   as ``|phi_i(t)|``, which reStructuredText would read as a substitution.
 - A Python cross-reference that the domain cannot resolve from its module (``JointInput`` in a
   docstring of ``core/selection.py``) resolves to the one documented object whose full name
-  ends with it; an unknown or ambiguous name stays unresolved and fails the build.
+  ends with it, and to plain code when it names an undocumented object that exists (a module
+  constant); an unknown or ambiguous name stays unresolved and fails the build.
 
 A marker naming no section fails the build.
 """
 
+import importlib
 import re
 
 from sphinx.util.nodes import make_refnode
@@ -82,6 +84,25 @@ def _escape_docstring(app, what, name, obj, options, lines):
     lines[:] = escape_docstring(lines)
 
 
+def _exists(module: str | None, cls: str | None, target: str) -> bool:
+    """Whether ``target`` names an object of the code (from ``module``, maybe ``cls``), documented or not."""
+    for prefix in filter(None, [f'{module}.{cls}' if module and cls else None, module, '']):
+        path = f'{prefix}.{target}' if prefix else target
+        parts = path.split('.')
+        for split in range(len(parts), 0, -1):
+            try:
+                obj = importlib.import_module('.'.join(parts[:split]))
+            except ImportError:
+                continue
+            try:
+                for attr in parts[split:]:
+                    obj = getattr(obj, attr)
+            except AttributeError:
+                break
+            return True
+    return False
+
+
 def _resolve_by_suffix(app, env, node, contnode):
     """Resolve an unresolved ``py`` reference to the one documented object ending with its target."""
     if node.get('refdomain') != 'py':
@@ -90,7 +111,7 @@ def _resolve_by_suffix(app, env, node, contnode):
     objects = env.get_domain('py').objects
     found = [name for name in objects if name == target or name.endswith('.' + target)]
     if len(found) != 1:
-        return None
+        return contnode if _exists(node.get('py:module'), node.get('py:class'), target) else None
     entry = objects[found[0]]
     return make_refnode(app.builder, node['refdoc'], entry.docname, entry.node_id, contnode, found[0])
 

@@ -27,7 +27,7 @@ change (the ``--quick`` CI subset and the doubled conditions).
 
 The default plan (15 runs, about 1100 s of sim time): ``ideal``, ``hardware`` and ``real_time``
 on ``fig5``; every ``x2_*`` and ``low_friction`` on ``short``; ``hardware`` on every ``sec5f_k``
-(``lift_tilt``, beyond the issue's conditions, runs by name or in ``--full``).
+(``lift_tilt``, beyond the targeted conditions, runs by name or in ``--full``).
 Scheduling: the real-time runs go first, one at a time with nothing else of the matrix beside
 them (their physics must keep up with the wall clock); then the lockstep runs, whose results
 do not depend on the machine's speed, ``--jobs`` at a time, longest first.
@@ -139,9 +139,9 @@ def conditions_doubled(name: str) -> bool:
 def plan(kind: str, condition_names, pair_names) -> list[tuple[str, str]]:
     """Return the (condition, pair) runs of ``kind`` ('default', 'full', 'quick').
 
-    The default plan is cut to the 15 min of issue 11 (measured in the README): Fig. 5 under
+    The default plan is cut to fit in 15 min (measured on the results page): Fig. 5 under
     the conditions with targets, the ``short`` pair under every doubled condition (not
-    ``lift_tilt``, which is beyond the issue's list), and the fast Section V pairs under
+    ``lift_tilt``, which is beyond the targeted conditions), and the fast Section V pairs under
     ``hardware``.
     """
     if kind == 'quick':

@@ -37,7 +37,7 @@ Here, in the step:
   joint-state and command latency, and the servos' velocity loop, which follows a new rate
   with a time constant.  ``actuation_delay_s`` adds that delay to the half step, so the input
   fits the state the joints are in while they carry it out.  Measured on the pybullet bridge
-  (``hardware``, ``tools/plant_run``, README): the velocity loop's 30 ms alone turned the head
+  (``hardware``, ``tools/plant_run``): the velocity loop's 30 ms alone turned the head
   of ``sec5f_0`` by 0.039 rad against 0.011 without it.
 - **Infeasible selections are never silent.**  When no candidate meets (22)-(23) the step says
   so (``mode_feasible`` False, ``infeasible_selections`` counted per goal) and

@@ -21,7 +21,7 @@ free space from which the target's curl cannot be reached without a self-collisi
 trial 0 at n = 16: phase 12 takes its tail there, ``tools/reachability``).  With ``a_g > 0`` the
 controller also pushes no relief phase for a rear joint on its target's side
 (:meth:`~snake_shape_ros.core.controller.ShapeController`): the swing away would fight V_g.
-Measured on the ``simulation`` profile (README): a_g = 3 saves n = 16 trial 0 but loses 13 of
+Measured on the ``simulation`` profile: a_g = 3 saves n = 16 trial 0 but loses 13 of
 n = 8 trials 0-99, so ``a_g = 0`` (the paper) in every profile, and the goal preview
 (:mod:`~snake_shape_ros.core.preview`) runs a goal with a_g > 0 only when its run on the model
 with a_g = 0 would not succeed.

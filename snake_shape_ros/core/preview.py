@@ -13,7 +13,7 @@ So, with ``goal_preview``, :func:`preview_goal` runs the goal from the measured 
 profile's gains first, and when that run would not end SUCCESS it tries the target attractions
 ``a_g`` of ``preview_fallback_a_g`` in turn (:mod:`~snake_shape_ros.core.cost`: ``V_g`` draws the
 rear joints towards their targets, so the rear takes the target's side before the front is
-fixed; it is not in the profiles because it costs other goals their success, README).  The goal
+fixed; it is not in the profiles because it costs other goals their success).  The goal
 then runs with the first ``a_g`` whose preview succeeded; when none did, the caller refuses the
 goal before anything moves.  On the robot the run differs from its preview by slip and timing,
 so the preview decides the strategy, not the motion.

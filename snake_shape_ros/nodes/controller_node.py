@@ -4,8 +4,8 @@ The node is a thin ROS shell over the shape controller of :mod:`snake_shape_ros.
 the mocap head pose and the joint states, runs one controller step per sampling period and
 publishes yaw-rate and pitch-position commands; goals come through the ``change_shape`` action.
 The node class and its parts (goal life cycle, control loop, topic I/O, selection worker) live in
-:mod:`snake_shape_ros.nodes.controller`.  Topics, parameters and result codes: README section
-``controller``.
+:mod:`snake_shape_ros.nodes.controller`.  Topics, parameters and result codes: the manual's
+reference page (``doc/reference.md``).
 """
 
 from __future__ import annotations

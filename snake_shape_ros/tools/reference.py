@@ -5,6 +5,7 @@ Usage::
     python -m snake_shape_ros.tools.reference            # every section, in Markdown
     python -m snake_shape_ros.tools.reference --list     # the section names
     python -m snake_shape_ros.tools.reference SECTION    # one section
+    python -m snake_shape_ros.tools.reference --out FILE # into a file
 
 Each section is read from the one place its facts live:
 
@@ -75,7 +76,7 @@ def _range(low, high, choices=None) -> str:
 
 def controller_node_table() -> list[str]:
     """Node-level parameters of the ``controller`` (``NODE_PARAMETERS``), beside the profiles."""
-    from snake_shape_ros.nodes.controller_node import NODE_PARAMETERS
+    from snake_shape_ros.nodes.controller.node import NODE_PARAMETERS
 
     rows = ['| Name | Type | Default | Range | Description |', '|---|---|---|---|---|']
     for name, (default, description, low, high, choices, read_only) in NODE_PARAMETERS.items():
@@ -435,11 +436,18 @@ def expand(text: str) -> str:
     return MARKER.sub(lambda match: section(match.group(1)), text)
 
 
-def main(args=None) -> int:
-    """Print the sections asked for (all by default)."""
+def build_parser() -> cli.ArgumentParser:
+    """Return the command line of ``python -m snake_shape_ros.tools.reference``."""
     parser = cli.ArgumentParser(prog='reference', description=__doc__.splitlines()[0])
     parser.add_argument('sections', nargs='*', metavar='SECTION', help='sections to print (default: all)')
     parser.add_argument('--list', action='store_true', help='print the section names')
+    parser.add_argument('--out', metavar='FILE', help='write the Markdown to FILE instead of stdout')
+    return parser
+
+
+def main(args=None) -> int:
+    """Print the sections asked for (all by default)."""
+    parser = build_parser()
     ns = parser.parse_args(args)
     unknown = [name for name in ns.sections if name not in SECTIONS]
     if unknown:
@@ -447,10 +455,11 @@ def main(args=None) -> int:
     if ns.list:
         print('\n'.join(SECTIONS))
         return 0
-    for name in ns.sections or SECTIONS:
-        print(f'<!-- {name} -->')
-        print(section(name))
-        print()
+    text = ''.join(f'<!-- {name} -->\n{section(name)}\n\n' for name in ns.sections or SECTIONS)
+    if ns.out:
+        Path(ns.out).write_text(text, encoding='utf-8')
+    else:
+        print(text, end='')
     return 0
 
 
