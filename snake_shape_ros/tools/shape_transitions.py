@@ -7,7 +7,8 @@ Usage::
         [--plot doc/results/shapes.png] [--all-pairs]
 
 For every shape S of ``config/shapes.yaml`` (other than the two ends) it runs two shape changes
-with the proposed method, ``--via`` -> S and S -> ``--to``, and records the result, the time
+with the proposed method, ``--via`` -> S and S -> ``--to``, each as the controller node runs a
+goal (with the profile's goal preview and its a_g fallbacks), and records the result, the time
 taken (simulated), the largest head errors, the final joint error and the smallest
 self-distance on the way.  ``--all-pairs`` runs every ordered pair of shapes instead (n (n - 1)
 runs).  ``--plot`` draws the shapes' top views.  Exit status 0 when every
@@ -45,6 +46,7 @@ def build_parser() -> cli.ArgumentParser:
 def run_one(case: tuple[str, str, str]) -> dict:
     """Simulate one shape change ``(profile, start name, target name)``; return its figures."""
     from snake_shape_ros.core.controller import ShapeController
+    from snake_shape_ros.core.preview import preview_goal
     from snake_shape_ros.core.simulator import simulate
 
     profile, start, target = case
@@ -52,8 +54,16 @@ def run_one(case: tuple[str, str, str]) -> dict:
     gains = params.load_profile(profile)
     catalogue = shapes.package_shapes()
     wall = time.monotonic()
-    result = simulate(ShapeController(robot, gains), catalogue[start].angles, catalogue[target].angles)
-    return {
+    controller = ShapeController(robot, gains)
+    phi0, phi_d = catalogue[start].angles, catalogue[target].angles
+    attempts = None
+    if gains.goal_preview:
+        # As the controller node runs a goal: the preview's run of the chosen strategy is the run.
+        outcome = preview_goal(controller, phi0, phi_d, w0=gains.head_pose)
+        result, attempts = outcome.run, [attempt.as_dict() for attempt in outcome.attempts]
+    else:
+        result = simulate(controller, phi0, phi_d)
+    record = {
         'from': start,
         'to': target,
         'success': bool(result.success),
@@ -65,6 +75,9 @@ def run_one(case: tuple[str, str, str]) -> dict:
         'd_min_m': float(result.d_min_m),
         'wall_s': time.monotonic() - wall,
     }
+    if attempts is not None:
+        record['preview'] = attempts
+    return record
 
 
 def main(args=None) -> int:
