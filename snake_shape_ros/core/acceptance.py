@@ -58,14 +58,14 @@ class AcceptanceLimits:
 
     @classmethod
     def from_params(cls, robot, gains) -> AcceptanceLimits:
-        """Return the lines of a robot and a gain profile.
+        """Take the pass lines of a robot and a profile.
 
         Parameters
         ----------
-        robot : snake_shape_ros.params.RobotParams
-            Gives d_s (``self_collision_distance_m``); the joint limit is in the evidence.
-        gains : snake_shape_ros.params.ShapeControlParams
-            Gives ``final_tolerance_rad``, ``accept_head_position_m`` and ``accept_head_yaw_rad``.
+        robot : RobotParams
+            ``self_collision_distance_m`` (d_s).
+        gains : ShapeControlParams
+            ``final_tolerance_rad``, ``accept_head_position_m`` and ``accept_head_yaw_rad``.
         """
         return cls(
             final_tolerance_rad=float(gains.final_tolerance_rad),
