@@ -27,6 +27,7 @@ from rclpy.node import Node
 
 from snake_shape_interfaces.action import ChangeShape
 from snake_shape_ros import params as P  # noqa: N812 - short name for the shared loader
+from snake_shape_ros.core.model import SnakeModel
 from snake_shape_ros.nodes.controller.control_loop import ControlLoop
 from snake_shape_ros.nodes.controller.goals import GoalLifeCycle, RunningGoal
 from snake_shape_ros.nodes.controller.selection import METHODS, SelectionWorker, make_controller
@@ -99,6 +100,7 @@ class ShapeControllerNode(GoalLifeCycle, ControlLoop, TopicIO, SelectionWorker, 
         self._zeros = np.zeros(n)
         self._down = np.zeros(n, dtype=bool)
         self._gains = self._read_gains(self.get_parameter('profile').value)
+        self._model = SnakeModel.from_params(self._robot)  # markers and the goals' d_min
         self._init_selection()
 
         self._lock = threading.Lock()  # goal, controller, commands

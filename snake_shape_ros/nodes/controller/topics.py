@@ -19,8 +19,6 @@ from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from snake_shape_interfaces.msg import ShapeControlStatus
-from snake_shape_ros.core.model import SnakeModel
-from snake_shape_ros.nodes.controller.evidence import GoalWitness
 from snake_shape_ros.nodes.controller.goals import FAILURE_CODES
 from snake_shape_ros.ros.conversions import (
     LATCHED_QOS,
@@ -50,19 +48,18 @@ class TopicIO:
     """Mixin of :class:`~snake_shape_ros.nodes.controller.node.ShapeControllerNode`: its topics.
 
     :meth:`_init_topics` creates the sensor state, the publishers and the subscriptions.  Uses
-    the node's ``_robot``, ``_zeros``, ``_goal``, ``_last_code``, ``_last_message`` and
+    the node's ``_robot``, ``_model``, ``_zeros``, ``_goal``, ``_last_code``, ``_last_message`` and
     ``_last_output``.
     """
 
     def _init_topics(self) -> None:
         """Create the sensor state, the publishers and the subscriptions (in ``_sensor_group``)."""
-        self._model = SnakeModel.from_params(self._robot)  # markers and the goal's d_min
         self._markers_failed = False
         self._last_marker_s = -math.inf
+        self._witness = None  # the running goal's GoalWitness, fed by every valid reading
         self._sensor_lock = threading.Lock()  # newest readings only; held for microseconds
         self._head = _Sensor()
         self._joints = _Sensor()
-        self._witness: GoalWitness | None = None  # the running goal's, fed by every valid reading
         self._yaw_pub = self.create_publisher(Float64MultiArray, 'yaw_velocity_controller/commands', 10)
         self._pitch_pub = self.create_publisher(Float64MultiArray, 'pitch_position_controller/commands', 10)
         self._status_pub = self.create_publisher(ShapeControlStatus, 'shape_control/status', LATCHED_QOS)
