@@ -234,7 +234,11 @@ def summarise(method: str, result, monitor, robot, target, wall_s: float) -> dic
     final = monitor.phi if monitor.phi is not None else np.full(robot.n_joints, np.nan)
     return {
         'method': method,
-        'success': bool(result.error_code == ChangeShape.Result.SUCCESS),
+        # naive does not hold the head by design (Fig. 7(a)): its run counts when only the head broke
+        'success': bool(
+            result.error_code == ChangeShape.Result.SUCCESS
+            or (method == 'naive' and result.error_code == ChangeShape.Result.HEAD_NOT_HELD)
+        ),
         'result': codes.get(result.error_code, str(result.error_code)),
         'message': result.message,
         'elapsed_s': float(result.elapsed_s),
