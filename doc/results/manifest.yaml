@@ -129,12 +129,22 @@ sections:
     renderer: selection_agreement
     text: >
       At n = 16 the fast selector's local search decides the phase-1 mode among 32,647 candidates.
-      Benchmark trials (seed 0, `simulation` profile) run until 200 phase-1 selections are
-      recorded; each is solved again by the exhaustive selector, and the fast choice counts as
-      agreeing when it is the same mode or its cost is within 1 % of the exhaustive optimum (as
-      `benchmark --compare` counts). The variants are other selector settings compared on the
-      same states.
+      Benchmark trials (seed 0, `simulation` profile: budget 12000, the ranking's k_eta taken as
+      the full prediction takes it) run until 200 phase-1 selections are recorded; each is solved
+      again by the exhaustive selector, and the fast choice counts as agreeing when it is the same
+      mode or its cost is within 1 % of the exhaustive optimum (as `benchmark --compare` counts).
+      The second row is the selector the profile had before (budget 6000, each ranking step's
+      mean k_eta) on the same states.
     artifacts: [selection_agreement_n16.json]
+
+  - title: Selector settings at n = 16
+    renderer: selection_agreement
+    text: >
+      How the profile's selector settings were chosen: the same comparison on the phase-1 states
+      of runs with the selector as it was (budget 6000, each ranking step's mean k_eta), and
+      other settings on the same states. Only the ranking's k_eta as the full prediction's
+      together with the budget of 12000 reached 95 %.
+    artifacts: [selection_agreement_n16_settings.json]
 
   - title: Mode selection time against n
     renderer: selection_scaling
