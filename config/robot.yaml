@@ -4,19 +4,47 @@
 robot:
   n_joints: 8                  # n yaw joints, n + 1 links (paper Table I)
   half_link_length_m: 0.091    # l: every link is 2 l long (paper Table I)
-  link_mass_kg: 0.45           # equal mass per link, at its centre (servos + frame)
+  link_mass_kg: 0.45           # equal mass per link (servos + frame); the link centre is its centre of mass
+  # Of links 2..n+1, the share of the mass at the axle (pitch servo and wheels); the rest is
+  # spread evenly along the link (yaw servo, brackets).  Estimate: one of the link's two MX-106
+  # (0.165 kg) and the wheel pair (~0.06 kg) at the axle, of 0.45 kg.
+  link_mass_axle_fraction: 0.5
   wheel_radius_m: 0.035        # passive wheel radius
   track_m: 0.10                # distance between the two wheels of a pair
   phi_limit_rad: 1.5707963267948966   # yaw joint limit |phi_i| <= phi_limit (pi/2)
   self_collision_distance_m: 0.18   # link centres (|i-j| >= 3) closer than this collide
   yaw_joint_names: [yaw_joint_1, yaw_joint_2, yaw_joint_3, yaw_joint_4,
                     yaw_joint_5, yaw_joint_6, yaw_joint_7, yaw_joint_8]
-  # Pitch joint i lifts wheel pair i (on link i + 1) off the ground.
+  # Pitch joint i sits at the axle of wheel pair i, in the middle of link i + 1 (paper Sec. II).
+  # With lift_mechanism pitch_at_axle (the paper's robot) a mode is lifted by a posture of all
+  # pitch joints together (snake_shape_ros/core/posture.py); with carrier_arm pitch joint i
+  # swings a wheel carrier and lifts pair i alone, by pitch_lifted_rad.
   pitch_joint_names: [pitch_joint_1, pitch_joint_2, pitch_joint_3, pitch_joint_4,
                       pitch_joint_5, pitch_joint_6, pitch_joint_7, pitch_joint_8]
-  pitch_grounded_rad: 0.0      # pitch angle with the wheel pair on the ground
-  pitch_lifted_rad: 0.35       # pitch angle that lifts the wheel pair off the ground
+  lift_mechanism: pitch_at_axle   # pitch_at_axle | carrier_arm
+  pitch_grounded_rad: 0.0      # carrier_arm: pitch angle with the wheel pair on the ground
+  pitch_lifted_rad: 0.35       # carrier_arm: pitch angle that lifts the wheel pair off the ground
   pitch_limit_rad: 0.6         # |pitch| limit
+  # pitch_at_axle: lowest wheel bottom of a lifted pair above the floor in its posture.  It must
+  # exceed the pair's sag under load (a few mm at the servos' stiffness) and a floor's unevenness.
+  lift_clearance_m: 0.02
+  # Underside of the link bodies above the floor with every wheel down (wheel radius less half
+  # the 40 mm body height): the head and the tail must keep it above zero under load.
+  body_ground_clearance_m: 0.015
+  # Screen of the postures: a posture's static pitch torques stay within this share of the stall
+  # torque.  0.6, below the 0.8 that the servos' measured peaks are held to, leaves room for the
+  # dynamic part of a lift (the profile's acceleration) and for the masses being estimates.
+  pitch_torque_fraction: 0.6
+  # Position loop of the MX-106 (Position P Gain 800, I and D 0; e-manual addr 84): KPP = 800 / 128
+  # per count into PWM, 885 = 100 % = the stall torque: 8 N m x 6.25 x 651.9 counts/rad / 885.
+  pitch_servo_stiffness_nm_per_rad: 36.8
+  # Add each servo's static deflection under the body's weight (torque / stiffness) to its
+  # command, so that the loaded body takes the posture.  Without it, at 36.8 N m/rad, lifting
+  # pair 1 lets the head sag onto the floor and the moment lifts pair 3 (core/posture.py).
+  pitch_load_compensation: true
+  # Wheel-floor contact stiffness of the load model: it shares the load among more than three
+  # wheels (tyre and floor compliance; estimate for small rubber wheels).
+  wheel_contact_stiffness_n_per_m: 20000.0
   # Dynamixel MX-106 (Protocol 2.0, 12 V) actuator limits.
   servo_stall_torque_nm: 8.0
   servo_max_speed_rad_s: 4.71  # 45 rpm no-load

@@ -153,7 +153,10 @@ class RobotParams:
 
     n_joints: int = _field(8, 'n, the number of yaw joints (n + 1 links)', 2, 32)
     half_link_length_m: float = _field(0.091, 'l [m]: every link is 2 l long', 0.01, 1.0)
-    link_mass_kg: float = _field(0.45, 'mass of each link, at its centre [kg]', 0.01, 50.0)
+    link_mass_kg: float = _field(0.45, 'mass of each link, centre of mass at its centre [kg]', 0.01, 50.0)
+    link_mass_axle_fraction: float = _field(
+        0.5, 'share of the mass of links 2..n+1 at the axle, the rest spread along the link [-]', 0.0, 1.0
+    )
     wheel_radius_m: float = _field(0.035, 'passive wheel radius [m]', 0.005, 0.5)
     track_m: float = _field(0.10, 'distance between the wheels of a pair [m]', 0.01, 1.0)
     phi_limit_rad: float = _field(math.pi / 2, 'yaw joint limit phi_limit [rad]', 0.1, math.pi)
@@ -161,10 +164,36 @@ class RobotParams:
         0.18, 'link centres (|i - j| >= 3) closer than this count as self-collision [m]', 0.0, 2.0
     )
     yaw_joint_names: list = _field([], 'yaw joint names, head to tail')
-    pitch_joint_names: list = _field([], 'pitch joint names; pitch joint i lifts wheel pair i')
-    pitch_grounded_rad: float = _field(0.0, 'pitch angle with the wheels down [rad]', -1.0, 1.0)
-    pitch_lifted_rad: float = _field(0.35, 'pitch angle that lifts the wheels [rad]', -1.0, 1.0)
+    pitch_joint_names: list = _field([], 'pitch joint names; pitch joint i is at the axle of wheel pair i')
+    lift_mechanism: str = _field(
+        'pitch_at_axle',
+        'how pitch joints lift wheels: pitch_at_axle (the paper: a posture of every pitch joint per '
+        'mode, core/posture.py) or carrier_arm (pitch joint i swings pair i alone by pitch_lifted_rad)',
+        choices=('pitch_at_axle', 'carrier_arm'),
+    )
+    pitch_grounded_rad: float = _field(0.0, 'carrier_arm: pitch angle with the wheels down [rad]', -1.0, 1.0)
+    pitch_lifted_rad: float = _field(0.35, 'carrier_arm: pitch angle that lifts the wheels [rad]', -1.0, 1.0)
     pitch_limit_rad: float = _field(0.6, 'pitch joint limit [rad]', 0.0, 1.6)
+    lift_clearance_m: float = _field(
+        0.02, 'pitch_at_axle: lowest wheel bottom of a lifted pair above the floor [m]', 0.001, 0.2
+    )
+    body_ground_clearance_m: float = _field(
+        0.015, 'underside of the link bodies above the floor with every wheel down [m]', 0.0, 0.5
+    )
+    pitch_torque_fraction: float = _field(
+        0.6, 'posture screen: largest static pitch torque as a share of servo_stall_torque_nm [-]', 0.05, 1.0
+    )
+    pitch_servo_stiffness_nm_per_rad: float = _field(
+        36.8, 'position-loop stiffness of a pitch servo [N m/rad]', 0.1, 1e5
+    )
+    pitch_load_compensation: bool = _field(
+        True,
+        "pitch_at_axle: add each servo's static deflection (torque / stiffness) to its posture command, "
+        'so that the loaded body takes the posture; false: the command is the posture and the body sags',
+    )
+    wheel_contact_stiffness_n_per_m: float = _field(
+        2e4, 'wheel-floor contact stiffness of the load model [N/m]', 10.0, 1e8
+    )
     servo_stall_torque_nm: float = _field(8.0, 'servo stall torque [N m]', 0.1, 100.0)
     servo_max_speed_rad_s: float = _field(4.71, 'servo no-load speed [rad/s]', 0.1, 50.0)
     pitch_profile_velocity_rad_s: float = _field(
@@ -343,7 +372,10 @@ class ShapeControlParams:
         1.0,
     )
     accept_head_yaw_rad: float = _field(
-        0.02, 'acceptance: largest head yaw error at any time for a goal to count as accepted [rad]', 1e-4, 1.0
+        0.02,
+        'acceptance: largest head yaw error at any time for a goal to count as accepted [rad]',
+        1e-4,
+        1.0,
     )
     goal_preview: bool = _field(
         False,

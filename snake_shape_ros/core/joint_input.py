@@ -145,12 +145,18 @@ def null_space_gain(time_in_period: float, period: float, k_eta_max: float) -> f
 
 
 @njit(cache=True)
-def _solve_spd(gram, rhs, size):
-    """Solve ``gram[:size, :size] x = rhs[:size]`` in place by Cholesky (``gram`` is overwritten)."""
+def _solve_spd(gram, rhs, size, tolerance=-1.0):
+    """Solve ``gram[:size, :size] x = rhs[:size]`` in place by Cholesky (``gram`` is overwritten).
+
+    Returns False, leaving ``rhs`` unsolved, when a pivot is not above ``tolerance`` (the matrix
+    is not definite); the default never refuses.
+    """
     for j in range(size):
         pivot = gram[j, j]
         for k in range(j):
             pivot -= gram[j, k] * gram[j, k]
+        if pivot <= tolerance:
+            return False
         pivot = math.sqrt(pivot)
         gram[j, j] = pivot
         for i in range(j + 1, size):
@@ -168,6 +174,7 @@ def _solve_spd(gram, rhs, size):
         for k in range(i + 1, size):
             value -= gram[k, i] * rhs[k]
         rhs[i] = value / gram[i, i]
+    return True
 
 
 @njit(cache=True)

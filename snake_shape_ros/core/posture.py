@@ -1,0 +1,705 @@
+"""Vertical posture of a mode: the pitch angles that lift its wheels, their static torques and sag.
+
+The robot (paper Sec. II, Fig. 1; Sec. VI): link k + 1 (k = 1..n) carries wheel pair k on an
+axle coaxial with pitch joint k at the middle of the link; yaw joint k joins link k and link
+k + 1.  In side view the body between two neighbouring axles is therefore one piece, rigid in
+pitch; call it segment ``S_k`` (k = 1..n-1): the rear half of link k + 1, yaw joint k + 1 and
+the front half of link k + 2.  ``S_0`` is the wheel-less head (link 1) with yaw joint 1 and the
+front half of link 2, in front of axle 1; ``S_n`` is the rear half of the tail link, behind axle
+n.  Pitch joint k joins ``S_{k-1}`` and ``S_k`` on the line of axle k, so the wheels of pair k,
+on that line, do not move when joint k turns.  A mode (the lifted mask) asks for axle heights;
+the pitch angles follow from them.
+
+Conventions (``lift_mechanism: pitch_at_axle``)
+-----------------------------------------------
+- Positions are those of the planar model (:mod:`snake_shape_ros.core`): axle k at ``r_k = p_k``,
+  link k + 1 pointing forward along ``e_k = (cos theta_k, sin theta_k)``, its lateral axis
+  ``n_k = (-sin theta_k, cos theta_k)`` (to the left).  Heights ``h`` are above the floor [m].
+- Pitch joint k turns about ``a_k = n_k`` through ``r_k``; a positive ``delta_k`` raises the body
+  behind the joint (the tail side) and lowers the front side relative to it.  The torque
+  ``tau_k`` is the servo's torque on ``S_k`` about ``a_k`` [N m], positive in the sense of
+  ``+delta_k`` (a joint holding up a hanging tail side has ``tau_k > 0``).
+- Flat posture (every ``delta = 0``): every axle at the wheel radius ``r_w``, every wheel's
+  bottom on the floor, the body's underside at ``body_ground_clearance_m``.
+
+Heights to first order
+----------------------
+A rotation ``delta_j`` about ``a_j`` moves a point ``x`` behind joint j vertically by
+``delta_j ((a_j x (x - r_j)) . z) = -delta_j e_j . (x - r_j)``, its distance behind the line of
+axle j.  With the head segment raised by ``z`` and tilted by ``(alpha, beta)`` about the world x
+and y axes, a point ``x`` of ``S_k`` is at
+
+    h(x) = h_flat(x) + z + alpha (x - p_0)_y - beta (x - p_0)_x
+           - sum_{j = 1..k} delta_j e_j . (x - r_j)                                (P1)
+
+Wheel w of pair k (at ``r_k +- (t / 2) n_k``, track ``t``) belongs to the line of axle k; its
+bottom is on the floor when ``h = 0`` (the wheel radius subtracted).  On a straight body every
+``a_j`` is the same lateral axis and (P1) is the side view; on a curved one the axles are not
+parallel and the two wheels of a pair rise by different amounts.
+
+The posture (commanded angles, no load)
+---------------------------------------
+The head segment ``S_0`` is held level (``alpha = beta = 0``) and the tail segment ``S_n`` level
+along its own direction: ``sum_j delta_j cos(theta_n - theta_j) = 0``.  The unknowns
+``u = (z, delta_1 .. delta_n)`` solve in least squares
+
+    h_w(u) = 0 (w of a grounded pair),  h_w(u) = c' (w of a lifted pair),  tail level     (P2)
+
+(the wheel rows in metres, the tail's slope times ``2 l``)
+on the exact forward kinematics (rotations composed as products of exponentials about the
+axes of the flat posture), by a chord iteration on the linear operator of (P1), which is the
+same for every mode at one ``phi``.  ``c'`` starts at the clearance ``c = lift_clearance_m`` and
+is raised until the lowest wheel of every lifted pair is at least ``c`` off the floor.  On a
+straight body (P2) is exact: lifting pair i alone between grounded pairs gives
+``delta_{i-1}, delta_i, delta_{i+1} = +b, -2b, +b`` with ``b = asin(c / (2 l))``.  On a curved
+body the grounded wheels keep a residual of the least squares (the rigid segments cannot twist);
+the load check below takes it up.
+
+Static torques, support forces and sag (the loaded body)
+--------------------------------------------------------
+The body rests on the wheels of its grounded pairs.  With more than three wheels that is
+statically indeterminate, so it is solved as a linear elastic chain: each pitch servo a
+rotational spring of stiffness ``K = pitch_servo_stiffness_nm_per_rad`` about its commanded
+angle (the position loop), each grounded wheel a stiff spring ``k_c =
+wheel_contact_stiffness_n_per_m`` against the floor.  With ``x = (z, alpha, beta, delta)`` and
+``J`` the Jacobian of (P1), the displacement ``dx`` from the posture minimises
+
+    E(dx) = G . dx + (K / 2) |d delta|^2 + (k_c / 2) sum_{w grounded} (h_w0 + J_w dx)^2,
+    G = g sum_i m_i J_i                                                           (P3)
+
+(``m_i`` the point masses of the links at ``x_i``, ``h_w0`` the wheel's height in the posture),
+so ``(K S + k_c J_g^T J_g) dx = -G - k_c J_g^T h_g0``.  Then
+
+    lambda_w = -k_c (h_w0 + J_w dx) (support force of wheel w [N]),
+    tau = -K d delta (servo torques [N m]),   sag_k = -(J_k dx) (drop of lifted axle k [m]).
+
+The masses: every link ``link_mass_kg``; of links 2..n+1 the fraction ``link_mass_axle_fraction``
+sits at the axle and the rest is spread evenly along the link (a point mass at the middle of
+each half); the head's mass sits at its centre ``p_0``.  (The link centres stay the centres of
+mass, so the support polygon test (22) of :mod:`snake_shape_ros.core.stability` is unchanged.)
+
+The supports are unilateral: the solve starts with every wheel of the grounded pairs on the
+floor, releases the wheel with the most negative force and solves again, until no force is
+negative (an active set).  With ``pitch_load_compensation`` the servos' static deflection
+``tau / K`` is added to the command, so the loaded body takes the posture itself; its load is
+then shared as by a body rigid in pitch (the solve with ``10^4 K``) and the sag is that of the
+contact springs only.
+
+Feasibility, in this order: every ``|delta_k| <= pitch_limit_rad``; the grounded wheels hold the
+body (the stiffness of the solve is definite); every ``|tau_k| <= pitch_torque_fraction
+servo_stall_torque_nm``; every grounded pair keeps a positive support force (on a curved body
+one wheel of a pair may leave the floor; the pair still holds its no-slip constraint (1));
+every lifted pair's sag smaller than its clearance; and the body's underside (head tip, yaw
+joints, tail tip) above the floor under load.
+
+``lift_mechanism: carrier_arm`` is a robot whose pitch joint swings its own wheel carrier under
+a level link: pair i lifts by its own ``pitch_lifted_rad`` and no other joint moves.  This
+module then returns that per-pair posture and does not model its load.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from snake_shape_ros.core import geometry
+from snake_shape_ros.core.joint_input import _solve_spd
+
+GRAVITY_M_S2 = 9.80665
+CHORD_ITERATIONS = 4  # chord steps of (P2) per clearance level
+CLEARANCE_ROUNDS = 4  # raisings of c' until every lifted pair clears c
+
+# Reason codes of the kernel, in the order they are tested.
+FEASIBLE = 0
+NO_LIFT = 1
+PITCH_LIMIT = 2
+NO_SUPPORT = 3
+TORQUE = 4
+WHEEL_UNLOADED = 5
+SAG = 6
+BODY_ON_FLOOR = 7
+REASONS = (
+    '',
+    'the posture cannot lift the pair',
+    'a pitch angle is beyond pitch_limit_rad',
+    'the grounded wheels do not hold the body',
+    'a pitch torque is beyond pitch_torque_fraction x servo_stall_torque_nm',
+    'a grounded pair would leave the floor (no positive support force)',
+    'a lifted axle sags onto the floor',
+    'the body touches the floor',
+)
+
+
+@dataclass(frozen=True)
+class Posture:
+    """The vertical posture of one mode at one shape, and its load (SI units).
+
+    Attributes
+    ----------
+    pitch_rad : numpy.ndarray, shape (n,)
+        Commanded pitch angles ``delta_1 .. delta_n`` [rad].
+    axle_height_m : numpy.ndarray, shape (n,)
+        Height of the lowest wheel bottom of each pair above the floor in the posture, unloaded
+        [m] (0 for a grounded pair, up to the least-squares residual on a curved body).
+    torques_nm : numpy.ndarray, shape (n,)
+        Static servo torque of each pitch joint under the body's weight [N m].
+    sag_m : numpy.ndarray, shape (n,)
+        How far the lowest wheel of each pair drops under load [m] (meaningful for lifted pairs).
+    support_force_n : numpy.ndarray, shape (n, 2)
+        Floor force on the left and right wheel of each pair [N] (0 for a lifted pair).
+    head_rise_m : float
+        How far the posture raises the (level) head segment above its flat height [m].
+    body_clearance_m : float
+        Lowest point of the body's underside under load (head tip, yaw joints, tail tip) [m].
+    feasible : bool
+        All the checks of the module docstring pass.
+    reason : str
+        Why it is not feasible ('' when it is).
+    """
+
+    pitch_rad: np.ndarray
+    axle_height_m: np.ndarray
+    torques_nm: np.ndarray
+    sag_m: np.ndarray
+    support_force_n: np.ndarray
+    head_rise_m: float
+    body_clearance_m: float
+    feasible: bool
+    reason: str
+
+
+# ---------------------------------------------------------------------------------- kernels
+@njit(cache=True)
+def _rotation(axis, angle, out):
+    """Rodrigues rotation matrix about a unit ``axis`` (3,) by ``angle`` [rad] into ``out`` (3, 3)."""
+    c = math.cos(angle)
+    s = math.sin(angle)
+    v = 1.0 - c
+    x, y, z = axis[0], axis[1], axis[2]
+    out[0, 0] = c + x * x * v
+    out[0, 1] = x * y * v - z * s
+    out[0, 2] = x * z * v + y * s
+    out[1, 0] = y * x * v + z * s
+    out[1, 1] = c + y * y * v
+    out[1, 2] = y * z * v - x * s
+    out[2, 0] = z * x * v - y * s
+    out[2, 1] = z * y * v + x * s
+    out[2, 2] = c + z * z * v
+
+
+@njit(cache=True)
+def _exact_rows(u, axes, axle_points, wheel_points, origin, head_dir, tail_dir, wheel_radius, weight, out):
+    """Exact left-hand sides of (P2) for ``u = (z, alpha, beta, delta)``.
+
+    Rows ``0 .. 2n-1`` the wheel bottoms [m] (pair k left, right), row ``2n`` the head's slope
+    and ``2n + 1`` the tail's, times ``weight`` [m].  ``axes`` (n, 3) and ``axle_points`` (n, 3)
+    are the pitch axes and points on them in the flat posture, ``wheel_points`` (n, 2, 3) the
+    wheel centres, ``origin`` (3,) the head centre, ``head_dir`` / ``tail_dir`` (3,) the head's
+    forward and the tail's backward direction.  The pose of ``S_k`` is ``(R_k, t_k)`` with
+    ``R_k = R_0 Q_1 .. Q_k`` (products of exponentials, ``R_0`` the tilt ``(alpha, beta, 0)``);
+    a wheel of pair k moves with ``S_{k-1}``.
+    """
+    n = axes.shape[0]
+    rot = np.empty((3, 3))
+    tilt = np.array([u[1], u[2], 0.0])
+    size = math.sqrt(tilt[0] * tilt[0] + tilt[1] * tilt[1])
+    if size > 0.0:
+        _rotation(tilt / size, size, rot)
+    else:
+        rot[:] = np.eye(3)
+    trans = origin - rot @ origin
+    trans[2] += u[0]
+    out[2 * n] = weight * (rot @ head_dir)[2]
+    q = np.empty((3, 3))
+    for k in range(n):
+        # Wheels of pair k + 1 (0-based k) ride with the segment in front of their joint.
+        ax = rot @ axes[k]
+        drop = wheel_radius * math.sqrt(max(0.0, 1.0 - ax[2] * ax[2]))
+        for side in range(2):
+            centre = rot @ wheel_points[k, side] + trans
+            out[2 * k + side] = centre[2] - drop
+        _rotation(axes[k], u[k + 3], q)
+        c = axle_points[k]
+        trans = rot @ (c - q @ c) + trans
+        rot = rot @ q
+    out[2 * n + 1] = weight * (rot @ tail_dir)[2]
+
+
+@njit(cache=True)
+def _load(lifted, heights, stiffness, contact_stiffness, jac_wheels, gravity_force, dx, force):
+    """Solve the loaded body (P3) on unilateral supports: ``dx`` (n + 3,), wheel forces (2n,).
+
+    Active set: every wheel of a grounded pair starts on the floor; the one with the most
+    negative force leaves it, and the body is solved again, until no force is negative.
+    Returns False when the remaining wheels leave the body free to move (no support).
+    """
+    n = lifted.shape[0]
+    dim = n + 3
+    active = np.empty(2 * n, dtype=np.bool_)
+    for w in range(2 * n):
+        active[w] = not lifted[w // 2]
+    for _ in range(2 * n):
+        a = np.zeros((dim, dim))
+        for i in range(3, dim):
+            a[i, i] = stiffness
+        rhs = -gravity_force.copy()
+        for w in range(2 * n):
+            if active[w]:
+                row = jac_wheels[w]
+                for i in range(dim):
+                    rhs[i] -= contact_stiffness * row[i] * heights[w]
+                    for j in range(dim):
+                        a[i, j] += contact_stiffness * row[i] * row[j]
+        scale = 0.0
+        for i in range(dim):
+            scale = max(scale, a[i, i])
+        if not _solve_spd(a, rhs, dim, 1e-10 * scale):
+            return False
+        dx[:] = rhs
+        worst = -1
+        smallest = 0.0
+        for w in range(2 * n):
+            force[w] = 0.0
+            if active[w]:
+                f = -contact_stiffness * (heights[w] + jac_wheels[w] @ dx)
+                force[w] = f
+                if f < smallest:
+                    smallest = f
+                    worst = w
+        if worst < 0:
+            return True
+        active[worst] = False
+    return True
+
+
+@njit(cache=True)
+def _posture_kernel(
+    lifted,
+    clearance,
+    solve,
+    axes,
+    axle_points,
+    wheel_points,
+    origin,
+    head_dir,
+    tail_dir,
+    wheel_radius,
+    weight,
+    pitch_limit,
+    stiffness,
+    compensate,
+    contact_stiffness,
+    jac_wheels,
+    gravity_force,
+    jac_body,
+    body_flat,
+    torque_limit,
+    out_pitch,
+    out_height,
+    out_torque,
+    out_sag,
+    out_force,
+):
+    """Posture (P2) and load (P3) of one mode; fills the ``out_*`` arrays, returns (code, body clearance).
+
+    ``solve`` (n + 3, 2n + 2) is the least-squares operator of (P1) and the two level rows;
+    ``jac_wheels`` (2n, n + 3) the Jacobian of the wheel bottoms, ``gravity_force`` (n + 3,)
+    ``G``, ``jac_body`` (C, n + 3) and ``body_flat`` (C,) the underside points' Jacobian and
+    heights in the flat posture.  With ``compensate`` the servos' static deflection is added
+    to the command (the loaded body is the posture; its load shared as by a rigid body).
+    """
+    n = lifted.shape[0]
+    rows = 2 * n + 2
+    dim = n + 3
+    target = np.zeros(rows)
+    exact = np.zeros(rows)
+    u = np.zeros(dim)
+    lift_level = clearance
+    any_lifted = False
+    for k in range(n):
+        any_lifted = any_lifted or lifted[k]
+    code = FEASIBLE
+    if any_lifted:
+        ok = False
+        for _ in range(CLEARANCE_ROUNDS):
+            for k in range(n):
+                if lifted[k]:
+                    target[2 * k] = lift_level
+                    target[2 * k + 1] = lift_level
+            for step in range(CHORD_ITERATIONS + 1):
+                _exact_rows(
+                    u,
+                    axes,
+                    axle_points,
+                    wheel_points,
+                    origin,
+                    head_dir,
+                    tail_dir,
+                    wheel_radius,
+                    weight,
+                    exact,
+                )
+                if step < CHORD_ITERATIONS:
+                    u += solve @ (target - exact)
+            lowest = np.inf
+            for k in range(n):
+                if lifted[k]:
+                    lowest = min(lowest, exact[2 * k], exact[2 * k + 1])
+            if lowest <= 0.0:
+                break
+            if lowest >= clearance * (1.0 - 1e-9):
+                ok = True
+                break
+            lift_level *= clearance / lowest
+        if not ok:
+            code = NO_LIFT
+    for k in range(n):
+        out_height[k] = min(exact[2 * k], exact[2 * k + 1])
+
+    # The loaded body (P3); with compensation the servos are solved as rigid and their
+    # deflection tau / K goes into the command.
+    solve_stiffness = stiffness * 1e4 if compensate else stiffness
+    dx = np.zeros(dim)
+    force = np.zeros(2 * n)
+    supported = _load(
+        lifted, exact[: 2 * n], solve_stiffness, contact_stiffness, jac_wheels, gravity_force, dx, force
+    )
+    move = jac_wheels @ dx
+    for k in range(n):
+        out_torque[k] = -solve_stiffness * dx[3 + k]
+        out_pitch[k] = u[3 + k] + (out_torque[k] / stiffness if compensate else 0.0)
+        loaded = min(exact[2 * k] + move[2 * k], exact[2 * k + 1] + move[2 * k + 1])
+        out_sag[k] = out_height[k] - loaded
+        out_force[k, 0] = force[2 * k]
+        out_force[k, 1] = force[2 * k + 1]
+    # The underside in the posture, to first order, then under load.
+    body = body_flat + jac_body @ u + jac_body @ dx
+    lowest_body = np.inf
+    for c in range(body.shape[0]):
+        lowest_body = min(lowest_body, body[c])
+    if code == FEASIBLE:
+        for k in range(n):
+            if abs(out_pitch[k]) > pitch_limit:
+                code = PITCH_LIMIT
+    if code == FEASIBLE and not supported:
+        code = NO_SUPPORT
+    if code == FEASIBLE:
+        for k in range(n):
+            if abs(out_torque[k]) > torque_limit:
+                code = TORQUE
+                break
+    if code == FEASIBLE:
+        for k in range(n):
+            if not lifted[k] and out_force[k, 0] + out_force[k, 1] <= 0.0:
+                code = WHEEL_UNLOADED
+                break
+    if code == FEASIBLE:
+        for k in range(n):
+            if lifted[k] and out_sag[k] >= out_height[k]:
+                code = SAG
+                break
+    if code == FEASIBLE and lowest_body <= 0.0:
+        code = BODY_ON_FLOOR
+    return code, lowest_body, u[0]
+
+
+# ---------------------------------------------------------------------------------- the model
+@dataclass(frozen=True)
+class _Frame:
+    """Everything of one shape ``phi`` that every mode shares (see :meth:`PostureModel.frame`)."""
+
+    axes: np.ndarray
+    axle_points: np.ndarray
+    wheel_points: np.ndarray
+    origin: np.ndarray
+    head_dir: np.ndarray
+    tail_dir: np.ndarray
+    weight: float
+    solve: np.ndarray
+    jac_wheels: np.ndarray
+    gravity_force: np.ndarray
+    jac_body: np.ndarray
+    body_flat: np.ndarray
+
+
+class PostureModel:
+    """Postures of the modes of one robot (``lift_mechanism`` of ``RobotParams``).
+
+    Parameters
+    ----------
+    robot : RobotParams
+        Geometry, masses, limits and the lift settings.
+    cache_size : int
+        Postures kept per (mode, shape); the shape is taken as given, bit for bit, so a hit is
+        the same computation (the controller asks for the selected mode's posture at the
+        state the selection screened).
+    """
+
+    def __init__(self, robot, cache_size: int = 4096):
+        self.robot = robot
+        self.n = robot.n_joints
+        self.mechanism = robot.lift_mechanism
+        self._frames: OrderedDict[bytes, _Frame] = OrderedDict()
+        self._postures: OrderedDict[tuple[bytes, bytes], Posture] = OrderedDict()
+        self._screens: OrderedDict[tuple[bytes, bytes], bool] = OrderedDict()
+        self.cache_size = int(cache_size)
+
+    @property
+    def torque_limit_nm(self) -> float:
+        """``pitch_torque_fraction x servo_stall_torque_nm`` [N m]."""
+        return self.robot.pitch_torque_fraction * self.robot.servo_stall_torque_nm
+
+    # ------------------------------------------------------------------ per shape
+    def frame(self, phi) -> _Frame:
+        """Return the shape's geometry, Jacobians (P1) and shared matrices, cached for the last shapes."""
+        phi = np.ascontiguousarray(phi, dtype=float)
+        key = phi.tobytes()
+        hit = self._frames.get(key)
+        if hit is not None:
+            self._frames.move_to_end(key)
+            return hit
+        frame = self._build_frame(phi)
+        self._frames[key] = frame
+        if len(self._frames) > 8:
+            self._frames.popitem(last=False)
+        return frame
+
+    def _build_frame(self, phi) -> _Frame:
+        robot = self.robot
+        n = self.n
+        half = robot.half_link_length_m
+        radius = robot.wheel_radius_m
+        theta = geometry.link_yaws(0.0, phi)
+        centres = geometry.link_centres(np.zeros(2), theta, half)
+        e = np.stack([np.cos(theta), np.sin(theta)], axis=-1)  # (n + 1, 2) forward of link i + 1
+        lat = geometry.lateral_axes(theta)  # (n + 1, 2)
+        r = centres[1:]  # axles (n, 2)
+        half_track = 0.5 * robot.track_m
+        wheels = np.stack([r + half_track * lat[1:], r - half_track * lat[1:]], axis=1)  # (n, 2, 2)
+
+        # Exact kinematics of (P2): axes and points in the flat posture (axles at the wheel radius).
+        axes = np.column_stack([lat[1:], np.zeros(n)])
+        axle_points = np.column_stack([r, np.full(n, radius)])
+        wheel_points = np.concatenate([wheels, np.full((n, 2, 1), radius)], axis=-1)
+        origin = np.array([centres[0, 0], centres[0, 1], radius])
+        head_dir = np.array([e[0, 0], e[0, 1], 0.0])
+        tail_dir = np.array([-e[n, 0], -e[n, 1], 0.0])
+        weight = 2.0 * half
+
+        def rows(points, segment):
+            """Jacobian of (P1), columns (z, alpha, beta, delta_1..n), of planar points on segments."""
+            points = np.asarray(points, dtype=float).reshape(-1, 2)
+            segment = np.asarray(segment, dtype=int).reshape(-1)
+            jac = np.zeros((points.shape[0], n + 3))
+            jac[:, 0] = 1.0
+            jac[:, 1] = points[:, 1] - centres[0, 1]
+            jac[:, 2] = -(points[:, 0] - centres[0, 0])
+            for j in range(1, n + 1):
+                lever = -np.einsum('pc,c->p', points - r[j - 1], e[j])
+                jac[:, 2 + j] = np.where(segment >= j, lever, 0.0)
+            return jac
+
+        # Wheels of pair k sit on axle line k: with S_{k-1} (joint k moves them by 0 anyway).
+        wheel_segment = np.repeat(np.arange(n), 2)
+        jac_wheels = rows(wheels.reshape(-1, 2), wheel_segment)
+
+        # (P2)'s linear operator: the 2n wheels, the head's and the tail's slope (times weight).
+        linear = np.zeros((2 * n + 2, n + 3))
+        linear[: 2 * n] = jac_wheels
+        linear[2 * n, 1:3] = weight * np.array([e[0, 1], -e[0, 0]])
+        linear[2 * n + 1, 1:3] = weight * np.array([-e[n, 1], e[n, 0]])
+        linear[2 * n + 1, 3:] = weight * np.cos(theta[n] - theta[1:])
+        # The head is held level: no tilt (alpha, beta) in the posture, only in the load step.
+        linear[:, 1:3] = 0.0
+        solve = np.linalg.pinv(linear)
+
+        # Point masses (P3): the head at p_0; links 2..n+1 split between axle and half-link middles.
+        m = robot.link_mass_kg
+        f = robot.link_mass_axle_fraction
+        mass_points = [centres[0]]
+        mass_values = [m]
+        mass_segment = [0]
+        for k in range(1, n + 1):
+            mass_points += [r[k - 1], r[k - 1] + 0.5 * half * e[k], r[k - 1] - 0.5 * half * e[k]]
+            mass_values += [f * m, 0.5 * (1.0 - f) * m, 0.5 * (1.0 - f) * m]
+            mass_segment += [k - 1, k - 1, k]
+        jac_mass = rows(mass_points, mass_segment)
+        gravity_force = GRAVITY_M_S2 * (np.asarray(mass_values) @ jac_mass)
+
+        # Underside points: head tip, yaw joints 1..n (joint k on S_{k-1}), tail tip.
+        body_points = [centres[0] + half * e[0]]
+        body_segment = [0]
+        for k in range(1, n + 1):
+            body_points.append(r[k - 1] + half * e[k])
+            body_segment.append(k - 1)
+        body_points.append(r[n - 1] - half * e[n])
+        body_segment.append(n)
+        jac_body = rows(body_points, body_segment)
+        return _Frame(
+            axes=np.ascontiguousarray(axes),
+            axle_points=np.ascontiguousarray(axle_points),
+            wheel_points=np.ascontiguousarray(wheel_points),
+            origin=origin,
+            head_dir=head_dir,
+            tail_dir=tail_dir,
+            weight=float(weight),
+            solve=np.ascontiguousarray(solve),
+            jac_wheels=np.ascontiguousarray(jac_wheels),
+            gravity_force=np.ascontiguousarray(gravity_force),
+            jac_body=np.ascontiguousarray(jac_body),
+            body_flat=np.full(len(body_points), robot.body_ground_clearance_m),
+        )
+
+    # ------------------------------------------------------------------ per mode
+    def _arguments(self, frame: _Frame) -> tuple:
+        """Return the arguments of :func:`_posture_kernel` after ``lifted`` and before the outputs."""
+        robot = self.robot
+        return (
+            robot.lift_clearance_m,
+            frame.solve,
+            frame.axes,
+            frame.axle_points,
+            frame.wheel_points,
+            frame.origin,
+            frame.head_dir,
+            frame.tail_dir,
+            robot.wheel_radius_m,
+            frame.weight,
+            robot.pitch_limit_rad,
+            robot.pitch_servo_stiffness_nm_per_rad,
+            robot.pitch_load_compensation,
+            robot.wheel_contact_stiffness_n_per_m,
+            frame.jac_wheels,
+            frame.gravity_force,
+            frame.jac_body,
+            frame.body_flat,
+            self.torque_limit_nm,
+        )
+
+    def posture(self, lifted, phi) -> Posture:
+        """Return the posture of the mode ``lifted`` (n bools) at the yaw angles ``phi`` (n,) [rad].
+
+        Cached per (mode, shape).  With ``lift_mechanism: carrier_arm`` the per-pair angles
+        ``pitch_lifted_rad`` / ``pitch_grounded_rad`` and no load model (feasible, NaN figures).
+        """
+        lifted = np.ascontiguousarray(lifted, dtype=np.bool_).reshape(self.n)
+        phi = np.ascontiguousarray(phi, dtype=float).reshape(self.n)
+        key = (lifted.tobytes(), phi.tobytes())
+        hit = self._postures.get(key)
+        if hit is not None:
+            self._postures.move_to_end(key)
+            return hit
+        result = self._compute(lifted, phi)
+        self._postures[key] = result
+        if len(self._postures) > self.cache_size:
+            self._postures.popitem(last=False)
+        return result
+
+    def _compute(self, lifted, phi) -> Posture:
+        n = self.n
+        robot = self.robot
+        if self.mechanism == 'carrier_arm':
+            nan = np.full(n, np.nan)
+            return Posture(
+                pitch_rad=np.asarray(robot.pitch_commands(lifted), dtype=float),
+                axle_height_m=nan,
+                torques_nm=nan.copy(),
+                sag_m=nan.copy(),
+                support_force_n=np.full((n, 2), np.nan),
+                head_rise_m=math.nan,
+                body_clearance_m=math.nan,
+                feasible=True,
+                reason='',
+            )
+        frame = self.frame(phi)
+        pitch, height, torque, sag = (np.empty(n) for _ in range(4))
+        force = np.empty((n, 2))
+        code, lowest, rise = _posture_kernel(
+            lifted, *self._arguments(frame), pitch, height, torque, sag, force
+        )
+        for array in (pitch, height, torque, sag, force):
+            array.setflags(write=False)
+        return Posture(
+            pitch_rad=pitch,
+            axle_height_m=height,
+            torques_nm=torque,
+            sag_m=sag,
+            support_force_n=force,
+            head_rise_m=float(rise),
+            body_clearance_m=float(lowest),
+            feasible=code == FEASIBLE,
+            reason=REASONS[code],
+        )
+
+    def feasible(self, candidates, phi) -> np.ndarray:
+        """Which lift patterns ``candidates`` (M, n) have a feasible posture at ``phi``, shape (M,).
+
+        The exact check of :meth:`posture`, per pattern; a pattern seen at this shape is not
+        computed again.  Always True with ``lift_mechanism: carrier_arm``.
+        """
+        candidates = np.ascontiguousarray(candidates, dtype=np.bool_)
+        count = candidates.shape[0]
+        if self.mechanism == 'carrier_arm':
+            return np.ones(count, dtype=bool)
+        phi = np.ascontiguousarray(phi, dtype=float).reshape(self.n)
+        frame = self.frame(phi)
+        shape_key = phi.tobytes()
+        result = np.empty(count, dtype=bool)
+        todo = []
+        for row in range(count):
+            hit = self._screens.get((candidates[row].tobytes(), shape_key))
+            if hit is None:
+                todo.append(row)
+            else:
+                result[row] = hit
+        if todo:
+            rows = np.asarray(todo, dtype=np.int64)
+            computed = _screen_batch(candidates[rows], *self._arguments(frame))
+            result[rows] = computed
+            for row, ok in zip(todo, computed, strict=True):
+                self._screens[(candidates[row].tobytes(), shape_key)] = bool(ok)
+            while len(self._screens) > 64 * self.cache_size:
+                self._screens.popitem(last=False)
+        return result
+
+    def commands(self, lifted, phi) -> np.ndarray:
+        """Pitch commands [rad] (n,) of a mode, or a ``ValueError`` naming why it is infeasible."""
+        result = self.posture(lifted, phi)
+        if not result.feasible:
+            raise ValueError(f'no feasible posture for this mode: {result.reason}')
+        return np.array(result.pitch_rad)
+
+
+@njit(cache=True)
+def _screen_batch(candidates, *arguments):
+    """Feasibility of every lift pattern of ``candidates`` (M, n) at one shape, shape (M,)."""
+    count, n = candidates.shape
+    feasible = np.empty(count, dtype=np.bool_)
+    pitch = np.empty(n)
+    height = np.empty(n)
+    torque = np.empty(n)
+    sag = np.empty(n)
+    force = np.empty((n, 2))
+    for m in range(count):
+        code, _, _ = _posture_kernel(candidates[m], *arguments, pitch, height, torque, sag, force)
+        feasible[m] = code == FEASIBLE
+    return feasible
+
+
+def lift_posture(robot, lifted, phi) -> Posture:
+    """Return the posture of one mode: :meth:`PostureModel.posture` of a model for ``robot``.
+
+    Parameters
+    ----------
+    robot : RobotParams
+        The robot (``lift_mechanism``, geometry, masses, servo and lift settings).
+    lifted : array_like of bool, shape (n,)
+        The mode: True where the wheel pair is lifted.
+    phi : array_like, shape (n,)
+        Present yaw angles [rad].
+    """
+    return PostureModel(robot).posture(lifted, phi)

@@ -1,0 +1,182 @@
+"""Known answers of the vertical posture (core/posture.py): closed forms, an independent chain, limits."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from snake_shape_ros import params
+from snake_shape_ros.core import geometry
+from snake_shape_ros.core.posture import GRAVITY_M_S2, REASONS, TORQUE, PostureModel
+
+ROBOT = params.load_robot()
+N = ROBOT.n_joints
+L = ROBOT.half_link_length_m
+C = ROBOT.lift_clearance_m
+STRAIGHT = np.zeros(N)
+
+
+def model(**changes) -> PostureModel:
+    return PostureModel(dataclasses.replace(ROBOT, **changes))
+
+
+def mask(*pairs) -> np.ndarray:
+    lifted = np.zeros(N, dtype=bool)
+    lifted[[p - 1 for p in pairs]] = True
+    return lifted
+
+
+def chain_wheel_bottoms(robot, phi, pitch, rise=0.0) -> np.ndarray:
+    """Wheel bottom heights (n, 2) [m] by walking the links in their own frames, head first.
+
+    Independent of the module's products of exponentials: a frame per link half, the yaw joint
+    turning about the link's own up axis and the pitch joint about its own lateral axis.  The
+    head is level, its centre ``rise`` above the wheel radius.
+    """
+
+    def rot_z(a):
+        c, s = math.cos(a), math.sin(a)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    def rot_y(a):
+        # Lateral axis is the frame's +y (left); +a about it raises what lies behind (-x).
+        c, s = math.cos(a), math.sin(a)
+        return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+    half = robot.half_link_length_m
+    rot = np.eye(3)
+    pos = np.array([0.0, 0.0, robot.wheel_radius_m + rise])
+    bottoms = np.zeros((robot.n_joints, 2))
+    pos = pos + rot @ np.array([-half, 0.0, 0.0])  # yaw joint 1, at the head's rear end
+    for k in range(robot.n_joints):
+        rot = rot @ rot_z(phi[k])
+        pos = pos + rot @ np.array([-half, 0.0, 0.0])  # the axle of pair k + 1
+        axle = rot @ np.array([0.0, 1.0, 0.0])
+        drop = robot.wheel_radius_m * math.sqrt(max(0.0, 1.0 - axle[2] ** 2))
+        for side, sign in enumerate((1.0, -1.0)):
+            centre = pos + sign * 0.5 * robot.track_m * axle
+            bottoms[k, side] = centre[2] - drop
+        rot = rot @ rot_y(pitch[k])
+        pos = pos + rot @ np.array([-half, 0.0, 0.0])  # the next yaw joint
+    return bottoms
+
+
+def test_one_pair_lifted_on_a_straight_body_turns_three_joints_by_b_minus_2b_b():
+    b = math.asin(C / (2.0 * L))
+    posture = model(pitch_load_compensation=False).posture(mask(4), STRAIGHT)
+    expected = np.zeros(N)
+    expected[2:5] = [b, -2.0 * b, b]
+    np.testing.assert_allclose(posture.pitch_rad, expected, atol=1e-9)
+    np.testing.assert_allclose(posture.axle_height_m[3], C, rtol=1e-9)
+    np.testing.assert_allclose(np.delete(posture.axle_height_m, 3), 0.0, atol=1e-9)
+    assert posture.feasible, posture.reason
+    # The weight is carried: the support forces sum to the robot's weight.
+    weight = (N + 1) * ROBOT.link_mass_kg * GRAVITY_M_S2
+    np.testing.assert_allclose(posture.support_force_n.sum(), weight, rtol=1e-9)
+    assert posture.support_force_n[3].sum() == 0.0
+
+
+def test_two_adjacent_pairs_lift_one_level_segment_between_them():
+    b = math.asin(C / (2.0 * L))
+    posture = model(pitch_load_compensation=False).posture(mask(3, 4), STRAIGHT)
+    expected = np.zeros(N)
+    expected[1:5] = [b, -b, -b, b]
+    np.testing.assert_allclose(posture.pitch_rad, expected, atol=1e-9)
+    np.testing.assert_allclose(posture.axle_height_m[2:4], C, rtol=1e-9)
+
+
+def test_compensation_adds_each_servos_deflection_to_the_same_geometry():
+    plain = model(pitch_load_compensation=False).posture(mask(4), STRAIGHT)
+    compensated = model(pitch_load_compensation=True).posture(mask(4), STRAIGHT)
+    k = ROBOT.pitch_servo_stiffness_nm_per_rad
+    np.testing.assert_allclose(compensated.pitch_rad - compensated.torques_nm / k, plain.pitch_rad, atol=1e-9)
+    # The loaded body keeps the posture: the lifted axle drops by the contact springs' share only.
+    assert compensated.sag_m[3] < 0.1 * plain.sag_m[3] + 1e-4
+
+
+@pytest.mark.parametrize('compensation', [False, True])
+def test_pair_1_lifted_holds_the_head_cantilever_with_joints_1_and_2(compensation):
+    b = math.asin(C / (2.0 * L))
+    posture = model(pitch_load_compensation=compensation).posture(mask(1), STRAIGHT)
+    m, f, g = ROBOT.link_mass_kg, ROBOT.link_mass_axle_fraction, GRAVITY_M_S2
+    # Everything ahead of a joint hangs on it (statically determinate): moments about axle 1, 2.
+    tau_1 = g * (m * 2 * L + 0.5 * (1 - f) * m * 0.5 * L)
+    tau_2 = g * (m * 4 * L + m * 2 * L + 0.5 * (1 - f) * m * 0.5 * L)
+    np.testing.assert_allclose(posture.torques_nm[:2], [tau_1, tau_2], rtol=1e-3)
+    if not compensation:
+        np.testing.assert_allclose(posture.pitch_rad[:2], [-b, b], atol=1e-9)
+        np.testing.assert_allclose(posture.pitch_rad[2:], 0.0, atol=1e-9)
+        # At 36.8 N m/rad the head sags onto the floor, and its moment lifts pair 3.
+        assert not posture.feasible
+    else:
+        assert posture.feasible, posture.reason
+        assert posture.body_clearance_m > 0.0
+
+
+def test_a_curved_body_posture_puts_the_wheels_where_an_independent_chain_does():
+    phi = np.array([0.3, -0.25, 0.2, 0.15, -0.3, 0.1, 0.25, -0.2])
+    posture = model(pitch_load_compensation=False).posture(mask(4), phi)
+    bottoms = chain_wheel_bottoms(ROBOT, phi, posture.pitch_rad, posture.head_rise_m)
+    np.testing.assert_allclose(bottoms.min(axis=1), posture.axle_height_m, atol=1e-9)
+    assert bottoms[3].min() >= C * (1 - 1e-9)
+    # The grounded wheels are near the floor (the rigid segments leave a small residual).
+    grounded = np.delete(bottoms, 3, axis=0)
+    assert np.abs(grounded).max() < 0.25 * C
+
+
+def test_first_order_heights_match_finite_differences_of_the_chain():
+    phi = np.array([0.4, -0.3, 0.6, 0.2, -0.5, 0.1, 0.3, -0.4])
+    posture_model = model()
+    frame = posture_model.frame(phi)
+    eps = 1e-6
+    for j in range(N):
+        step = np.zeros(N)
+        step[j] = eps
+        fd = (chain_wheel_bottoms(ROBOT, phi, step) - chain_wheel_bottoms(ROBOT, phi, -step)) / (2 * eps)
+        np.testing.assert_allclose(fd.reshape(-1), frame.jac_wheels[:, 3 + j], atol=1e-7)
+    # And (P1)'s lever: a point behind joint j rises by its distance behind the axle line.
+    theta = geometry.link_yaws(0.0, phi)
+    centres = geometry.link_centres(np.zeros(2), theta, L)
+    e = np.array([math.cos(theta[2]), math.sin(theta[2])])
+    mid = frame.jac_wheels[2 * 4 : 2 * 4 + 2, 3 + 1].mean()  # pair 5's axle centre, joint 2
+    np.testing.assert_allclose(mid, -e @ (centres[5] - centres[2]), atol=1e-9)
+
+
+def test_a_front_run_whose_cantilever_exceeds_the_torque_limit_is_refused():
+    posture_model = model()
+    posture = posture_model.posture(mask(1, 2), STRAIGHT)
+    m, f, g = ROBOT.link_mass_kg, ROBOT.link_mass_axle_fraction, GRAVITY_M_S2
+    tau_3 = g * (m * (6 + 4 + 2) * L + 0.5 * (1 - f) * m * 0.5 * L)
+    np.testing.assert_allclose(posture.torques_nm[2], tau_3, rtol=1e-3)
+    assert tau_3 > posture_model.torque_limit_nm
+    assert not posture.feasible
+    assert posture.reason == REASONS[TORQUE]
+    # With a stronger servo the same span is accepted: the refusal is the torque's.
+    peak = np.abs(posture.torques_nm).max()
+    assert (
+        model(servo_stall_torque_nm=peak / ROBOT.pitch_torque_fraction * 1.05)
+        .posture(mask(1, 2), STRAIGHT)
+        .reason
+        != REASONS[TORQUE]
+    )
+
+
+def test_the_batch_screen_is_the_posture_check():
+    posture_model = model()
+    phi = np.array([0.3, -0.25, 0.2, 0.15, -0.3, 0.1, 0.25, -0.2])
+    rng = np.random.default_rng(3)
+    candidates = rng.random((40, N)) < 0.3
+    screen = posture_model.feasible(candidates, phi)
+    single = [PostureModel(posture_model.robot).posture(c, phi).feasible for c in candidates]
+    np.testing.assert_array_equal(screen, single)
+    assert posture_model.feasible(candidates, phi) is not screen  # a second call reads the cache
+    np.testing.assert_array_equal(posture_model.feasible(candidates, phi), screen)
+
+
+def test_carrier_arm_keeps_the_per_pair_angle():
+    posture = model(lift_mechanism='carrier_arm').posture(mask(2, 5), STRAIGHT)
+    np.testing.assert_allclose(posture.pitch_rad, ROBOT.pitch_commands(mask(2, 5)))
+    assert posture.feasible
