@@ -75,7 +75,7 @@ def test_one_pair_lifted_on_a_straight_body_turns_three_joints_by_b_minus_2b_b()
     assert posture.feasible, posture.reason
     # The weight is carried: the support forces sum to the robot's weight.
     weight = (N + 1) * ROBOT.link_mass_kg * GRAVITY_M_S2
-    np.testing.assert_allclose(posture.support_force_n.sum(), weight, rtol=1e-9)
+    np.testing.assert_allclose(posture.support_force_n.sum(), weight, rtol=1e-6)
     assert posture.support_force_n[3].sum() == 0.0
 
 

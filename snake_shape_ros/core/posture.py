@@ -110,8 +110,9 @@ from snake_shape_ros.core import geometry
 from snake_shape_ros.core.joint_input import _solve_spd
 
 GRAVITY_M_S2 = 9.80665
-CHORD_ITERATIONS = 4  # chord steps of (P2) per clearance level
-CLEARANCE_ROUNDS = 4  # raisings of c' until every lifted pair clears c
+CHORD_ITERATIONS = 12  # chord steps of (P2)
+CONTACT_TOLERANCE_M = 1e-6  # a wheel this close to the floor in the posture starts on it
+FAINT_SUPPORT = 1e-9  # share of the contact stiffness on the rigid motion in the load step
 
 # Reason codes of the kernel, in the order they are tested.
 FEASIBLE = 0
@@ -233,19 +234,24 @@ def _exact_rows(u, axes, axle_points, wheel_points, origin, head_dir, tail_dir, 
 def _load(lifted, heights, stiffness, contact_stiffness, jac_wheels, gravity_force, dx, force):
     """Solve the loaded body (P3) on unilateral supports: ``dx`` (n + 3,), wheel forces (2n,).
 
-    Active set: every wheel of a grounded pair starts on the floor; the one with the most
-    negative force leaves it, and the body is solved again, until no force is negative.
-    Returns False when the remaining wheels leave the body free to move (no support).
+    Active set: the wheels of the grounded pairs that the posture puts on the floor start on
+    it; the one with the most negative force leaves it, or else a grounded wheel that the body
+    presses into the floor joins, and the body is solved again, until neither is left.
+    Returns False when the wheels on the floor leave the body free to move (no support).
     """
     n = lifted.shape[0]
     dim = n + 3
     active = np.empty(2 * n, dtype=np.bool_)
     for w in range(2 * n):
-        active[w] = not lifted[w // 2]
-    for _ in range(2 * n):
+        active[w] = not lifted[w // 2] and heights[w] <= CONTACT_TOLERANCE_M
+    for _ in range(4 * n):
         a = np.zeros((dim, dim))
         for i in range(3, dim):
             a[i, i] = stiffness
+        # A faint spring on the rigid motion (z, alpha, beta): a body that would tip on the
+        # wheels on the floor turns far and presses the next wheels in, which then join.
+        for i in range(3):
+            a[i, i] = FAINT_SUPPORT * contact_stiffness
         rhs = -gravity_force.copy()
         for w in range(2 * n):
             if active[w]:
@@ -254,26 +260,37 @@ def _load(lifted, heights, stiffness, contact_stiffness, jac_wheels, gravity_for
                     rhs[i] -= contact_stiffness * row[i] * heights[w]
                     for j in range(dim):
                         a[i, j] += contact_stiffness * row[i] * row[j]
-        scale = 0.0
-        for i in range(dim):
-            scale = max(scale, a[i, i])
-        if not _solve_spd(a, rhs, dim, 1e-10 * scale):
+        if not _solve_spd(a, rhs, dim, 0.0):
             return False
         dx[:] = rhs
         worst = -1
         smallest = 0.0
+        deepest = -1
+        depth = -CONTACT_TOLERANCE_M
         for w in range(2 * n):
             force[w] = 0.0
+            if lifted[w // 2]:
+                continue
+            height = heights[w] + jac_wheels[w] @ dx
             if active[w]:
-                f = -contact_stiffness * (heights[w] + jac_wheels[w] @ dx)
-                force[w] = f
-                if f < smallest:
-                    smallest = f
+                force[w] = -contact_stiffness * height
+                if force[w] < smallest:
+                    smallest = force[w]
                     worst = w
-        if worst < 0:
-            return True
-        active[worst] = False
-    return True
+            elif height < depth:
+                depth = height
+                deepest = w
+        if worst >= 0:
+            active[worst] = False
+        elif deepest >= 0:
+            active[deepest] = True
+        else:
+            break
+    # Held by the floor, not by the faint spring: its share of the weight must be nil.
+    held = 0.0
+    for i in range(3):
+        held = max(held, abs(FAINT_SUPPORT * contact_stiffness * dx[i]) / max(abs(gravity_force[0]), 1e-12))
+    return held < 1e-3
 
 
 @njit(cache=True)
@@ -315,48 +332,31 @@ def _posture_kernel(
     n = lifted.shape[0]
     rows = 2 * n + 2
     dim = n + 3
-    target = np.zeros(rows)
     exact = np.zeros(rows)
     u = np.zeros(dim)
-    lift_level = clearance
     any_lifted = False
     for k in range(n):
         any_lifted = any_lifted or lifted[k]
     code = FEASIBLE
     if any_lifted:
-        ok = False
-        for _ in range(CLEARANCE_ROUNDS):
-            for k in range(n):
-                if lifted[k]:
-                    target[2 * k] = lift_level
-                    target[2 * k + 1] = lift_level
-            for step in range(CHORD_ITERATIONS + 1):
-                _exact_rows(
-                    u,
-                    axes,
-                    axle_points,
-                    wheel_points,
-                    origin,
-                    head_dir,
-                    tail_dir,
-                    wheel_radius,
-                    weight,
-                    exact,
-                )
-                if step < CHORD_ITERATIONS:
-                    u += solve @ (target - exact)
-            lowest = np.inf
-            for k in range(n):
-                if lifted[k]:
-                    lowest = min(lowest, exact[2 * k], exact[2 * k + 1])
-            if lowest <= 0.0:
+        residual = np.zeros(n + 1)
+        for step in range(CHORD_ITERATIONS + 1):
+            _exact_rows(
+                u, axes, axle_points, wheel_points, origin, head_dir, tail_dir, wheel_radius, weight, exact
+            )
+            if step == CHORD_ITERATIONS:
                 break
-            if lowest >= clearance * (1.0 - 1e-9):
-                ok = True
-                break
-            lift_level *= clearance / lowest
-        if not ok:
-            code = NO_LIFT
+            # Each pair's lower wheel goes to its level (0 or c): the axle's centre to the level
+            # plus half the spread of its two wheels, the roll that the rigid segments force.
+            for k in range(n):
+                level = clearance if lifted[k] else 0.0
+                centre = 0.5 * (exact[2 * k] + exact[2 * k + 1])
+                residual[k] = level + 0.5 * abs(exact[2 * k] - exact[2 * k + 1]) - centre
+            residual[n] = -exact[2 * n + 1]
+            u += solve @ residual
+        for k in range(n):
+            if lifted[k] and min(exact[2 * k], exact[2 * k + 1]) < clearance * (1.0 - 1e-3):
+                code = NO_LIFT
     for k in range(n):
         out_height[k] = min(exact[2 * k], exact[2 * k + 1])
 
@@ -507,13 +507,12 @@ class PostureModel:
         wheel_segment = np.repeat(np.arange(n), 2)
         jac_wheels = rows(wheels.reshape(-1, 2), wheel_segment)
 
-        # (P2)'s linear operator: the 2n wheels, the head's and the tail's slope (times weight).
-        linear = np.zeros((2 * n + 2, n + 3))
-        linear[: 2 * n] = jac_wheels
-        linear[2 * n, 1:3] = weight * np.array([e[0, 1], -e[0, 0]])
-        linear[2 * n + 1, 1:3] = weight * np.array([-e[n, 1], e[n, 0]])
-        linear[2 * n + 1, 3:] = weight * np.cos(theta[n] - theta[1:])
-        # The head is held level: no tilt (alpha, beta) in the posture, only in the load step.
+        # (P2)'s linear operator: the n axle centres and the tail's slope (times weight), in
+        # (z, delta); the head is held level (no alpha, beta in the posture, only under load).
+        # Triangular: axle 1 fixes z, axle k + 1 fixes delta_k, the tail delta_n.
+        linear = np.zeros((n + 1, n + 3))
+        linear[:n] = 0.5 * (jac_wheels[0::2] + jac_wheels[1::2])
+        linear[n, 3:] = weight * np.cos(theta[n] - theta[1:])
         linear[:, 1:3] = 0.0
         solve = np.linalg.pinv(linear)
 
