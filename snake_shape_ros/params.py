@@ -224,7 +224,11 @@ class RobotParams:
         else ``2 sqrt(d / a)`` (triangle); a zero ``v`` means the servo's top speed
         ``servo_max_speed_rad_s``, a zero ``a`` an instant start.
         """
-        d = abs(self.pitch_lifted_rad - self.pitch_grounded_rad)
+        return self.move_time_s(abs(self.pitch_lifted_rad - self.pitch_grounded_rad))
+
+    def move_time_s(self, d: float) -> float:
+        """Duration [s] of a pitch move of ``d`` [rad] under the servos' profile (see :meth:`lift_time_s`)."""
+        d = abs(float(d))
         v = self.pitch_profile_velocity_rad_s or self.servo_max_speed_rad_s
         v = min(v, self.servo_max_speed_rad_s)
         a = self.pitch_profile_acceleration_rad_s2

@@ -93,9 +93,26 @@ def test_fast_selection_matches_exhaustive_when_it_predicts_every_survivor():
     assert fast.index == exhaustive.index
     predicted = fast.predicted
     np.testing.assert_allclose(fast.cost[predicted], exhaustive.cost[predicted], rtol=1e-12)
-    # Those not predicted were unstable at t_k, hence infeasible for the exhaustive one too.
+    # Those not predicted were unstable at t_k or had no feasible posture, hence infeasible for
+    # the exhaustive one too.
     assert not exhaustive.feasible[~predicted].any()
-    assert np.all(fast.support_margin[~predicted] < GAINS.stability_margin_m)
+    posture_ok = ModeSelector(MODEL, GAINS, ROBOT).posture_feasible(candidates, FIG5_PHI0)
+    unstable = fast.support_margin < GAINS.stability_margin_m
+    assert np.all(unstable[~predicted] | ~posture_ok[~predicted])
+
+
+def test_no_mode_without_a_feasible_posture_is_selected():
+    # Every candidate of phase 1 is screened by its posture (core/posture.py), exactly: the
+    # selected one has a feasible posture, and none without one counts as feasible.
+    candidates, law, cam = _phase1(FIG5_PHI0)
+    selector = ModeSelector(MODEL, GAINS, ROBOT)
+    posture_ok = selector.posture_feasible(candidates, FIG5_PHI0)
+    assert 0 < posture_ok.sum() < len(candidates)  # the screen refuses some and keeps some
+    for chooser in (selector, FastModeSelector(MODEL, GAINS, ROBOT, coarse_budget=SMALL_BUDGET)):
+        sel = chooser.select(law, candidates, W, FIG5_PHI0, W, cam)
+        assert sel.posture_ok and posture_ok[sel.index]
+        assert not sel.feasible[~posture_ok].any()
+        assert selector.postures.posture(sel.lifted, FIG5_PHI0).feasible
 
 
 @pytest.mark.parametrize('trial', range(6))
@@ -177,11 +194,13 @@ def test_the_local_search_spends_its_whole_budget():
         candidates, law, cam = _phase1(phi)
         selector = _Counting(MODEL, GAINS, ROBOT, keep=4, coarse_budget=150)
         fast = selector.select(law, candidates, W, phi, W, cam)
-        survivors = int((selector.screen(candidates, W, phi) >= GAINS.stability_margin_m).sum())
-        assert survivors > 50  # more than the budget's 50 coarse candidates: the local search ran
-        coarse_counts.add(sum(selector.coarse))
+        stable = selector.screen(candidates, W, phi) >= GAINS.stability_margin_m
+        assert stable.sum() > 50  # more than the budget's 50 coarse candidates: the local search ran
+        # Only the patterns with a feasible posture are predicted.
+        reachable = int((stable & selector.posture_feasible(candidates, phi)).sum())
+        coarse_counts.add(sum(selector.coarse) - min(50, reachable))
         assert fast.feasible[fast.index]
-    assert coarse_counts == {150 // 3}  # budget / coarse steps, in every trial
+    assert coarse_counts == {0}  # budget / coarse steps (or every stable, posed pattern) in every trial
 
 
 def _reference_local_search(selector, candidates, survivors, coarse):

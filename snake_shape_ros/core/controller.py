@@ -371,6 +371,16 @@ class ShapeController:
         """Zero input, every wheel down."""
         return ControlOutput(u=np.zeros(self.n), lifted=np.zeros(self.n, dtype=bool))
 
+    def pitch_commands(self, lifted, phi) -> np.ndarray | None:
+        """Pitch commands [rad] (n,) of the mode ``lifted`` at the yaw angles ``phi``, or None.
+
+        The mode's posture (:mod:`~snake_shape_ros.core.posture`, cached per mode and shape);
+        None when it is not feasible at ``phi``: such a posture is never sent, the caller keeps
+        the last one.  ``carrier_arm``: the per-pair angles.
+        """
+        posture = self.selector.postures.posture(lifted, phi)
+        return np.array(posture.pitch_rad) if posture.feasible else None
+
     def _running_goal(self) -> GoalState | None:
         """Return the goal being executed, or None when idle or when it has ended."""
         goal = self._goal
@@ -506,6 +516,8 @@ class ShapeController:
         interim[self.scp - 1] = True
         during = self.selector.transition_margins(interim[None], w, phi, goal.lifted)
         goal.waiting_down = during is not None and during[0] < self.gains.stability_margin_m
+        # Nor is a lift without a feasible posture ever commanded (core/posture.py).
+        goal.waiting_down = goal.waiting_down or not self.selector.posture_feasible(interim[None], phi)[0]
         if goal.waiting_down:
             interim[:] = False
         goal.lifted = interim
@@ -535,6 +547,9 @@ class ShapeController:
         goal.mode_feasible = selection.any_feasible
         goal.infeasible_selections += int(not goal.mode_feasible)
         goal.holding = not goal.mode_feasible and self.gains.infeasible_policy == 'hold'
+        # No predicted candidate has a feasible posture: every wheel down, u = 0 (never an
+        # infeasible posture, core/posture.py).
+        goal.holding = goal.holding or not selection.posture_ok
         goal.lifted = np.zeros(self.n, dtype=bool) if goal.holding else selection.lifted
 
     def _select_ahead(self, elapsed: float, w, phi, u, head_rate) -> None:

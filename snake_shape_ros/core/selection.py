@@ -17,6 +17,15 @@ candidates are one batch: a step of the prediction is one call of the input law 
 them.  When no candidate meets (22)-(23), the one with the smallest violation is taken and the
 selection says so (``feasible`` is False).
 
+A candidate must also have a feasible vertical posture at ``t_k``
+(:mod:`~snake_shape_ros.core.posture`, robot ``lift_mechanism: pitch_at_axle``): pitch angles that
+lift its pairs, with static torques within the servos' share and every grounded pair loaded.
+That screen is exact, per candidate, never a table: a candidate without a feasible posture is
+infeasible, and it is never selected, not even as the least-violating one (``posture_ok``).
+With ``transition_support`` the wheels grounded in both modes must carry the body (22) over the
+whole move of the pitch joints from one posture to the next (the driver's profile,
+:meth:`~snake_shape_ros.params.RobotParams.move_time_s`), not only at ``t_k``.
+
 Two selectors solve it behind the same ``select`` contract (``selection`` parameter):
 
 - :class:`ModeSelector` (``exhaustive``): the reference, every candidate over the full horizon.
@@ -56,6 +65,7 @@ import numpy as np
 from snake_shape_ros.core import stability
 from snake_shape_ros.core.cam import cam_speed
 from snake_shape_ros.core.joint_input import null_space_gain
+from snake_shape_ros.core.posture import PostureModel
 
 
 @dataclass
@@ -86,6 +96,9 @@ class Selection:
         Evaluations of the input law (9) the selection made, candidates x states over every
         prediction it ran: its work, free of the machine's speed (``benchmark`` reports its
         spread beside the time's).
+    posture_ok : bool
+        The chosen mode has a feasible posture.  False only when no predicted candidate has
+        one; the controller then keeps every wheel down.
     """
 
     index: int
@@ -97,6 +110,7 @@ class Selection:
     cpu_time_s: float = 0.0
     predicted: np.ndarray | None = None
     work: int = 0
+    posture_ok: bool = True
 
     @property
     def any_feasible(self) -> bool:
@@ -144,6 +158,25 @@ class ModeSelector:
         self.track = robot.track_m
         self.steps = max(1, round(gains.switching_period_s / gains.prediction_step_s))
         self.work = 0  # input-law evaluations since the present selection started
+        self.robot = robot
+        self.postures = PostureModel(robot)
+
+    def posture_feasible(self, candidates, phi) -> np.ndarray:
+        """Which candidates have a feasible posture at ``phi`` (:meth:`PostureModel.feasible`), (N,)."""
+        return self.postures.feasible(candidates, phi)
+
+    def move_fraction(self, candidates, phi, current_lifted) -> np.ndarray:
+        """Share of ``Delta T`` that the pitch joints take from the present posture to each candidate's, (N,).
+
+        The driver moves every pitch joint with the same profile; the longest move of the
+        switch decides (:meth:`RobotParams.move_time_s`).  ``carrier_arm``: one lift.
+        """
+        period = self.gains.switching_period_s
+        if self.robot.lift_mechanism == 'carrier_arm':
+            return np.full(candidates.shape[0], min(1.0, self.robot.lift_time_s() / period))
+        now = self.postures.posture(current_lifted, phi).pitch_rad
+        moves = np.array([np.abs(self.postures.posture(c, phi).pitch_rad - now).max() for c in candidates])
+        return np.minimum(1.0, np.array([self.robot.move_time_s(d) for d in moves]) / period)
 
     def support_margins(self, centres, theta, lifted) -> np.ndarray:
         """Stability margin (22) [m] of a batch of states, shape (M,)."""
@@ -169,7 +202,16 @@ class ModeSelector:
         return self.screen(during, w, phi)
 
     def predict(
-        self, joint_input, candidates, w, phi, w_d, cam, steps: int | None = None, mean_gain: bool = False
+        self,
+        joint_input,
+        candidates,
+        w,
+        phi,
+        w_d,
+        cam,
+        steps: int | None = None,
+        mean_gain: bool = False,
+        during=None,
     ) -> Prediction:
         """Predict J (24) and the constraints (22)-(23) of ``candidates`` over ``Delta T``.
 
@@ -177,7 +219,9 @@ class ModeSelector:
         integral of V by the trapezoid rule; the other arguments are those of :meth:`select`.
         With ``mean_gain`` each step uses the mean of k_eta (16) over the step instead of its
         value at the step's start, so that a coarse prediction keeps the null-space motion's
-        total (the start value is zero on the first step).
+        total (the start value is zero on the first step).  ``during`` is ``(pattern, share)``:
+        the wheels that carry the body while the pitch joints move (M, n) and the share of
+        ``Delta T`` the move takes (M,); (22) is tested on those up to the end of the move.
         """
         gains = self.gains
         steps = self.steps if steps is None else int(steps)
@@ -206,6 +250,12 @@ class ModeSelector:
             worst_margin = np.minimum(
                 worst_margin, self.support_margins(terms.centres, terms.theta, candidates)
             )
+            if during is not None:
+                moving = during[1] * gains.switching_period_s >= tau - 1e-12
+                if step > 0 and moving.any():
+                    # The previous step's state to this one: the move ends within (tau - h, tau].
+                    margin = self.support_margins(terms.centres, terms.theta, during[0])
+                    worst_margin = np.where(moving, np.minimum(worst_margin, margin), worst_margin)
             worst_limit = np.maximum(worst_limit, np.abs(phi_hat).max(axis=-1))
             if previous_value is not None:
                 integral += 0.5 * (previous_value + terms.value) * h
@@ -231,22 +281,26 @@ class ModeSelector:
         violation = np.maximum(self.gains.stability_margin_m - prediction.worst_margin, 0.0)
         return violation + np.maximum(prediction.worst_limit - self.phi_limit, 0.0)
 
-    def _choose(self, candidates, rows, prediction: Prediction, margin_now, started) -> Selection:
+    def _choose(self, candidates, rows, prediction: Prediction, margin_now, started, phi) -> Selection:
         # ``started`` is (perf_counter, thread_time) at the start of the selection.
         """Take the cheapest feasible of the predicted ``rows``, else the one that violates least.
 
         ``margin_now`` is every candidate's margin (22) at ``t_k``, the transition's included; a
         prediction's own first step is the same state, so the minimum changes nothing else.
+        A row without a feasible posture at ``phi`` is infeasible and is never taken while a
+        row with one is predicted.
         """
         margin_now = np.asarray(margin_now, dtype=float)
         prediction = Prediction(
             prediction.cost, np.minimum(prediction.worst_margin, margin_now[rows]), prediction.worst_limit
         )
-        feasible = self.feasible(prediction)
+        posture_ok = self.posture_feasible(candidates[rows], phi)
+        feasible = self.feasible(prediction) & posture_ok
         if feasible.any():
             best = int(np.argmin(np.where(feasible, prediction.cost, np.inf)))
         else:
-            best = int(np.lexsort((prediction.cost, self.violation(prediction)))[0])
+            violation = np.where(posture_ok, self.violation(prediction), np.inf)
+            best = int(np.lexsort((prediction.cost, violation))[0])
         count = candidates.shape[0]
         cost = np.full(count, np.inf)
         cost[rows] = np.where(feasible, prediction.cost, np.inf)
@@ -267,6 +321,7 @@ class ModeSelector:
             cpu_time_s=time.thread_time() - started[1],
             predicted=predicted,
             work=self.work,
+            posture_ok=bool(posture_ok[best]),
         )
 
     def select(self, joint_input, candidates, w, phi, w_d, cam, current_lifted=None) -> Selection:
@@ -289,13 +344,25 @@ class ModeSelector:
         """
         started = time.perf_counter(), time.thread_time()
         self.work = 0
-        prediction = self.predict(joint_input, candidates, w, phi, w_d, cam)
+        moving = self.moving_support(candidates, phi, current_lifted)
+        prediction = self.predict(joint_input, candidates, w, phi, w_d, cam, during=moving)
         rows = np.arange(candidates.shape[0])
         margin_now = prediction.worst_margin
         during = self.transition_margins(candidates, w, phi, current_lifted)
         if during is not None:
             margin_now = np.minimum(margin_now, during)
-        return self._choose(candidates, rows, prediction, margin_now, started)
+        return self._choose(candidates, rows, prediction, margin_now, started, phi)
+
+    def moving_support(self, candidates, phi, current_lifted):
+        """``(pattern, share)`` of :meth:`predict` for a switch from ``current_lifted``, or None.
+
+        None when ``transition_support`` is off or the present pattern is unknown.
+        """
+        if not self.gains.transition_support or current_lifted is None:
+            return None
+        current = np.asarray(current_lifted, dtype=bool)
+        during = np.logical_or(candidates, current[None, :])
+        return during, self.move_fraction(candidates, phi, current)
 
 
 class FastModeSelector(ModeSelector):
@@ -346,11 +413,19 @@ class FastModeSelector(ModeSelector):
         if during is not None:
             margin_now = np.minimum(margin_now, during)
         survivors = np.flatnonzero(margin_now >= self.gains.stability_margin_m)
+        local_search = survivors.size > self.keep and (
+            self.coarse_budget // max(survivors.size, 1) < self.min_coarse_steps
+        )
+        if survivors.size and not local_search:
+            # Every survivor is predicted: screen their postures first (exact, per pattern).
+            survivors = survivors[self.posture_feasible(candidates[survivors], phi)]
         if survivors.size == 0:
             # Nothing is stable now: the least unstable, predicted, for the smallest violation.
-            rows = np.argsort(-margin_now, kind='stable')[: self.keep]
+            order = np.argsort(-margin_now, kind='stable')[: 4 * self.keep]
+            ok = self.posture_feasible(candidates[order], phi)
+            rows = np.concatenate([order[ok], order[~ok]])[: self.keep]
             prediction = self.predict(joint_input, candidates[rows], w, phi, w_d, cam)
-            return self._choose(candidates, rows, prediction, margin_now, started)
+            return self._choose(candidates, rows, prediction, margin_now, started, phi)
 
         # As many coarse steps as the budget affords for every survivor, within bounds.
         steps = min(self.max_coarse_steps, self.coarse_budget // survivors.size)
@@ -365,21 +440,22 @@ class FastModeSelector(ModeSelector):
             ranked = survivors[np.lexsort((rough.cost, self.violation(rough) > 0.0))]
         else:
             ranked = self._local_search(
-                candidates, survivors, lambda rows: coarse(rows, self.min_coarse_steps)
+                candidates, survivors, lambda rows: coarse(rows, self.min_coarse_steps), phi
             )
 
         rows = np.empty(0, dtype=np.int64)
         prediction = None
         for start in range(0, min(ranked.size, 3 * self.keep), self.keep):
             batch = ranked[start : start + self.keep]
-            more = self.predict(joint_input, candidates[batch], w, phi, w_d, cam)
+            moving = self.moving_support(candidates[batch], phi, current_lifted)
+            more = self.predict(joint_input, candidates[batch], w, phi, w_d, cam, during=moving)
             rows = np.concatenate([rows, batch])
             prediction = more if prediction is None else _join(prediction, more)
             if self.feasible(more).any():
                 break
-        return self._choose(candidates, rows, prediction, margin_now, started)
+        return self._choose(candidates, rows, prediction, margin_now, started, phi)
 
-    def _local_search(self, candidates, survivors, coarse) -> np.ndarray:
+    def _local_search(self, candidates, survivors, coarse, phi=None) -> np.ndarray:
         """Survivors ranked by the coarse cost, found by a beam search over one-wheel changes.
 
         The search spends its whole budget: when the beam settles (or has no new neighbour)
@@ -399,18 +475,29 @@ class FastModeSelector(ModeSelector):
         scored_rows = []  # in the order they were scored: the ranking's tie order
         rank_keys = []
         is_scored = np.zeros(count, dtype=bool)
+        spent = [0]  # coarse predictions made: the budget counts these
 
         def score(rows):
             rows = np.asarray(rows, dtype=np.int64)
             _, first = np.unique(rows, return_index=True)
             rows = rows[np.sort(first)]  # each once, in the order given
             rows = rows[~is_scored[rows]]
+            if rows.size and phi is not None:
+                # A pattern without a feasible posture (at ``phi``) is not predicted and ranks
+                # last; the search still goes on through it to its neighbours (the screen is
+                # exact, on the patterns the search meets).
+                ok = self.posture_feasible(candidates[rows], phi)
+                rank_keys.extend([NO_POSTURE] * int((~ok).sum()))
+                scored_rows.extend(rows[~ok].tolist())
+                is_scored[rows[~ok]] = True
+                rows = rows[ok]
             if rows.size:
                 rough = coarse(rows)
                 # Coarse-infeasible ones rank after every coarse-feasible one.
                 rank_keys.extend(np.where(self.violation(rough) > 0.0, 1e300, 0.0) + rough.cost)
                 scored_rows.extend(rows.tolist())
                 is_scored[rows] = True
+                spent[0] += rows.size
 
         def ranking():
             return np.asarray(scored_rows, dtype=np.int64)[np.argsort(rank_keys, kind='stable')]
@@ -428,7 +515,7 @@ class FastModeSelector(ModeSelector):
         budget = min(self.coarse_budget // self.min_coarse_steps, survivors.size)
         expanded = np.zeros(count, dtype=bool)
         settled = False
-        while len(scored_rows) < budget:
+        while spent[0] < budget:
             if settled:
                 # The beam has settled: go on from the best patterns not expanded yet.
                 ranked = ranking()
@@ -441,11 +528,12 @@ class FastModeSelector(ModeSelector):
             place = np.minimum(np.searchsorted(sorted_codes, wanted), count - 1)
             rows = order[place[sorted_codes[place] == wanted]]
             neighbours = rows[survivor[rows] & ~is_scored[rows]]
-            score(neighbours[: budget - len(scored_rows)])
+            score(neighbours[: budget - spent[0]])
             new_beam = ranking()[: self.keep]
             settled = settled or not neighbours.size or np.array_equal(new_beam, beam)
             beam = new_beam
-        return ranking()
+        ranked = ranking()
+        return ranked[np.sort(np.asarray(rank_keys))[: ranked.size] < NO_POSTURE]
 
     def _pattern_codes(self, candidates):
         """Each lift pattern of ``candidates`` as an integer (bit i: wheel i + 1), and a sorted copy.
@@ -463,6 +551,9 @@ class FastModeSelector(ModeSelector):
         # The table itself is held too, so that its id cannot be reused by another array.
         self._codes_of[id(candidates)] = (candidates, codes, order, sorted_codes)
         return codes, order, sorted_codes
+
+
+NO_POSTURE = 2e300  # rank key of a pattern without a feasible posture in the local search
 
 
 def make_selector(model, gains, robot) -> ModeSelector:
