@@ -45,6 +45,10 @@ robot:
   # Wheel-floor contact stiffness of the load model: it shares the load among more than three
   # wheels (tyre and floor compliance; estimate for small rubber wheels).
   wheel_contact_stiffness_n_per_m: 20000.0
+  # A grounded pair that the load model leaves this close above the floor counts as down: the
+  # model is first order in the pitch angles (~0.2 rad: mm over a link), and a tyre gives that
+  # much.  Far below lift_clearance_m, the height a lifted pair must clear.
+  wheel_contact_tolerance_m: 0.001
   # Dynamixel MX-106 (Protocol 2.0, 12 V) actuator limits.
   servo_stall_torque_nm: 8.0
   servo_max_speed_rad_s: 4.71  # 45 rpm no-load

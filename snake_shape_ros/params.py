@@ -194,6 +194,9 @@ class RobotParams:
     wheel_contact_stiffness_n_per_m: float = _field(
         2e4, 'wheel-floor contact stiffness of the load model [N/m]', 10.0, 1e8
     )
+    wheel_contact_tolerance_m: float = _field(
+        0.001, 'a grounded pair this close to the floor under load counts as down [m]', 0.0, 0.01
+    )
     servo_stall_torque_nm: float = _field(8.0, 'servo stall torque [N m]', 0.1, 100.0)
     servo_max_speed_rad_s: float = _field(4.71, 'servo no-load speed [rad/s]', 0.1, 50.0)
     pitch_profile_velocity_rad_s: float = _field(

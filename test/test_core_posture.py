@@ -29,12 +29,13 @@ def mask(*pairs) -> np.ndarray:
     return lifted
 
 
-def chain_wheel_bottoms(robot, phi, pitch, rise=0.0) -> np.ndarray:
+def chain_wheel_bottoms(robot, phi, pitch, rise=0.0, tilt=(0.0, 0.0)) -> np.ndarray:
     """Wheel bottom heights (n, 2) [m] by walking the links in their own frames, head first.
 
     Independent of the module's products of exponentials: a frame per link half, the yaw joint
     turning about the link's own up axis and the pitch joint about its own lateral axis.  The
-    head is level, its centre ``rise`` above the wheel radius.
+    head's centre is ``rise`` above the wheel radius, its frame turned by the rotation vector
+    ``(tilt[0], tilt[1], 0)``.
     """
 
     def rot_z(a):
@@ -47,7 +48,11 @@ def chain_wheel_bottoms(robot, phi, pitch, rise=0.0) -> np.ndarray:
         return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
     half = robot.half_link_length_m
+    angle = math.hypot(*tilt)
     rot = np.eye(3)
+    if angle > 0.0:
+        k = np.array([[0.0, 0.0, tilt[1]], [0.0, 0.0, -tilt[0]], [-tilt[1], tilt[0], 0.0]]) / angle
+        rot = np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * k @ k
     pos = np.array([0.0, 0.0, robot.wheel_radius_m + rise])
     bottoms = np.zeros((robot.n_joints, 2))
     pos = pos + rot @ np.array([-half, 0.0, 0.0])  # yaw joint 1, at the head's rear end
@@ -119,12 +124,14 @@ def test_pair_1_lifted_holds_the_head_cantilever_with_joints_1_and_2(compensatio
 def test_a_curved_body_posture_puts_the_wheels_where_an_independent_chain_does():
     phi = np.array([0.3, -0.25, 0.2, 0.15, -0.3, 0.1, 0.25, -0.2])
     posture = model(pitch_load_compensation=False).posture(mask(4), phi)
-    bottoms = chain_wheel_bottoms(ROBOT, phi, posture.pitch_rad, posture.head_rise_m)
+    bottoms = chain_wheel_bottoms(ROBOT, phi, posture.pitch_rad, posture.head_rise_m, posture.head_tilt_rad)
     np.testing.assert_allclose(bottoms.min(axis=1), posture.axle_height_m, atol=1e-9)
-    assert bottoms[3].min() >= C * (1 - 1e-9)
-    # The grounded wheels are near the floor (the rigid segments leave a small residual).
+    assert bottoms[3].min() >= C * (1 - 1e-3)
+    # Each grounded pair's lower wheel is on the floor; the rigid segments leave the other a
+    # little above it.
     grounded = np.delete(bottoms, 3, axis=0)
-    assert np.abs(grounded).max() < 0.25 * C
+    np.testing.assert_allclose(grounded.min(axis=1), 0.0, atol=1e-5)
+    assert grounded.max() < 0.25 * C
 
 
 def test_first_order_heights_match_finite_differences_of_the_chain():

@@ -87,8 +87,10 @@ contact springs only.
 
 Feasibility, in this order: every ``|delta_k| <= pitch_limit_rad``; the grounded wheels hold the
 body (the stiffness of the solve is definite); every ``|tau_k| <= pitch_torque_fraction
-servo_stall_torque_nm``; every grounded pair keeps a positive support force (on a curved body
-one wheel of a pair may leave the floor; the pair still holds its no-slip constraint (1));
+servo_stall_torque_nm``; every grounded pair keeps a positive support force or stays within
+``wheel_contact_tolerance_m`` of the floor (on a curved body one wheel of a pair may leave the
+floor; the pair still holds its no-slip constraint (1); the tolerance is the load model's
+first-order accuracy and the tyre's give);
 every lifted pair's sag smaller than its clearance; and the body's underside (head tip, yaw
 joints, tail tip) above the floor under load.
 
@@ -111,6 +113,8 @@ from snake_shape_ros.core.joint_input import _solve_spd
 
 GRAVITY_M_S2 = 9.80665
 CHORD_ITERATIONS = 12  # chord steps of (P2)
+# Weights of (P2)'s rows: axle centres, axle spreads, head slope, tail slope.
+POSTURE_WEIGHTS = np.array([1000.0, 1.0, 1.0, 1.0])
 CONTACT_TOLERANCE_M = 1e-6  # a wheel this close to the floor in the posture starts on it
 FAINT_SUPPORT = 1e-9  # share of the contact stiffness on the rigid motion in the load step
 
@@ -153,7 +157,10 @@ class Posture:
     support_force_n : numpy.ndarray, shape (n, 2)
         Floor force on the left and right wheel of each pair [N] (0 for a lifted pair).
     head_rise_m : float
-        How far the posture raises the (level) head segment above its flat height [m].
+        How far the posture raises the head's centre above its flat height [m].
+    head_tilt_rad : tuple of float
+        ``(alpha, beta)``: the head segment's small rotation about the world x and y axes in
+        the posture [rad] (0 on a straight body: the head is level).
     body_clearance_m : float
         Lowest point of the body's underside under load (head tip, yaw joints, tail tip) [m].
     feasible : bool
@@ -168,6 +175,7 @@ class Posture:
     sag_m: np.ndarray
     support_force_n: np.ndarray
     head_rise_m: float
+    head_tilt_rad: tuple
     body_clearance_m: float
     feasible: bool
     reason: str
@@ -206,37 +214,48 @@ def _exact_rows(u, axes, axle_points, wheel_points, origin, head_dir, tail_dir, 
     """
     n = axes.shape[0]
     rot = np.empty((3, 3))
-    tilt = np.array([u[1], u[2], 0.0])
-    size = math.sqrt(tilt[0] * tilt[0] + tilt[1] * tilt[1])
+    size = math.sqrt(u[1] * u[1] + u[2] * u[2])
     if size > 0.0:
-        _rotation(tilt / size, size, rot)
+        _rotation(np.array([u[1] / size, u[2] / size, 0.0]), size, rot)
     else:
         rot[:] = np.eye(3)
-    trans = origin - rot @ origin
+    trans = np.empty(3)
+    for i in range(3):
+        trans[i] = origin[i] - (rot[i, 0] * origin[0] + rot[i, 1] * origin[1] + rot[i, 2] * origin[2])
     trans[2] += u[0]
-    out[2 * n] = weight * (rot @ head_dir)[2]
+    out[2 * n] = weight * (rot[2, 0] * head_dir[0] + rot[2, 1] * head_dir[1] + rot[2, 2] * head_dir[2])
     q = np.empty((3, 3))
+    product = np.empty((3, 3))
+    arm = np.empty(3)
     for k in range(n):
         # Wheels of pair k + 1 (0-based k) ride with the segment in front of their joint.
-        ax = rot @ axes[k]
-        drop = wheel_radius * math.sqrt(max(0.0, 1.0 - ax[2] * ax[2]))
+        ax = axes[k]
+        up = rot[2, 0] * ax[0] + rot[2, 1] * ax[1] + rot[2, 2] * ax[2]
+        drop = wheel_radius * math.sqrt(max(0.0, 1.0 - up * up))
         for side in range(2):
-            centre = rot @ wheel_points[k, side] + trans
-            out[2 * k + side] = centre[2] - drop
-        _rotation(axes[k], u[k + 3], q)
+            p = wheel_points[k, side]
+            out[2 * k + side] = rot[2, 0] * p[0] + rot[2, 1] * p[1] + rot[2, 2] * p[2] + trans[2] - drop
+        _rotation(ax, u[k + 3], q)
         c = axle_points[k]
-        trans = rot @ (c - q @ c) + trans
-        rot = rot @ q
-    out[2 * n + 1] = weight * (rot @ tail_dir)[2]
+        for i in range(3):
+            arm[i] = c[i] - (q[i, 0] * c[0] + q[i, 1] * c[1] + q[i, 2] * c[2])
+        for i in range(3):
+            trans[i] += rot[i, 0] * arm[0] + rot[i, 1] * arm[1] + rot[i, 2] * arm[2]
+            for j in range(3):
+                product[i, j] = rot[i, 0] * q[0, j] + rot[i, 1] * q[1, j] + rot[i, 2] * q[2, j]
+        rot[:] = product
+    out[2 * n + 1] = weight * (rot[2, 0] * tail_dir[0] + rot[2, 1] * tail_dir[1] + rot[2, 2] * tail_dir[2])
 
 
 @njit(cache=True)
-def _load(lifted, heights, stiffness, contact_stiffness, jac_wheels, gravity_force, dx, force):
+def _load(lifted, heights, stiffness, contact_stiffness, jac_wheels, contact_all, gravity_force, dx, force):
     """Solve the loaded body (P3) on unilateral supports: ``dx`` (n + 3,), wheel forces (2n,).
 
     Active set: the wheels of the grounded pairs that the posture puts on the floor start on
-    it; the one with the most negative force leaves it, or else a grounded wheel that the body
-    presses into the floor joins, and the body is solved again, until neither is left.
+    it; those with a negative force leave it and the grounded wheels that the body presses into
+    the floor join it, and the body is solved again, until no wheel changes (a primal-dual
+    active set; at most ``4 n`` rounds).
+    ``contact_all`` (n + 3, n + 3) is ``k_c J^T J`` over every wheel.
     Returns False when the wheels on the floor leave the body free to move (no support).
     """
     n = lifted.shape[0]
@@ -244,47 +263,48 @@ def _load(lifted, heights, stiffness, contact_stiffness, jac_wheels, gravity_for
     active = np.empty(2 * n, dtype=np.bool_)
     for w in range(2 * n):
         active[w] = not lifted[w // 2] and heights[w] <= CONTACT_TOLERANCE_M
+    a = np.empty((dim, dim))
+    rhs = np.empty(dim)
     for _ in range(4 * n):
-        a = np.zeros((dim, dim))
+        # The springs of every wheel (``contact_all``), less those not on the floor.
+        a[:] = contact_all
         for i in range(3, dim):
-            a[i, i] = stiffness
+            a[i, i] += stiffness
         # A faint spring on the rigid motion (z, alpha, beta): a body that would tip on the
         # wheels on the floor turns far and presses the next wheels in, which then join.
         for i in range(3):
-            a[i, i] = FAINT_SUPPORT * contact_stiffness
-        rhs = -gravity_force.copy()
+            a[i, i] += FAINT_SUPPORT * contact_stiffness
+        for i in range(dim):
+            rhs[i] = -gravity_force[i]
         for w in range(2 * n):
+            row = jac_wheels[w]
             if active[w]:
-                row = jac_wheels[w]
                 for i in range(dim):
                     rhs[i] -= contact_stiffness * row[i] * heights[w]
+            else:
+                for i in range(dim):
                     for j in range(dim):
-                        a[i, j] += contact_stiffness * row[i] * row[j]
+                        a[i, j] -= contact_stiffness * row[i] * row[j]
         if not _solve_spd(a, rhs, dim, 0.0):
             return False
         dx[:] = rhs
-        worst = -1
-        smallest = 0.0
-        deepest = -1
-        depth = -CONTACT_TOLERANCE_M
+        changed = False
         for w in range(2 * n):
             force[w] = 0.0
             if lifted[w // 2]:
                 continue
-            height = heights[w] + jac_wheels[w] @ dx
+            height = heights[w]
+            for i in range(dim):
+                height += jac_wheels[w, i] * dx[i]
             if active[w]:
                 force[w] = -contact_stiffness * height
-                if force[w] < smallest:
-                    smallest = force[w]
-                    worst = w
-            elif height < depth:
-                depth = height
-                deepest = w
-        if worst >= 0:
-            active[worst] = False
-        elif deepest >= 0:
-            active[deepest] = True
-        else:
+                if force[w] < 0.0:
+                    active[w] = False  # pulled down: it leaves the floor
+                    changed = True
+            elif height < -CONTACT_TOLERANCE_M:
+                active[w] = True  # pressed into the floor: it joins
+                changed = True
+        if not changed:
             break
     # Held by the floor, not by the faint spring: its share of the weight must be nil.
     held = 0.0
@@ -311,10 +331,12 @@ def _posture_kernel(
     compensate,
     contact_stiffness,
     jac_wheels,
+    contact_all,
     gravity_force,
     jac_body,
     body_flat,
     torque_limit,
+    contact_tolerance,
     out_pitch,
     out_height,
     out_torque,
@@ -323,8 +345,9 @@ def _posture_kernel(
 ):
     """Posture (P2) and load (P3) of one mode; fills the ``out_*`` arrays, returns (code, body clearance).
 
-    ``solve`` (n + 3, 2n + 2) is the least-squares operator of (P1) and the two level rows;
-    ``jac_wheels`` (2n, n + 3) the Jacobian of the wheel bottoms, ``gravity_force`` (n + 3,)
+    ``solve`` (n + 3, n + 1) is the operator of (P1) on the axle centres and the tail's row;
+    ``jac_wheels`` (2n, n + 3) the Jacobian of the wheel bottoms, ``contact_all`` ``k_c J^T J``
+    over every wheel, ``gravity_force`` (n + 3,)
     ``G``, ``jac_body`` (C, n + 3) and ``body_flat`` (C,) the underside points' Jacobian and
     heights in the flat posture.  With ``compensate`` the servos' static deflection is added
     to the command (the loaded body is the posture; its load shared as by a rigid body).
@@ -339,7 +362,7 @@ def _posture_kernel(
         any_lifted = any_lifted or lifted[k]
     code = FEASIBLE
     if any_lifted:
-        residual = np.zeros(n + 1)
+        residual = np.zeros(2 * n + 2)
         for step in range(CHORD_ITERATIONS + 1):
             _exact_rows(
                 u, axes, axle_points, wheel_points, origin, head_dir, tail_dir, wheel_radius, weight, exact
@@ -352,7 +375,9 @@ def _posture_kernel(
                 level = clearance if lifted[k] else 0.0
                 centre = 0.5 * (exact[2 * k] + exact[2 * k + 1])
                 residual[k] = level + 0.5 * abs(exact[2 * k] - exact[2 * k + 1]) - centre
-            residual[n] = -exact[2 * n + 1]
+                residual[n + k] = -(exact[2 * k] - exact[2 * k + 1])
+            residual[2 * n] = -exact[2 * n]
+            residual[2 * n + 1] = -exact[2 * n + 1]
             u += solve @ residual
         for k in range(n):
             if lifted[k] and min(exact[2 * k], exact[2 * k + 1]) < clearance * (1.0 - 1e-3):
@@ -365,8 +390,9 @@ def _posture_kernel(
     solve_stiffness = stiffness * 1e4 if compensate else stiffness
     dx = np.zeros(dim)
     force = np.zeros(2 * n)
+    heights = exact[: 2 * n]
     supported = _load(
-        lifted, exact[: 2 * n], solve_stiffness, contact_stiffness, jac_wheels, gravity_force, dx, force
+        lifted, heights, solve_stiffness, contact_stiffness, jac_wheels, contact_all, gravity_force, dx, force
     )
     move = jac_wheels @ dx
     for k in range(n):
@@ -394,7 +420,10 @@ def _posture_kernel(
                 break
     if code == FEASIBLE:
         for k in range(n):
-            if not lifted[k] and out_force[k, 0] + out_force[k, 1] <= 0.0:
+            # A pair off the floor by less than the contact tolerance counts as down: the
+            # first-order load model is not finer than that, and a tyre gives that much.
+            off = out_height[k] - out_sag[k]
+            if not lifted[k] and out_force[k, 0] + out_force[k, 1] <= 0.0 and off > contact_tolerance:
                 code = WHEEL_UNLOADED
                 break
     if code == FEASIBLE:
@@ -404,7 +433,7 @@ def _posture_kernel(
                 break
     if code == FEASIBLE and lowest_body <= 0.0:
         code = BODY_ON_FLOOR
-    return code, lowest_body, u[0]
+    return code, lowest_body, u[0], u[1], u[2]
 
 
 # ---------------------------------------------------------------------------------- the model
@@ -421,6 +450,7 @@ class _Frame:
     weight: float
     solve: np.ndarray
     jac_wheels: np.ndarray
+    contact_all: np.ndarray
     gravity_force: np.ndarray
     jac_body: np.ndarray
     body_flat: np.ndarray
@@ -507,14 +537,19 @@ class PostureModel:
         wheel_segment = np.repeat(np.arange(n), 2)
         jac_wheels = rows(wheels.reshape(-1, 2), wheel_segment)
 
-        # (P2)'s linear operator: the n axle centres and the tail's slope (times weight), in
-        # (z, delta); the head is held level (no alpha, beta in the posture, only under load).
-        # Triangular: axle 1 fixes z, axle k + 1 fixes delta_k, the tail delta_n.
-        linear = np.zeros((n + 1, n + 3))
+        # (P2)'s linear operator in (z, alpha, beta, delta): the n axle centres, the n spreads
+        # (left less right wheel), the head's and the tail's slope (times weight), weighted
+        # (POSTURE_WEIGHTS): the centres first, then level axles, a level head last.
+        linear = np.zeros((2 * n + 2, n + 3))
         linear[:n] = 0.5 * (jac_wheels[0::2] + jac_wheels[1::2])
-        linear[n, 3:] = weight * np.cos(theta[n] - theta[1:])
-        linear[:, 1:3] = 0.0
-        solve = np.linalg.pinv(linear)
+        linear[n : 2 * n] = jac_wheels[0::2] - jac_wheels[1::2]
+        linear[2 * n, 1:3] = weight * np.array([e[0, 1], -e[0, 0]])
+        linear[2 * n + 1, 1:3] = weight * np.array([-e[n, 1], e[n, 0]])
+        linear[2 * n + 1, 3:] = weight * np.cos(theta[n] - theta[1:])
+        rows_weight = np.concatenate(
+            [np.full(n, POSTURE_WEIGHTS[0]), np.full(n, POSTURE_WEIGHTS[1]), POSTURE_WEIGHTS[2:]]
+        )
+        solve = np.linalg.pinv(rows_weight[:, None] * linear) * rows_weight[None, :]
 
         # Point masses (P3): the head at p_0; links 2..n+1 split between axle and half-link middles.
         m = robot.link_mass_kg
@@ -528,6 +563,8 @@ class PostureModel:
             mass_segment += [k - 1, k - 1, k]
         jac_mass = rows(mass_points, mass_segment)
         gravity_force = GRAVITY_M_S2 * (np.asarray(mass_values) @ jac_mass)
+
+        k_contact = robot.wheel_contact_stiffness_n_per_m
 
         # Underside points: head tip, yaw joints 1..n (joint k on S_{k-1}), tail tip.
         body_points = [centres[0] + half * e[0]]
@@ -548,6 +585,7 @@ class PostureModel:
             weight=float(weight),
             solve=np.ascontiguousarray(solve),
             jac_wheels=np.ascontiguousarray(jac_wheels),
+            contact_all=np.ascontiguousarray(k_contact * jac_wheels.T @ jac_wheels),
             gravity_force=np.ascontiguousarray(gravity_force),
             jac_body=np.ascontiguousarray(jac_body),
             body_flat=np.full(len(body_points), robot.body_ground_clearance_m),
@@ -573,10 +611,12 @@ class PostureModel:
             robot.pitch_load_compensation,
             robot.wheel_contact_stiffness_n_per_m,
             frame.jac_wheels,
+            frame.contact_all,
             frame.gravity_force,
             frame.jac_body,
             frame.body_flat,
             self.torque_limit_nm,
+            robot.wheel_contact_tolerance_m,
         )
 
     def posture(self, lifted, phi) -> Posture:
@@ -610,6 +650,7 @@ class PostureModel:
                 sag_m=nan.copy(),
                 support_force_n=np.full((n, 2), np.nan),
                 head_rise_m=math.nan,
+                head_tilt_rad=(math.nan, math.nan),
                 body_clearance_m=math.nan,
                 feasible=True,
                 reason='',
@@ -617,7 +658,7 @@ class PostureModel:
         frame = self.frame(phi)
         pitch, height, torque, sag = (np.empty(n) for _ in range(4))
         force = np.empty((n, 2))
-        code, lowest, rise = _posture_kernel(
+        code, lowest, rise, alpha, beta = _posture_kernel(
             lifted, *self._arguments(frame), pitch, height, torque, sag, force
         )
         for array in (pitch, height, torque, sag, force):
@@ -629,6 +670,7 @@ class PostureModel:
             sag_m=sag,
             support_force_n=force,
             head_rise_m=float(rise),
+            head_tilt_rad=(float(alpha), float(beta)),
             body_clearance_m=float(lowest),
             feasible=code == FEASIBLE,
             reason=REASONS[code],
@@ -684,7 +726,7 @@ def _screen_batch(candidates, *arguments):
     sag = np.empty(n)
     force = np.empty((n, 2))
     for m in range(count):
-        code, _, _ = _posture_kernel(candidates[m], *arguments, pitch, height, torque, sag, force)
+        code, _, _, _, _ = _posture_kernel(candidates[m], *arguments, pitch, height, torque, sag, force)
         feasible[m] = code == FEASIBLE
     return feasible
 
