@@ -90,9 +90,7 @@ class KinematicStandin(Node):
         # The controller's status tells lockstep that a tick happened when it sends no command
         # (idle: the safe state once, then quiet).
         self.statuses = []
-        self.create_subscription(
-            ShapeControlStatus, 'shape_control/status', self.statuses.append, LATCHED_QOS
-        )
+        self.create_subscription(ShapeControlStatus, 'shape_control/status', self._on_status, LATCHED_QOS)
 
     # ---------------------------------------------------------------- commands
     def _on_yaw(self, msg):
@@ -106,9 +104,19 @@ class KinematicStandin(Node):
     def _on_pitch(self, msg):
         data = list(msg.data)
         self.pitch_log.append(data)
-        half = abs(self.robot.pitch_lifted_rad - self.robot.pitch_grounded_rad) / 2.0
-        self.lifted = np.array([abs(v - self.robot.pitch_grounded_rad) > half for v in data], dtype=bool)
+        if self.robot.lift_mechanism == 'carrier_arm':
+            # One angle per pair: past halfway to lifted is lifted.
+            half = abs(self.robot.pitch_lifted_rad - self.robot.pitch_grounded_rad) / 2.0
+            self.lifted = np.array([abs(v - self.robot.pitch_grounded_rad) > half for v in data], dtype=bool)
         self.pitch_count += 1
+
+    def _on_status(self, msg):
+        self.statuses.append(msg)
+        if self.robot.lift_mechanism != 'carrier_arm':
+            # A posture moves every pitch joint: the controller's status names the lifted pairs.
+            active = msg.state == ShapeControlStatus.STATE_ACTIVE and len(msg.lifted) == self.robot.n_joints
+            down = np.zeros(self.robot.n_joints, dtype=bool)
+            self.lifted = np.array(msg.lifted, dtype=bool) if active else down
 
     # ---------------------------------------------------------------- state
     def stamp(self):
@@ -120,7 +128,7 @@ class KinematicStandin(Node):
         stamp = self.stamp()
         if self.publish_joints:
             names = list(self.robot.yaw_joint_names) + list(self.robot.pitch_joint_names)
-            pitch = self.robot.pitch_commands(self.lifted)
+            pitch = self.pitch_log[-1] if self.pitch_log else self.robot.pitch_commands(self.lifted)
             values = list(self.phi) + list(pitch)
             keep = [i for i, name in enumerate(names) if name != self.drop_joint]
             self.joint_pub.publish(joint_state(stamp, [names[i] for i in keep], [values[i] for i in keep]))

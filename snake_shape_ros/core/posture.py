@@ -39,21 +39,23 @@ parallel and the two wheels of a pair rise by different amounts.
 
 The posture (commanded angles, no load)
 ---------------------------------------
-The head segment ``S_0`` is held level (``alpha = beta = 0``) and the tail segment ``S_n`` level
-along its own direction: ``sum_j delta_j cos(theta_n - theta_j) = 0``.  The unknowns
-``u = (z, delta_1 .. delta_n)`` solve in least squares
+The head segment ``S_0`` is level along its own direction and the tail segment ``S_n`` level
+along its own: ``alpha e_0y - beta e_0x = 0`` and ``sum_j delta_j cos(theta_n - theta_j) = 0`` (to
+first order).  Each pair's *lower* wheel is put at its level, 0 for a grounded pair and
+``c = lift_clearance_m`` for a lifted one: the axle's centre at the level plus half the spread
+``s_k = h_left - h_right`` of its two wheels, which a curved body forces (the pitch axes are not
+parallel, and the rigid segments cannot twist).  The unknowns ``u = (z, alpha, beta, delta)``
+solve, in weighted least squares (``POSTURE_WEIGHTS``: the centres as constraints),
 
-    h_w(u) = 0 (w of a grounded pair),  h_w(u) = c' (w of a lifted pair),  tail level     (P2)
+    (h_kL + h_kR) / 2 = level_k + |s_k| / 2  (k = 1..n),  head level,  tail level          (P2)
 
-(the wheel rows in metres, the tail's slope times ``2 l``)
 on the exact forward kinematics (rotations composed as products of exponentials about the
 axes of the flat posture), by a chord iteration on the linear operator of (P1), which is the
-same for every mode at one ``phi``.  ``c'`` starts at the clearance ``c = lift_clearance_m`` and
-is raised until the lowest wheel of every lifted pair is at least ``c`` off the floor.  On a
-straight body (P2) is exact: lifting pair i alone between grounded pairs gives
-``delta_{i-1}, delta_i, delta_{i+1} = +b, -2b, +b`` with ``b = asin(c / (2 l))``.  On a curved
-body the grounded wheels keep a residual of the least squares (the rigid segments cannot twist);
-the load check below takes it up.
+same for every mode at one ``phi``.  So the other wheel of a grounded pair is at ``|s_k|``,
+never below the floor.  On a straight body (P2) is exact and every ``s_k = 0``: lifting pair i
+alone between grounded pairs gives ``delta_{i-1}, delta_i, delta_{i+1} = +b, -2b, +b`` with
+``b = asin(c / (2 l))``; two adjacent pairs ``+b, -b, -b, +b``; pair 1 ``-b, +b`` (the head
+rises level).
 
 Static torques, support forces and sag (the loaded body)
 --------------------------------------------------------
@@ -113,8 +115,10 @@ from snake_shape_ros.core.joint_input import _solve_spd
 
 GRAVITY_M_S2 = 9.80665
 CHORD_ITERATIONS = 12  # chord steps of (P2)
-# Weights of (P2)'s rows: axle centres, axle spreads, head slope, tail slope.
-POSTURE_WEIGHTS = np.array([1000.0, 1.0, 1.0, 1.0])
+# Weights of (P2)'s rows: axle centres, axle spreads, head slope, tail slope.  The spreads are
+# left free: on the benchmark's shapes, levelling them by tilting the head left no feasible mode
+# in 44 of 960 (shape, phase) cases, against 17 with the head level.
+POSTURE_WEIGHTS = np.array([1000.0, 0.0, 1.0, 1.0])
 CONTACT_TOLERANCE_M = 1e-6  # a wheel this close to the floor in the posture starts on it
 FAINT_SUPPORT = 1e-9  # share of the contact stiffness on the rigid motion in the load step
 
@@ -539,7 +543,7 @@ class PostureModel:
 
         # (P2)'s linear operator in (z, alpha, beta, delta): the n axle centres, the n spreads
         # (left less right wheel), the head's and the tail's slope (times weight), weighted
-        # (POSTURE_WEIGHTS): the centres first, then level axles, a level head last.
+        # by POSTURE_WEIGHTS (the centres as constraints, the spreads left as they come).
         linear = np.zeros((2 * n + 2, n + 3))
         linear[:n] = 0.5 * (jac_wheels[0::2] + jac_wheels[1::2])
         linear[n : 2 * n] = jac_wheels[0::2] - jac_wheels[1::2]

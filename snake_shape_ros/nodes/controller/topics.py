@@ -19,6 +19,8 @@ from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from snake_shape_interfaces.msg import ShapeControlStatus
+from snake_shape_ros.core.modes import describe
+from snake_shape_ros.core.posture import PostureModel
 from snake_shape_ros.nodes.controller.goals import FAILURE_CODES
 from snake_shape_ros.ros.conversions import (
     LATCHED_QOS,
@@ -60,6 +62,7 @@ class TopicIO:
         self._sensor_lock = threading.Lock()  # newest readings only; held for microseconds
         self._head = _Sensor()
         self._joints = _Sensor()
+        self._postures = PostureModel(self._robot)  # the modes' pitch postures, per (mode, shape)
         self._yaw_pub = self.create_publisher(Float64MultiArray, 'yaw_velocity_controller/commands', 10)
         self._pitch_pub = self.create_publisher(Float64MultiArray, 'pitch_position_controller/commands', 10)
         self._status_pub = self.create_publisher(ShapeControlStatus, 'shape_control/status', LATCHED_QOS)
@@ -152,8 +155,29 @@ class TopicIO:
         self._yaw_pub.publish(yaw)
 
     def _publish_pitch(self, lifted) -> None:
-        """Publish the pitch-position command of the wheel state ``lifted`` (bool, shape (n,))."""
-        self._pitch_pub.publish(float64_array(self._robot.pitch_commands(lifted), 'pitch_joints'))
+        """Publish the posture of the wheel state ``lifted`` (bool, (n,)) at the newest yaw angles.
+
+        The n pitch angles of :mod:`snake_shape_ros.core.posture` (``carrier_arm``: the per-pair
+        angles).  An infeasible posture is never sent: the pitch joints keep the last command.
+        Before any joint state, only every pair down is sent, at the grounded angles.
+        """
+        with self._sensor_lock:
+            phi = self._joints.value
+        if phi is None:
+            if np.any(lifted):
+                return
+            commands = self._robot.pitch_commands(lifted)
+        else:
+            posture = self._postures.posture(lifted, phi)
+            if not posture.feasible:
+                self.get_logger().warning(
+                    f'no feasible posture for the mode {describe(lifted)}: {posture.reason}; '
+                    'the pitch joints keep their last command',
+                    throttle_duration_sec=1.0,
+                )
+                return
+            commands = posture.pitch_rad
+        self._pitch_pub.publish(float64_array(commands, 'pitch_joints'))
 
     def _publish_status(self, head_age: float, joint_age: float, problem: str) -> None:
         msg = ShapeControlStatus()
