@@ -94,3 +94,19 @@ def test_empty_inputs_are_refused(tmp_path):
     with pytest.raises(ValueError):
         plots.plot_comparison({}, ROBOT, tmp_path / 'empty.png')
     assert not (tmp_path / 'empty.png').exists()
+
+
+def test_plot_posture_side_view_from_the_command_line(tmp_path):
+    # The side view the CLI draws is the posture module's: the lifted axle is drawn at its
+    # clearance, the grounded ones at the wheel radius.
+    from snake_shape_ros.core.posture import PostureModel
+
+    assert plots.main(['--posture', 'GGGLGGGG', '--out', str(tmp_path)]) == 0
+    path = tmp_path / 'posture_GGGLGGGG.png'
+    width, height = png_size(path)
+    assert width >= 700 and height >= 400
+    view = PostureModel(ROBOT).side_view(np.arange(ROBOT.n_joints) == 3, np.zeros(ROBOT.n_joints))
+    axles = view['height'][view['axle']]
+    np.testing.assert_allclose(axles[3], ROBOT.wheel_radius_m + ROBOT.lift_clearance_m, rtol=0.02)
+    np.testing.assert_allclose(np.delete(axles, 3), ROBOT.wheel_radius_m, atol=1e-3)
+    assert plots.main(['--posture', 'GGG', '--out', str(tmp_path)]) == 2

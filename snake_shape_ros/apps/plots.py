@@ -601,6 +601,63 @@ def plot_comparison(logs: dict, robot, path, title: str | None = None) -> Path:
     return _save(fig, path)
 
 
+def plot_posture(robot, lifted, phi, path, title: str | None = None) -> Path:
+    """Side view of a mode's vertical posture (:mod:`snake_shape_ros.core.posture`) and its load.
+
+    Top: the body's centreline along its length (head on the left), the axles as wheels of the
+    wheel radius, lifted pairs red, the floor and the clearance; each pitch joint labelled with
+    its command and static torque.  Bottom: the torques against the screen's limit and the
+    support force of each pair.  ``lift_mechanism: pitch_at_axle`` only.
+    """
+    from snake_shape_ros.core.modes import describe
+    from snake_shape_ros.core.posture import PostureModel
+
+    lifted = np.asarray(lifted, dtype=bool)
+    view = PostureModel(robot).side_view(lifted, phi)
+    posture = view['posture']
+    s, height, axles = view['s'], view['height'], view['axle']
+    fig = _new_figure(10.0, 6.0)
+    top, bottom = fig.subplots(2, 1, gridspec_kw={'height_ratios': [2, 1]})
+    top.axhline(0.0, color='grey', linewidth=2.0)
+    top.axhline(robot.lift_clearance_m, **LIMIT_STYLE)
+    top.plot(s * 1e3, height * 1e3, color='tab:blue', linewidth=2.0, marker='.', label='centreline')
+    radius = robot.wheel_radius_m * 1e3
+    for k, index in enumerate(axles):
+        colour = LIFTED_COLOUR if lifted[k] else GROUNDED_COLOUR
+        x, y = s[index] * 1e3, height[index] * 1e3
+        top.add_patch(_circle((x, y), radius, colour))
+        top.annotate(
+            f'{k + 1}: {posture.pitch_rad[k]:+.3f} rad\n{posture.torques_nm[k]:+.2f} N m',
+            (x, y + radius),
+            textcoords='offset points',
+            xytext=(0, 4),
+            ha='center',
+            fontsize=7,
+        )
+    top.set_aspect('equal')
+    top.set_ylim(-5.0, max(height.max() * 1e3 + radius + 35.0, 90.0))
+    top.set_xlabel('along the body from the head tip [mm]')
+    top.set_ylabel('height [mm]')
+    feasible = 'feasible' if posture.feasible else f'refused: {posture.reason}'
+    top.set_title(title or f'posture of {describe(lifted)}: {feasible}', fontsize=10)
+    joints = np.arange(1, robot.n_joints + 1)
+    limit = robot.pitch_torque_fraction * robot.servo_stall_torque_nm
+    bottom.bar(joints - 0.2, np.abs(posture.torques_nm), width=0.4, label='|pitch torque| [N m]')
+    bottom.bar(joints + 0.2, posture.support_force_n.sum(axis=1), width=0.4, label='support force [N]')
+    bottom.axhline(limit, **LIMIT_STYLE, label='torque limit')
+    bottom.set_xticks(joints)
+    bottom.set_xlabel('pitch joint / wheel pair')
+    bottom.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _circle(centre, radius, colour):
+    from matplotlib.patches import Circle
+
+    return Circle(centre, radius, fill=False, edgecolor=colour, linewidth=1.5)
+
+
 def build_parser():
     """Command-line options of ``python -m snake_shape_ros.apps.plots``."""
     from snake_shape_ros.apps import cli
@@ -609,7 +666,14 @@ def build_parser():
         prog='plots',
         description='Draw the Fig. 5 / 7 / 8 style figures of every goal in a recorded bag (MCAP).',
     )
-    parser.add_argument('--bag', required=True, help='the .mcap file (demo or ros2 bag record -s mcap)')
+    parser.add_argument('--bag', help='the .mcap file (demo or ros2 bag record -s mcap)')
+    parser.add_argument(
+        '--posture',
+        metavar='MODE',
+        help="draw the side view of a mode's posture instead, e.g. LGGLLGGG (L lifted, G grounded), "
+        'at the yaw angles of --shape (default: straight), into --out',
+    )
+    cli.add_shape_option(parser, '--shape', 'yaw angles for --posture [rad]')
     parser.add_argument('--out', required=True, help='folder for the PNG files')
     parser.add_argument('--namespace', default='', help="the robot's namespace, when it has one")
     parser.add_argument(
@@ -647,6 +711,11 @@ def main(args=None) -> int:
 
     options = build_parser().parse_args(args)
     robot = params.load_robot()
+    if options.posture is not None:
+        return _main_posture(options, robot)
+    if options.bag is None:
+        print('plots: give --bag, or --posture', file=sys.stderr)
+        return 2
     try:
         target = options.target
         found = read_bag(options.bag, robot, namespace=options.namespace, head_topic=options.head_topic)
@@ -700,6 +769,25 @@ def main(args=None) -> int:
         Path(options.summary).parent.mkdir(parents=True, exist_ok=True)
         Path(options.summary).write_text(json.dumps(summary, indent=1), encoding='utf-8')
         print(f'summary: {options.summary}')
+    return 0
+
+
+def _main_posture(options, robot) -> int:
+    """Draw the side view of one mode's posture (``plots --posture MODE [--shape ...] --out DIR``)."""
+    import sys
+
+    mode = options.posture.strip().upper()
+    if len(mode) != robot.n_joints or set(mode) - {'L', 'G'}:
+        wanted = f'{robot.n_joints} letters L or G'
+        print(f'plots: --posture needs {wanted}, got {options.posture!r}', file=sys.stderr)
+        return 2
+    if robot.lift_mechanism != 'pitch_at_axle':
+        print('plots: --posture draws the pitch_at_axle lift (robot.yaml lift_mechanism)', file=sys.stderr)
+        return 2
+    phi = np.zeros(robot.n_joints) if options.shape is None else np.asarray(options.shape, dtype=float)
+    lifted = np.array([c == 'L' for c in mode])
+    path = plot_posture(robot, lifted, phi, Path(options.out) / f'posture_{mode}.png')
+    print(f'posture {mode}: {path}')
     return 0
 
 

@@ -711,6 +711,43 @@ class PostureModel:
                 self._screens.popitem(last=False)
         return result
 
+    def side_view(self, lifted, phi) -> dict:
+        """Return the posture's centreline along the body, for a side view (first order, (P1)).
+
+        Returns a dict: ``s`` [m] the distance along the body from the head tip of the head tip,
+        yaw joint 1, axle 1, yaw joint 2, .., axle n and the tail tip (2n + 2 points);
+        ``height`` [m] their centreline height above the floor in the posture (the pitch
+        angles without the servos' deflection: the shape the loaded body takes with
+        compensation); ``axle`` the indices of the axles in them; ``posture`` the
+        :class:`Posture`.  ``pitch_at_axle`` only.
+        """
+        if self.mechanism == 'carrier_arm':
+            raise ValueError('side_view: the carrier_arm lift is not modelled (lift_mechanism)')
+        robot = self.robot
+        n = self.n
+        posture = self.posture(lifted, phi)
+        frame = self.frame(phi)
+        shape = np.array(posture.pitch_rad)
+        if robot.pitch_load_compensation:
+            shape = shape - np.asarray(posture.torques_nm) / robot.pitch_servo_stiffness_nm_per_rad
+        u = np.concatenate([[posture.head_rise_m], posture.head_tilt_rad, shape])
+        axle_rows = 0.5 * (frame.jac_wheels[0::2] + frame.jac_wheels[1::2])
+        rows = [frame.jac_body[0]]
+        for k in range(n):
+            rows += [frame.jac_body[1 + k], axle_rows[k]]
+        rows.append(frame.jac_body[-1])
+        half = robot.half_link_length_m
+        along = [0.0]
+        for k in range(1, n + 1):
+            along += [2.0 * half * k, 2.0 * half * k + half]
+        along.append(2.0 * half * (n + 1))
+        return {
+            's': np.array(along),
+            'height': robot.wheel_radius_m + np.asarray(rows) @ u,
+            'axle': np.arange(2, 2 * n + 1, 2),
+            'posture': posture,
+        }
+
     def commands(self, lifted, phi) -> np.ndarray:
         """Pitch commands [rad] (n,) of a mode, or a ``ValueError`` naming why it is infeasible."""
         result = self.posture(lifted, phi)
