@@ -316,3 +316,27 @@ def test_make_selector_follows_the_parameter():
     )
     fast = make_selector(MODEL, dataclasses.replace(GAINS, selection='fast', selection_keep=7), ROBOT)
     assert isinstance(fast, FastModeSelector) and fast.keep == 7
+
+
+def test_the_support_check_covers_the_pitch_move_from_posture_to_posture():
+    # With transition_support the wheels grounded in both modes carry the body for as long as
+    # the pitch joints take from the present posture to the candidate's (the servo profile).
+    import dataclasses
+
+    gains = dataclasses.replace(GAINS, transition_support=True)
+    selector = ModeSelector(MODEL, gains, ROBOT)
+    candidates = modes.candidate_modes(ROBOT.n_joints, 1)[:6]
+    current = np.zeros(ROBOT.n_joints, dtype=bool)
+    during, share = selector.moving_support(candidates, FIG5_PHI0, current)
+    np.testing.assert_array_equal(during, candidates | current)
+    now = selector.postures.posture(current, FIG5_PHI0).pitch_rad
+    for row, candidate in enumerate(candidates):
+        move = np.abs(selector.postures.posture(candidate, FIG5_PHI0).pitch_rad - now).max()
+        expected = min(1.0, ROBOT.move_time_s(move) / gains.switching_period_s)
+        assert share[row] == pytest.approx(expected)
+        assert 0.0 < share[row] <= 1.0
+    # The move of the default lift (one pair by pitch_lifted_rad) is lift_time_s.
+    assert ROBOT.move_time_s(ROBOT.pitch_lifted_rad - ROBOT.pitch_grounded_rad) == ROBOT.lift_time_s()
+    # Off, or with the present pattern unknown: (22) at the sampled states only.
+    assert ModeSelector(MODEL, GAINS, ROBOT).moving_support(candidates, FIG5_PHI0, current) is None
+    assert selector.moving_support(candidates, FIG5_PHI0, None) is None

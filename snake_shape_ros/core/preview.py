@@ -17,6 +17,11 @@ fixed; it is not in the profiles because it costs other goals their success, REA
 then runs with the first ``a_g`` whose preview succeeded; when none did, the caller refuses the
 goal before anything moves.  On the robot the run differs from its preview by slip and timing,
 so the preview decides the strategy, not the motion.
+
+The preview's controller selects its modes as the robot's does, through the vertical-posture
+screen (:mod:`~snake_shape_ros.core.posture`): a goal that would need a mode without a feasible
+posture ends in the preview as it would on the robot (the wheels stay down and the goal times
+out or deadlocks), so it is refused before anything moves.
 """
 
 from __future__ import annotations
