@@ -83,7 +83,8 @@ mass, so the support polygon test (22) of :mod:`snake_shape_ros.core.stability` 
 The supports are unilateral: the solve starts with every wheel of the grounded pairs on the
 floor, releases the wheel with the most negative force and solves again, until no force is
 negative (an active set).  With ``pitch_load_compensation`` the servos' static deflection
-``tau / K`` is added to the command, so the loaded body takes the posture itself; its load is
+``tau / K`` is added to the command of a mode that lifts a pair, so the loaded body takes the
+posture itself (with every pair down the command is the flat posture, every angle 0); its load is
 then shared as by a body rigid in pitch (the solve with ``10^4 K``) and the sag is that of the
 contact springs only.
 
@@ -391,6 +392,9 @@ def _posture_kernel(
 
     # The loaded body (P3); with compensation the servos are solved as rigid and their
     # deflection tau / K goes into the command.
+    # Every pair down: the flat body at the grounded angles, uncompensated (it rests on all its
+    # wheels; only the head's cantilever gives a little).
+    compensate = compensate and any_lifted
     solve_stiffness = stiffness * 1e4 if compensate else stiffness
     dx = np.zeros(dim)
     force = np.zeros(2 * n)
