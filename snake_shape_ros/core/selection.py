@@ -413,12 +413,6 @@ class FastModeSelector(ModeSelector):
         if during is not None:
             margin_now = np.minimum(margin_now, during)
         survivors = np.flatnonzero(margin_now >= self.gains.stability_margin_m)
-        local_search = survivors.size > self.keep and (
-            self.coarse_budget // max(survivors.size, 1) < self.min_coarse_steps
-        )
-        if survivors.size and not local_search:
-            # Every survivor is predicted: screen their postures first (exact, per pattern).
-            survivors = survivors[self.posture_feasible(candidates[survivors], phi)]
         if survivors.size == 0:
             # Nothing is stable now: the least unstable, predicted, for the smallest violation.
             order = np.argsort(-margin_now, kind='stable')[: 4 * self.keep]
@@ -434,15 +428,21 @@ class FastModeSelector(ModeSelector):
             return self.predict(joint_input, candidates[rows], w, phi, w_d, cam, steps, self.mean_gain)
 
         if survivors.size <= self.keep:
-            ranked = survivors
+            ranked = self._first_posed(candidates, survivors, phi)
         elif steps >= self.min_coarse_steps:
             rough = coarse(survivors, steps)
             ranked = survivors[np.lexsort((rough.cost, self.violation(rough) > 0.0))]
+            ranked = self._first_posed(candidates, ranked, phi)
         else:
             ranked = self._local_search(
                 candidates, survivors, lambda rows: coarse(rows, self.min_coarse_steps), phi
             )
 
+        if ranked.size == 0:
+            # No survivor has a feasible posture: predicted for the record, none is taken.
+            rows = survivors[: self.keep]
+            prediction = self.predict(joint_input, candidates[rows], w, phi, w_d, cam)
+            return self._choose(candidates, rows, prediction, margin_now, started, phi)
         rows = np.empty(0, dtype=np.int64)
         prediction = None
         for start in range(0, min(ranked.size, 3 * self.keep), self.keep):
@@ -454,6 +454,25 @@ class FastModeSelector(ModeSelector):
             if self.feasible(more).any():
                 break
         return self._choose(candidates, rows, prediction, margin_now, started, phi)
+
+    def _first_posed(self, candidates, ranked, phi) -> np.ndarray:
+        """Return the rows of ``ranked`` with a feasible posture, in order, as far as needed.
+
+        The posture screen runs down the ranking in chunks until the ``3 keep`` rows that the
+        full prediction may take are found (or the ranking ends): exact for every row that is
+        predicted, and no dearer than the rows it reaches.
+        """
+        wanted = 3 * self.keep
+        kept = []
+        found = 0
+        for start in range(0, ranked.size, 2 * wanted):
+            chunk = ranked[start : start + 2 * wanted]
+            chunk = chunk[self.posture_feasible(candidates[chunk], phi)]
+            kept.append(chunk)
+            found += chunk.size
+            if found >= wanted:
+                break
+        return np.concatenate(kept) if kept else ranked[:0]
 
     def _local_search(self, candidates, survivors, coarse, phi=None) -> np.ndarray:
         """Survivors ranked by the coarse cost, found by a beam search over one-wheel changes.
