@@ -331,8 +331,10 @@ def test_the_support_check_covers_the_pitch_move_from_posture_to_posture():
     np.testing.assert_array_equal(during, candidates | current)
     now = selector.postures.posture(current, FIG5_PHI0).pitch_rad
     for row, candidate in enumerate(candidates):
-        move = np.abs(selector.postures.posture(candidate, FIG5_PHI0).pitch_rad - now).max()
-        expected = min(1.0, ROBOT.move_time_s(move) / gains.switching_period_s)
+        posture = selector.postures.posture(candidate, FIG5_PHI0)
+        move = np.abs(posture.pitch_rad - now).max()
+        # A mode without a feasible posture is never taken; its move counts as the period.
+        expected = min(1.0, ROBOT.move_time_s(move) / gains.switching_period_s) if posture.feasible else 1.0
         assert share[row] == pytest.approx(expected)
         assert 0.0 < share[row] <= 1.0
     # The move of the default lift (one pair by pitch_lifted_rad) is lift_time_s.

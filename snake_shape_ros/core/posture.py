@@ -752,12 +752,41 @@ class PostureModel:
             'posture': posture,
         }
 
+    def pitch_batch(self, candidates, phi) -> np.ndarray:
+        """Pitch commands [rad] of every lift pattern of ``candidates`` (M, n) at ``phi``, (M, n).
+
+        The same kernel as :meth:`posture`, in one call (NaN rows for infeasible postures).
+        """
+        candidates = np.ascontiguousarray(candidates, dtype=np.bool_)
+        if self.mechanism == 'carrier_arm':
+            return np.array([self.robot.pitch_commands(c) for c in candidates], dtype=float)
+        phi = np.ascontiguousarray(phi, dtype=float).reshape(self.n)
+        pitch, feasible = _pitch_batch(candidates, *self._arguments(self.frame(phi)))
+        pitch[~feasible] = np.nan
+        return pitch
+
     def commands(self, lifted, phi) -> np.ndarray:
         """Pitch commands [rad] (n,) of a mode, or a ``ValueError`` naming why it is infeasible."""
         result = self.posture(lifted, phi)
         if not result.feasible:
             raise ValueError(f'no feasible posture for this mode: {result.reason}')
         return np.array(result.pitch_rad)
+
+
+@njit(cache=True)
+def _pitch_batch(candidates, *arguments):
+    """Pitch commands (M, n) [rad] and feasibility (M,) of every lift pattern of ``candidates``."""
+    count, n = candidates.shape
+    feasible = np.empty(count, dtype=np.bool_)
+    pitch = np.empty((count, n))
+    height = np.empty(n)
+    torque = np.empty(n)
+    sag = np.empty(n)
+    force = np.empty((n, 2))
+    for m in range(count):
+        code, _, _, _, _ = _posture_kernel(candidates[m], *arguments, pitch[m], height, torque, sag, force)
+        feasible[m] = code == FEASIBLE
+    return pitch, feasible
 
 
 @njit(cache=True)

@@ -175,8 +175,10 @@ class ModeSelector:
         if self.robot.lift_mechanism == 'carrier_arm':
             return np.full(candidates.shape[0], min(1.0, self.robot.lift_time_s() / period))
         now = self.postures.posture(current_lifted, phi).pitch_rad
-        moves = np.array([np.abs(self.postures.posture(c, phi).pitch_rad - now).max() for c in candidates])
-        return np.minimum(1.0, np.array([self.robot.move_time_s(d) for d in moves]) / period)
+        # An infeasible posture (NaN) is never taken: its move counts as the whole period.
+        moves = np.abs(self.postures.pitch_batch(candidates, phi) - now[None, :]).max(axis=1)
+        times = np.array([self.robot.move_time_s(d) if np.isfinite(d) else period for d in moves])
+        return np.minimum(1.0, times / period)
 
     def support_margins(self, centres, theta, lifted) -> np.ndarray:
         """Stability margin (22) [m] of a batch of states, shape (M,)."""
