@@ -121,6 +121,7 @@ CHORD_ITERATIONS = 12  # chord steps of (P2)
 # in 44 of 960 (shape, phase) cases, against 17 with the head level.
 POSTURE_WEIGHTS = np.array([1000.0, 0.0, 1.0, 1.0])
 CONTACT_TOLERANCE_M = 1e-6  # a wheel this close to the floor in the posture starts on it
+RIGID_FACTOR = 1e4  # servo stiffness multiple for the load of a compensated posture (shape held)
 FAINT_SUPPORT = 1e-9  # share of the contact stiffness on the rigid motion in the load step
 
 # Reason codes of the kernel, in the order they are tested.
@@ -395,7 +396,7 @@ def _posture_kernel(
     # Every pair down: the flat body at the grounded angles, uncompensated (it rests on all its
     # wheels; only the head's cantilever gives a little).
     compensate = compensate and any_lifted
-    solve_stiffness = stiffness * 1e4 if compensate else stiffness
+    solve_stiffness = stiffness * RIGID_FACTOR if compensate else stiffness
     dx = np.zeros(dim)
     force = np.zeros(2 * n)
     heights = exact[: 2 * n]
