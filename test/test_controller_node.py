@@ -333,3 +333,32 @@ def test_naive_method_moves_every_joint_with_every_wheel_down(harness):
     assert expected - 0.5 < result.elapsed_s < expected + 1.5
     print(f'naive: head error max {result.head_position_error_max * 1e3:.1f} mm')
     assert result.head_position_error_max > 0.02, 'the wheels slip: the head drifts (Fig. 7(a))'
+
+
+def test_the_node_publishes_the_modes_posture(harness):
+    """While a goal runs, the pitch command is the posture of the status's mode at the shape."""
+    from snake_shape_ros.core.posture import PostureModel
+
+    postures = PostureModel(ROBOT)
+    h = harness.start()
+    handle = h.send(FIG5_TARGET)
+    assert handle.accepted
+    lifted_seen = []
+
+    def lifted_now():
+        status = h.statuses[-1] if h.statuses else None
+        if status is None or status.state != ShapeControlStatus.STATE_ACTIVE or not any(status.lifted):
+            return False
+        lifted_seen.append(np.array(status.lifted, dtype=bool))
+        return len(h.standin.pitch_log) > 0
+
+    assert h.spin(20.0, lifted_now), 'a goal lifts wheels (after its preview)'
+    sent = np.array(h.standin.pitch_log[-1])
+    posture = postures.posture(lifted_seen[-1], h.standin.phi)
+    assert posture.feasible
+    assert sent.shape == (N,)
+    # The stand-in's shape has moved on by at most a period since the command was computed.
+    np.testing.assert_allclose(sent, posture.pitch_rad, atol=0.05)
+    assert np.abs(sent - ROBOT.pitch_grounded_rad).max() > 0.05, 'a lift moves pitch joints'
+    h.cancel(handle)
+    h.result(handle)
