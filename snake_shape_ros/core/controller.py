@@ -371,16 +371,6 @@ class ShapeController:
         """Zero input, every wheel down."""
         return ControlOutput(u=np.zeros(self.n), lifted=np.zeros(self.n, dtype=bool))
 
-    def pitch_commands(self, lifted, phi) -> np.ndarray | None:
-        """Pitch commands [rad] (n,) of the mode ``lifted`` at the yaw angles ``phi``, or None.
-
-        The mode's posture (:mod:`~snake_shape_ros.core.posture`, cached per mode and shape);
-        None when it is not feasible at ``phi``: such a posture is never sent, the caller keeps
-        the last one.  ``carrier_arm``: the per-pair angles.
-        """
-        posture = self.selector.postures.posture(lifted, phi)
-        return np.array(posture.pitch_rad) if posture.feasible else None
-
     def _running_goal(self) -> GoalState | None:
         """Return the goal being executed, or None when idle or when it has ended."""
         goal = self._goal
