@@ -516,6 +516,8 @@ class ShapeController:
         interim[self.scp - 1] = True
         during = self.selector.transition_margins(interim[None], w, phi, goal.lifted)
         goal.waiting_down = during is not None and during[0] < self.gains.stability_margin_m
+        # Nor is a lift without a feasible posture ever commanded (core/posture.py).
+        goal.waiting_down = goal.waiting_down or not self.selector.posture_feasible(interim[None], phi)[0]
         if goal.waiting_down:
             interim[:] = False
         goal.lifted = interim
@@ -544,6 +546,9 @@ class ShapeController:
         goal.mode_feasible = selection.any_feasible
         goal.infeasible_selections += int(not goal.mode_feasible)
         goal.holding = not goal.mode_feasible and self.gains.infeasible_policy == 'hold'
+        # No predicted candidate has a feasible posture: hold too (never an infeasible posture,
+        # core/posture.py); the hold ramps u to rest before every wheel comes down.
+        goal.holding = goal.holding or not selection.posture_ok
         if goal.holding and goal.lifted is not None and phases.input_too_fast_to_drop(goal, self.gains):
             return  # the mode in force stays while the step ramps u to rest (step)
         goal.mode_index = selection.index
