@@ -67,8 +67,14 @@ def test_scale_is_the_best_common_factor(seed):
         assert step_of(k, u, prev) <= steps.min() + 1e-12
 
 
+# The tail's whip at a switch is the input law's; trial 472 shows it with abstract modes (a robot
+# whose every pair lifts alone, carrier_arm).  On the paper's body the posture screen refuses the
+# modes it needs and it deadlocks in phase 7.
+CARRIER_ARM = dataclasses.replace(ROBOT, lift_mechanism='carrier_arm')
+
+
 def run(trial, gains):
-    controller = ShapeController(ROBOT, gains)
+    controller = ShapeController(CARRIER_ARM, gains)
     phi0, target = draw_shapes(0, trial, ROBOT)
     return simulate(controller, phi0, target)
 

@@ -449,7 +449,7 @@ class FastModeSelector(ModeSelector):
             # the full prediction, which is the exhaustive selection over the candidates stable
             # at t_k (the others are infeasible).
             prediction = self.predict(joint_input, candidates[survivors], w, phi, w_d, cam)
-            return self._choose(candidates, survivors, prediction, margin_now, started)
+            return self._choose(candidates, survivors, prediction, margin_now, started, phi)
 
         def coarse(rows, steps):
             return self.predict(joint_input, candidates[rows], w, phi, w_d, cam, steps, self.mean_gain)
