@@ -1,6 +1,7 @@
 # Realism profiles of the pybullet bridge (sim_bridge parameter `realism`, default ideal).
-# A profile lists only what differs from `ideal`, where every model is off: dead-beat yaw
-# servos up to the stall torque, no latency, exact joint states, a rigid body, exact mocap.
+# A profile lists only what differs from `ideal`, where every imperfection of bus, encoders,
+# mocap and floor is off: dead-beat yaw servos up to the stall torque, no latency, exact joint
+# states, exact mocap; the body and its pitch servos are the robot's in every profile.
 # Every figure names its source; "estimate" marks a figure no datasheet gives.
 # Fields and units: sim_bridge/realism.py (RealismSettings).  The robustness matrix
 # (python -m snake_shape_ros.apps.robustness) doubles each group under `factors` one at a time.
@@ -38,33 +39,17 @@ profiles:
     joint_state_rate_hz: 100.0
     joint_state_latency_s: 0.005
     # --- lifting --------------------------------------------------------------------------
-    # The pitch servo lifts through the same bus: the command latency above and the
-    # torque-speed limit, at the Profile Velocity the Dynamixel driver sets (robot.yaml
-    # pitch_profile_velocity_rad_s, 2.0 rad/s; its 20 rad/s^2 acceleration is not modelled):
-    # a bend of 0.35 rad takes ~0.2 s.
-    pitch_max_speed_rad_s: 2.0
-    # The paper's body (optional, OFF here): "the passive wheel is coaxially placed at the
-    # pitch joint" (Sec. II).  lift_tilt: true bends a link at its axle into a tent; the
-    # neighbours' wheels stay down, so the axle rises ~15 mm and both halves of the link tilt
-    # ~0.16 rad (sim_bridge/body_builder.py, SimGeometry.axle_pitch; measured by
-    # test_a_lift_takes_time_tilts_the_links_and_loads_the_neighbours).  Off because the
-    # method's mode tables do not fit that body: a bend at pair 1 tips the wheel-less head
-    # onto the floor, and three adjacent bent links let the units between them sag onto it
-    # (Fig. 5 in lockstep with it on: DEADLOCK, head 79.6 mm off; see the README).
-    lift_tilt: false
-    # The pitch servos' position loop (MX-106 2.0 e-manual, Position P Gain addr 84, default
-    # 800; KPP = 800 / 128 per position count into PWM, 885 = 100 % = the stall torque; I and
-    # D gains 0): 8 N m x 6.25 x 651.9 counts/rad / 885 = 36.8 N m/rad, so a grounded servo
-    # yields when its neighbour bends the body.  PWM to torque taken linear: an estimate.
-    # Used with lift_tilt (with the carrier arm, the default body, it would only soften the
-    # arm): 0 = rigid up to the torque limit.
-    pitch_servo_stiffness_nm_per_rad: 0.0
-    # With lift_tilt, yaw joint units 2..n give in pitch, one way (the way a hanging link
-    # loads them), above 1.0 N m: the play and flex of a horn-and-bracket unit; estimate.
-    # A lift's bend needs the two units next to it to give; 1.0 N m is just above the moment
-    # of the head's weight over a link (0.45 kg x 9.81 m/s^2 x 0.182 m = 0.80 N m).
-    yaw_unit_pitch_hold_nm: 1.0
-    yaw_unit_pitch_stiffness_nm_per_rad: 0.0
+    # Both profiles run the paper's body (realism field `body`, default paper): "the passive
+    # wheel is coaxially placed at the pitch joint" (Sec. II), the yaw joint units rigid in
+    # pitch (sim_bridge/body_builder.py).  Its pitch servos follow the Profile Velocity and
+    # Acceleration that the Dynamixel driver sets (robot.yaml; a 0.35 rad move takes
+    # RobotParams.lift_time_s = 0.275 s), through the command latency and the torque-speed
+    # limit above, and hold with the position loop's stiffness:
+    # MX-106 2.0 e-manual, Position P Gain addr 84, default 800; KPP = 800 / 128 per position
+    # count into PWM, 885 = 100 % = the stall torque; I and D gains 0:
+    # 8 N m x 6.25 x 651.9 counts/rad / 885 = 36.8 N m/rad (the field's default, in `ideal` too).
+    # PWM to torque taken linear: an estimate.  `body: carrier_arm` lifts each axle on an arm
+    # under a level link instead (robots built that way).
     # --- motion capture (typical optical system, e.g. OptiTrack Prime at 120 Hz) -----------
     mocap_rate_hz: 120.0
     mocap_position_noise_m: 0.0005     # rigid-body jitter ~0.5 mm (issue 11; vendor: < 0.3 mm)
@@ -86,6 +71,6 @@ factors:
   quantization: {velocity_unit_rad_s: 2, position_unit_rad: 2}
   velocity_loop: {velocity_time_constant_s: 2}
   latency: {command_latency_s: 2, joint_state_latency_s: 2}
-  lift: {pitch_max_speed_rad_s: 0.5}            # a lift takes twice as long
+  lift: {pitch_profile_time_scale: 2}           # a lift takes twice as long
   mocap: {mocap_position_noise_m: 2, mocap_yaw_noise_rad: 2, mocap_latency_s: 2, mocap_latency_jitter_s: 2, mocap_dropout_probability: 2}
   rolling_resistance: {wheel_rolling_resistance: 2}

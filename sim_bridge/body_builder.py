@@ -2,44 +2,45 @@
 
 Bodies (model convention of :mod:`snake_shape_ros.core`)
 --------------------------------------------------------
-- ``link_1`` .. ``link_{n+1}``: boxes ``2 l`` long, ``link_1`` is the head (no wheel).
-  ``link_1``'s frame is at its centre; ``link_{i+1}``'s frame is at yaw joint i, its front
-  end, so its centre is at ``(-l, 0, 0)`` in its own frame.  The box's inertial origin is
-  shifted back a little so that box, carrier and wheels together have their centre of mass
-  at the link centre (the core's point-mass model).
-- yaw joint i (revolute about +z): ``link_i`` -> ``link_{i+1}``, limit ``phi_limit_rad``.
-  A revolute joint in pybullet's reduced-coordinate multibody is exactly rigid in pitch and
-  roll, so a link with its wheels up is carried by its neighbours.
+Both bodies put every link's centre of mass at its centre (the core's point-mass model).
+
+- ``link_1`` .. ``link_{n+1}``: ``link_1`` is the head (no wheel), a box ``2 l`` long with its
+  frame at its centre; ``link_{i+1}``'s frame is at yaw joint i, its front end, so its centre
+  is at ``(-l, 0, 0)`` in its own frame.
+- yaw joint i (revolute about +z) into ``link_{i+1}``, limit ``phi_limit_rad``.  A revolute
+  joint in pybullet's reduced-coordinate multibody is exactly rigid in pitch and roll.
+- ``wheel_i_left`` / ``wheel_i_right``: passive continuous joints about the axle, ``track_m``
+  apart.  Their collision shape is a sphere of the wheel radius (one clean contact point);
+  their visual is a cylinder.
+
+The carrier-arm body (``SimGeometry.body = 'carrier_arm'``)
+------------------------------------------------------------
 - pitch joint i (revolute about the link's lateral +y axis) under the centre of
   ``link_{i+1}``: it carries ``carrier_i``, an arm of length ``arm_length_m`` that points
   down and back at ``arm_angle_rad`` from the vertical when grounded.  The wheel axle is at
   the arm's end, straight below the link centre at ``pitch_grounded_rad``.  A positive pitch
   swings the arm towards the horizontal and raises the axle by
   ``a (cos(beta) - cos(beta + pitch))`` (17 mm for the default robot at 0.35 rad).
-- ``wheel_i_left`` / ``wheel_i_right``: passive continuous joints about the axle, ``track_m``
-  apart.  Their collision shape is a sphere of the wheel radius (one clean contact point);
-  their visual is a cylinder.
+  ``link_{i+1}`` is one box ``2 l`` long, its inertial origin shifted back a little so that box,
+  carrier and wheels together have their centre of mass at the link centre.
+- Only the wheels reach the ground: the body boxes ride ``ride_height_m - body_height_m / 2``
+  above it.
 
-Only the wheels reach the ground: the body boxes ride ``ride_height_m - body_height_m / 2``
-above it.
+The paper's body (``SimGeometry.body = 'paper'``, the default)
+----------------------------------------------------------------
+"A link comprises a pitch rotational joint and a pair of wheels ... The passive wheel is
+coaxially placed at the pitch joint" (paper, Sec. II).  Link ``k + 1`` (k = 1..n) is two boxes,
+``link_{k+1}`` (its front half, frame at yaw joint k) and ``link_{k+1}_rear`` (frame at the link
+centre), joined by pitch joint k about wheel pair k's axle at the link centre.  Yaw joint k joins
+the rear half of link k (the head for k = 1) to the front half of link k + 1, so the body between
+two neighbouring axles is one piece, rigid in pitch: the yaw joint units do not give.  The head
+has no wheels.
 
-The paper's body (``SimGeometry.axle_pitch``, the ``hardware`` realism profile)
--------------------------------------------------------------------------------
-"The passive wheel is coaxially placed at the pitch joint" (paper, Sec. II): link ``k >= 2`` is
-two boxes, ``link_k`` (its front half, frame at yaw joint k - 1) and ``link_k_rear`` (frame at
-the link centre), joined by pitch joint k - 1 about the wheel axle, which is at the link centre
-on the ground.  A positive pitch bends the link into a tent (axis ``-y``: the rear half turns
-down), so with the neighbours' wheels on the ground the axle rises and both halves tilt: the
-lift is the body's own bending.  For the neighbours' wheels to stay down, the body has to
-give where the lifted link meets them: yaw joints 2..n carry a pitch hinge
-(``hinge_joint_name``) on each side of the yaw axis, one about the lateral axis of the link in
-front, one about that of the link behind (so a bend gives whatever the yaw angle), with small
-``unit_i_front`` / ``unit_i_rear`` bodies between.  The plant holds each hinge with a position
-motor of limited torque (the play and the flex of a real yaw joint unit), so the hinges next
-to the bent link yield, the neighbours feel that torque and tilt a little.  A hinge gives one
-way only, the way a hanging link loads it (the link behind turns nose-down, bend >= 0); the
-other way it sits on its stop, so a grounded link cannot see-saw on its axle.  Yaw joint 1 stays
-rigid in pitch: the head has no wheels and hangs on it.  There is no carrier arm.
+Sign: pitch joint k turns about the lateral axis ``+y`` of link k + 1, so a positive angle turns
+the part behind axle k up relative to the part ahead (the body bends concave up there, a
+valley); a negative angle bends it into a tent.  For a straight body, lifting pair k by ``h``
+with pairs k - 1 and k + 1 down takes about ``(+b, -2b, +b)`` at pitch joints k - 1, k, k + 1,
+``b = asin(h / (2 l))``; the posture of every mode comes from the core's posture function.
 """
 
 from __future__ import annotations
@@ -48,6 +49,8 @@ import math
 from dataclasses import dataclass
 
 from snake_shape_ros.params import RobotParams
+
+BODIES = ('paper', 'carrier_arm')
 
 
 @dataclass(frozen=True)
@@ -73,12 +76,9 @@ class SimGeometry:
         takes the rest, so every link weighs ``link_mass_kg`` [-].  Heavy wheel assemblies
         condition Bullet's contact solver: with 0.1 / 0.05 a curled robot resting on three
         wheel pairs crept 0.3 mm/s, with 0.2 / 0.15 0.02 mm/s.
-    axle_pitch : bool
-        The paper's body: the pitch joint at the wheel axle bends the link (see the module
-        docstring); False: the carrier arm lifts the axle under a rigid link.
-    unit_mass_kg : float
-        Mass of the small body between a yaw joint and its pitch hinge [kg], taken from the
-        link behind it (``axle_pitch`` only).
+    body : str
+        ``'paper'``: the pitch joint at the wheel axle (see the module docstring);
+        ``'carrier_arm'``: an arm lifts the axle under a rigid link.
     """
 
     body_height_m: float = 0.04
@@ -90,8 +90,16 @@ class SimGeometry:
     wheel_width_m: float = 0.015
     carrier_mass_ratio: float = 0.2
     wheel_mass_ratio: float = 0.15
-    axle_pitch: bool = False
-    unit_mass_kg: float = 0.02
+    body: str = 'paper'
+
+    def __post_init__(self):
+        if self.body not in BODIES:
+            raise ValueError(f'body {self.body!r}: expected one of {", ".join(BODIES)}')
+
+    @property
+    def axle_pitch(self) -> bool:
+        """True for the paper's body, whose pitch joints are at the wheel axles."""
+        return self.body == 'paper'
 
     def pivot_drop_m(self) -> float:
         """Depth of the pitch pivot below the link centre: the box's bottom face [m] (0 at the axle)."""
@@ -104,14 +112,15 @@ class SimGeometry:
         return robot.wheel_radius_m + self.pivot_drop_m() + self.arm_length_m * math.cos(self.arm_angle_rad)
 
     def lift_height_m(self, robot: RobotParams) -> float:
-        """How far the axle rises between the grounded and the lifted pitch angle [m].
+        """How far the carrier arm raises the axle between the grounded and the lifted pitch angle [m].
 
-        With ``axle_pitch`` this is the rigid-neighbour bound: both halves tilt by half the
-        bend, ``l sin(bend / 2)``; the yielding neighbours make the real lift smaller.
+        Raises
+        ------
+        ValueError
+            On the paper's body, where a lift is a posture of the whole body, not one angle.
         """
         if self.axle_pitch:
-            bend = abs(robot.pitch_lifted_rad - robot.pitch_grounded_rad)
-            return robot.half_link_length_m * math.sin(0.5 * bend)
+            raise ValueError("the paper's body lifts by a posture of every pitch joint, not by one arm")
         beta, a = self.arm_angle_rad, self.arm_length_m
         return a * (math.cos(beta + robot.pitch_grounded_rad) - math.cos(beta + robot.pitch_lifted_rad))
 
@@ -126,26 +135,8 @@ def carrier_name(i: int) -> str:
     return f'carrier_{i}'
 
 
-HINGE_SIDES = ('front', 'rear')
-
-
-def unit_name(i: int, side: str = 'rear') -> str:
-    """Name of the small body on the ``side`` of yaw joint ``i`` between it and a pitch hinge."""
-    return f'unit_{i}_{side}'
-
-
-def hinge_joint_name(i: int, side: str = 'rear') -> str:
-    """Name of yaw joint unit ``i``'s pitch hinge on the ``side`` ('front': link i's, 'rear': link i+1's)."""
-    return f'unit_{i}_{side}_pitch_hinge'
-
-
-def has_hinge(geometry: SimGeometry, i: int) -> bool:
-    """Return True when yaw joint ``i`` has a pitch hinge."""
-    return geometry.axle_pitch and i >= 2
-
-
 def rear_name(k: int) -> str:
-    """Name of the rear half of link ``k`` (``axle_pitch`` bodies only)."""
+    """Name of the rear half of link ``k`` (the paper's body only)."""
     return f'link_{k}_rear'
 
 
@@ -257,41 +248,17 @@ def _carrier_link(robot: RobotParams, g: SimGeometry, i: int, box) -> list[str]:
 
 
 def _axle_link(robot: RobotParams, g: SimGeometry, i: int) -> list[str]:
-    """Link i + 1 as the paper builds it: two halves bent by pitch joint i at the wheel axle."""
+    """Link i + 1 as the paper builds it: two halves joined by pitch joint i at the wheel axle."""
     l_half, mass = robot.half_link_length_m, robot.link_mass_kg
-    m_unit = g.unit_mass_kg if has_hinge(g, i) else 0.0
-    m_half = 0.5 * (mass - 2.0 * g.wheel_mass_ratio * mass - m_unit)
+    m_half = 0.5 * (mass - 2.0 * g.wheel_mass_ratio * mass)
     half_box = (g.body_length_ratio * l_half, g.body_width_m, g.body_height_m)
-    # Two equal halves l / 2 ahead of and behind the axle put the link's centre of mass there;
-    # the unit's mass on the yaw axis, l ahead, is balanced by shifting both halves back.
-    shift = -m_unit * l_half / (2.0 * m_half)
+    # Two equal halves l / 2 ahead of and behind the axle put the link's centre of mass there.
     half_centre = (-0.5 * l_half, 0.0, 0.0)
-    half_com = (-0.5 * l_half + shift, 0.0, 0.0)
-    half_inertial = _inertial(m_half, half_com, _box_inertia(m_half, *half_box))
-    half_body = f'{half_inertial}{_box(half_centre, (0, 0, 0), half_box, "body")}'
-    parts = []
-    if has_hinge(g, i):
-        # The unit sits on the yaw axis; the hinge is coaxial with it in position, about the
-        # lateral axis, so the planar geometry is unchanged; one-sided (module docstring).
-        unit = _inertial(0.5 * m_unit, (0, 0, 0), (1e-5, 1e-5, 1e-5))
-        parts.append(f'<link name="{unit_name(i)}">{unit}</link>')
-        lim = robot.pitch_limit_rad
-        parts.append(
-            _joint(
-                'revolute',
-                hinge_joint_name(i),
-                unit_name(i),
-                link_name(i + 1),
-                (0, 0, 0),
-                (0, 1, 0),
-                0.0,
-                lim,
-                robot,
-            )
-        )
-    parts.append(f'<link name="{link_name(i + 1)}">{half_body}</link>')
-    # Axis -y: a positive pitch turns the rear half down, the tent that lifts the axle.
-    parts.append(_pitch_joint(robot, i, rear_name(i + 1), (-l_half, 0.0, 0.0), (0, -1, 0)))
+    half_body = f'{_inertial(m_half, half_centre, _box_inertia(m_half, *half_box))}'
+    half_body += _box(half_centre, (0, 0, 0), half_box, 'body')
+    parts = [f'<link name="{link_name(i + 1)}">{half_body}</link>']
+    # Axis +y: a positive pitch turns the rear half up (module docstring).
+    parts.append(_pitch_joint(robot, i, rear_name(i + 1), (-l_half, 0.0, 0.0), (0, 1, 0)))
     parts.append(f'<link name="{rear_name(i + 1)}">{half_body}</link>')
     parts += _wheel_parts(robot, g, i, link_name(i + 1), (-l_half, 0.0, 0.0))
     return parts
@@ -330,36 +297,18 @@ def build_urdf(robot: RobotParams, geometry: SimGeometry | None = None) -> str:
     )
     for i in range(1, n + 1):
         # Yaw joint i sits l behind the centre of link i (the head's frame, or the pitch axis
-        # of an axle_pitch link, where its rear half's frame is).
+        # of a link of the paper's body, where its rear half's frame is).
         if i == 1 or g.axle_pitch:
             parent, origin = (link_name(1) if i == 1 else rear_name(i)), (-l_half, 0.0, 0.0)
         else:
             parent, origin = link_name(i), (-2.0 * l_half, 0.0, 0.0)
         phi = robot.phi_limit_rad
-        if has_hinge(g, i):
-            unit = _inertial(0.5 * g.unit_mass_kg, (0, 0, 0), (1e-5, 1e-5, 1e-5))
-            parts.append(f'<link name="{unit_name(i, "front")}">{unit}</link>')
-            front = hinge_joint_name(i, 'front')
-            parts.append(
-                _joint(
-                    'revolute',
-                    front,
-                    parent,
-                    unit_name(i, 'front'),
-                    origin,
-                    (0, 1, 0),
-                    0.0,
-                    robot.pitch_limit_rad,
-                    robot,
-                )
-            )
-            parent, origin = unit_name(i, 'front'), (0.0, 0.0, 0.0)
         parts.append(
             _joint(
                 'revolute',
                 robot.yaw_joint_names[i - 1],
                 parent,
-                unit_name(i) if has_hinge(g, i) else link_name(i + 1),
+                link_name(i + 1),
                 origin,
                 (0, 0, 1),
                 -phi,

@@ -36,7 +36,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 from std_srvs.srv import Trigger
 
 from sim_bridge.mocap import MocapEmulator, MocapSettings, RateGrid
@@ -113,7 +113,13 @@ PARAMETERS = {
         None,
         True,
     ),
-    'wheel_slip_rate_hz': (20.0, 'sim/wheel_slip rate in sim time [1/s]', 1.0, 240.0, True),
+    'wheel_slip_rate_hz': (
+        20.0,
+        'rate of sim/wheel_slip, sim/wheel_contacts and sim/pitch_torque_peak in sim time [1/s]',
+        1.0,
+        240.0,
+        True,
+    ),
 }
 _ROBOT_SIZED = ('initial_joint_angles', 'initial_head_pose')
 
@@ -193,6 +199,14 @@ class SimBridgeNode(Node):
         self.clock_pub = self.create_publisher(Clock, '/clock', QoSProfile(depth=10))
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', QoSProfile(depth=10))
         self.slip_pub = self.create_publisher(Float64MultiArray, 'sim/wheel_slip', QoSProfile(depth=10))
+        # Ground truth of the lift: per wheel pair, how many of its wheels touch the floor (0..2,
+        # from pybullet's contacts); per pitch joint, the largest |torque| its servo applied in
+        # a physics step since the previous message [N m].  Both at the wheel_slip rate, after
+        # the states of the same instant.
+        self.contacts_pub = self.create_publisher(UInt8MultiArray, 'sim/wheel_contacts', QoSProfile(depth=10))
+        self.torque_pub = self.create_publisher(
+            Float64MultiArray, 'sim/pitch_torque_peak', QoSProfile(depth=10)
+        )
         self.create_subscription(
             Float64MultiArray, 'yaw_velocity_controller/commands', self._on_yaw, QoSProfile(depth=10)
         )
@@ -401,6 +415,10 @@ class SimBridgeNode(Node):
         if self._slip_grid.due(now_ns):
             self._slip.sample(self.plant, 1.0 / self.get_parameter('wheel_slip_rate_hz').value)
             self.slip_pub.publish(Float64MultiArray(data=self._slip.values()))
+            touching = self.plant.wheel_contacts().sum(axis=1)
+            self.contacts_pub.publish(UInt8MultiArray(data=[int(k) for k in touching]))
+            peaks = self.plant.take_pitch_torque_peaks()
+            self.torque_pub.publish(Float64MultiArray(data=[float(v) for v in peaks]))
         for frame in self.mocap.due(now_ns, self.plant.head_pose_3d):
             self._publish_pose(self.pose_pub, frame.stamp_ns, frame.position, frame.quaternion)
         if self._truth_grid.due(now_ns):

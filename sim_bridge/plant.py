@@ -4,18 +4,19 @@
   Like the servo's PI velocity loop, the motor tracks the integral of the commanded rate
   (position target plus rate feed-forward): a plain pybullet velocity motor lets a loaded
   chain creep at about 3e-4 rad/s under a zero command, which would move the head;
-- pitch joints: position motors (stall torque, no-load speed) that swing the wheel carriers,
-  or, with the paper's body (``lift_tilt``), bend the links at their wheel axles;
+- pitch joints: position servos at the wheel axles that bend the paper's body (the default), or
+  that swing the wheel carriers of the carrier-arm body; each follows the driver's trapezoidal
+  profile and holds with the position loop's stiffness up to the stall torque;
 - wheels: passive (only a small bearing friction) and with high lateral friction, so the
   nonholonomic wheel constraint comes from the contacts, not from code.
 
 A :class:`~sim_bridge.realism.RealismSettings` profile adds the hardware's imperfections, each
 from a model of its own: :class:`~sim_bridge.servo_model.YawServoModel` (goal velocity unit,
 command latency, velocity-loop lag, torque-speed limit) and
-:class:`~sim_bridge.servo_model.PitchServoModel` between the commands and the motors; the
-paper's body (``SimGeometry.axle_pitch``) with pitch servos of finite position-loop stiffness;
-floor friction and rolling resistance in :class:`PhysicsSettings`.  The ``ideal`` profile (the
-default) leaves every one of them out.
+:class:`~sim_bridge.servo_model.PitchServoModel` between the commands and the motors; floor
+friction and rolling resistance in :class:`PhysicsSettings`.  The ``ideal`` profile (the
+default) leaves every one of them out; the body (its field ``body``) and the pitch servos'
+profile and stiffness are the robot's in every profile.
 
 No ROS here: the node in :mod:`sim_bridge.bridge_node` and the tests drive this class.
 """
@@ -32,12 +33,9 @@ import numpy as np
 import pybullet
 
 from sim_bridge.body_builder import (
-    HINGE_SIDES,
     SimGeometry,
     build_urdf,
     carrier_name,
-    has_hinge,
-    hinge_joint_name,
     link_name,
     rear_name,
     wheel_joint_name,
@@ -74,11 +72,21 @@ class PhysicsSettings:
         Time the robot is let settle on its wheels before time zero [s].
     yaw_position_gain : float
         pybullet position gain of the yaw servos' integrated-rate target [-].
+    pitch_position_gain : float
+        pybullet position gain of the pitch motors [-]: 1 closes the error in one step, so the
+        stiffness-limited torque alone sets how the servo gives.
     yaw_max_lag_rad : float
         Anti-windup: the yaw target stays this close to the measured angle [rad].
     cone_friction : bool
         Bullet's friction cone (on) or pyramid; the pyramid made a straight body on three
         wheel pairs drift unstably (7 mm in 12 s, against 0.3 mm with the cone) [-].
+    friction_anchor : bool
+        Bullet's friction anchors at the wheel contacts (off: with them a rolling wheel drags its
+        anchor, the lateral slip of an all-grounded turn doubled and a straight body crept).
+    solver_residual_threshold : float
+        The solver stops iterating below this residual; 0 runs every iteration.  Bullet's
+        default 1e-7 let a curled body creep on its wheels: idle for 20 s (``hardware``) 94 um,
+        with 0 12 um.
     wheel_rolling_friction_m : float
         Bullet's rolling friction at a wheel contact, torque = this x normal force [m]: the
         rolling resistance coefficient c_rr times the wheel radius.
@@ -92,6 +100,9 @@ class PhysicsSettings:
     solver_iterations: int = 100
     settle_s: float = 0.25
     yaw_position_gain: float = 1.0
+    pitch_position_gain: float = 1.0
+    friction_anchor: bool = False
+    solver_residual_threshold: float = 0.0
     cone_friction: bool = True
     yaw_max_lag_rad: float = 0.05
     wheel_rolling_friction_m: float = 0.0
@@ -124,8 +135,8 @@ class PybulletPlant(RobotInterface):
         Yaw-joint angles [rad] at the start (default zeros).
     realism : RealismSettings, optional
         The hardware models to compose (default: ``ideal``, none).  Its ``wheel_friction`` and
-        ``wheel_rolling_resistance`` replace those of ``physics`` when non-zero, and
-        ``lift_tilt`` builds the paper's body (``SimGeometry.axle_pitch``).
+        ``wheel_rolling_resistance`` replace those of ``physics`` when non-zero, and its
+        ``body`` picks the body when ``geometry`` is not given.
     """
 
     def __init__(
@@ -149,12 +160,10 @@ class PybulletPlant(RobotInterface):
                 physics, wheel_rolling_friction_m=self.realism.wheel_rolling_resistance * robot.wheel_radius_m
             )
         self.physics = physics
-        geometry = geometry or SimGeometry()
-        if self.realism.lift_tilt:
-            geometry = dataclasses.replace(geometry, axle_pitch=True)
-        self.geometry = geometry
+        self.geometry = geometry or SimGeometry(body=self.realism.body)
         self.time_step_s = 1.0 / self.physics.rate_hz
         self.step_count = 0
+        self._reset_step = 0
         self._yaw_target = np.zeros(self.n)
         self._make_servos()
         self._urdf = build_urdf(robot, self.geometry)
@@ -204,6 +213,7 @@ class PybulletPlant(RobotInterface):
         pybullet.setPhysicsEngineParameter(
             fixedTimeStep=self.time_step_s,
             numSolverIterations=self.physics.solver_iterations,
+            solverResidualThreshold=self.physics.solver_residual_threshold,
             deterministicOverlappingPairs=1,
             enableConeFriction=int(self.physics.cone_friction),
             physicsClientId=c,
@@ -223,6 +233,7 @@ class PybulletPlant(RobotInterface):
                 spinningFriction=self.physics.wheel_spinning_friction,
                 rollingFriction=self.physics.wheel_rolling_friction_m,
                 restitution=0.0,
+                frictionAnchor=int(self.physics.friction_anchor),
                 physicsClientId=c,
             )
         z = self.geometry.ride_height_m(self.robot)
@@ -235,6 +246,7 @@ class PybulletPlant(RobotInterface):
         self._yaw_target = angles.copy()
         for j in self.pitch_joints:
             pybullet.resetJointState(self.body, j, self.robot.pitch_grounded_rad, 0.0, physicsClientId=c)
+        self._reset_step = self.step_count
         self._make_servos()
         # Passive wheels: pybullet's default velocity motor, limited to the bearing friction.
         pybullet.setJointMotorControlArray(
@@ -252,6 +264,7 @@ class PybulletPlant(RobotInterface):
             self._drive_yaw()
             self._drive_pitch()
             pybullet.stepSimulation(physicsClientId=c)
+        self._pitch_torque_peak = np.zeros(self.n)  # the settling is not the run's
 
     def _make_servos(self) -> None:
         r = self.robot
@@ -261,8 +274,11 @@ class PybulletPlant(RobotInterface):
             self.realism,
             r.servo_stall_torque_nm,
             r.servo_max_speed_rad_s,
+            r.pitch_profile_velocity_rad_s,
+            r.pitch_profile_acceleration_rad_s2,
         )
-        self._pitch_sent = None
+        self._pitch_spring = np.zeros(self.n)
+        self._pitch_torque_peak = np.zeros(self.n)
 
     def _load_body(self) -> int:
         # loadURDF reads files only; the text is generated and never kept on disk.
@@ -291,12 +307,8 @@ class PybulletPlant(RobotInterface):
         # The bodies a pitch joint moves: the carrier arms, or the rear halves of the paper's body.
         moved = (lambda i: rear_name(i + 1)) if self.geometry.axle_pitch else carrier_name
         self.carrier_links = [links[moved(i)] for i in pairs]
-        self.hinge_joints = [
-            joints[hinge_joint_name(i, side)]
-            for i in pairs
-            if has_hinge(self.geometry, i)
-            for side in HINGE_SIDES
-        ]
+        for j in self.pitch_joints:
+            pybullet.enableJointForceTorqueSensor(self.body, j, 1, physicsClientId=self.client)
 
     def step_once(self) -> bool:
         """Run the watchdog and advance the physics by one step.
@@ -341,10 +353,13 @@ class PybulletPlant(RobotInterface):
         )
 
     def joint_efforts(self) -> tuple[np.ndarray, np.ndarray]:
-        """Motor torques [N m] applied in the last step: (yaw, pitch)."""
+        """Motor torques [N m] applied in the last step: (yaw, pitch).
+
+        A pitch servo's torque is its P loop's joint torque plus its motor's (``_drive_pitch``).
+        """
         yaw = pybullet.getJointStates(self.body, self.yaw_joints, physicsClientId=self.client)
         pitch = pybullet.getJointStates(self.body, self.pitch_joints, physicsClientId=self.client)
-        return np.array([s[3] for s in yaw]), np.array([s[3] for s in pitch])
+        return np.array([s[3] for s in yaw]), self._pitch_spring + np.array([s[3] for s in pitch])
 
     def head_pose(self) -> np.ndarray:
         """Ground truth ``[x0, y0, theta0]`` of the head link's centre [m, m, rad]."""
@@ -470,73 +485,86 @@ class PybulletPlant(RobotInterface):
             physicsClientId=self.client,
         )
 
+    def _servo_time_s(self) -> float:
+        """Time since the last reset [s], from whole steps.
+
+        The pitch profiles of a run after a reset then see exactly the times of a fresh start.
+        """
+        return (self.step_count - self._reset_step) / self.physics.rate_hz
+
     def _write_pitch_positions(self, positions: np.ndarray) -> None:
-        self.pitch_servo.command(positions, self.time_s)
+        self.pitch_servo.command(positions, self._servo_time_s())
         self._drive_pitch()
 
     def _drive_pitch(self) -> None:
-        """Send the pitch goals in effect now (after the bus latency) to the pitch motors.
+        """Drive the pitch servos towards their profile reference now (the goal after the bus latency).
 
-        With ``pitch_servo_stiffness_nm_per_rad`` k > 0 the servo is a position loop of finite
-        stiffness: its torque is at most k |goal - angle| (and the torque-speed limit), sent
-        every step; pybullet's motor is a velocity constraint solved with the contacts, so
-        this spring is implicit and stays stable at any k.  A grounded servo then yields when
-        a neighbour bends the body, as the MX-106's P loop does.
+        Each servo follows its trapezoidal profile (:class:`~sim_bridge.servo_model.PitchServoModel`).
+        With a stiffness k > 0 (``pitch_servo_stiffness_nm_per_rad``) it is the MX-106's P loop
+        and motor: the torque ``k (reference - angle)`` within the torque limit, applied as a
+        joint torque, and the motor's back-EMF ``b (reference rate - rate)``, ``b`` = stall
+        torque / no-load speed (the slope of the torque-speed line), as pybullet's velocity
+        motor with the force limit ``b |reference rate - rate|``: a constraint solved with the
+        contacts, implicit, so the damping cannot destabilise the step; under a static load
+        T the joint gives T / k.  k = 0: pybullet's position motor, rigid up to the torque limit.
         """
-        goal = self.pitch_servo.goal.current(self.time_s)
-        stiffness = self.realism.pitch_servo_stiffness_nm_per_rad
-        varying = self.realism.torque_speed_limit or stiffness > 0.0
         if self.body < 0:
             return
-        if self.hinge_joints:
-            self._drive_hinges()
-        if not (varying or self._pitch_sent is None or not np.array_equal(goal, self._pitch_sent)):
-            return
-        if varying:
-            states = pybullet.getJointStates(self.body, self.pitch_joints, physicsClientId=self.client)
-            torque = self.pitch_servo.torque(np.array([s[1] for s in states]))
-            if stiffness > 0.0:
-                angle = np.array([s[0] for s in states])
-                torque = np.minimum(torque, stiffness * np.abs(goal - angle))
-        else:
-            torque = np.full(self.n, self.robot.servo_stall_torque_nm)
-        for j, target, force in zip(self.pitch_joints, goal, torque, strict=True):
-            pybullet.setJointMotorControl2(
-                self.body,
-                j,
-                pybullet.POSITION_CONTROL,
-                targetPosition=float(target),
-                force=float(force),
-                maxVelocity=self.realism.pitch_max_speed_rad_s or self.robot.servo_max_speed_rad_s,
-                physicsClientId=self.client,
+        reference, rate = self.pitch_servo.reference(self._servo_time_s())
+        stiffness = self.realism.pitch_servo_stiffness_nm_per_rad
+        states = pybullet.getJointStates(self.body, self.pitch_joints, physicsClientId=self.client)
+        angle, speed = np.array([s[0] for s in states]), np.array([s[1] for s in states])
+        limit = self.pitch_servo.torque(speed)
+        c = self.client
+        if stiffness > 0.0:
+            # The torque applied over the last step: the P loop's (set then) and the motor's.
+            self._pitch_torque_peak = np.maximum(
+                self._pitch_torque_peak, np.abs(self._pitch_spring + np.array([s[3] for s in states]))
             )
-        self._pitch_sent = goal.copy()
-
-    def _drive_hinges(self) -> None:
-        """Hold the yaw joint units' pitch with a position motor of limited torque.
-
-        The motor is a velocity constraint solved with the contacts (implicit: stable at any
-        step), rigid below its torque, which is the hold torque plus the stiffness times the
-        bend: a unit yields above it, and the more it has bent, the harder it pushes back.
-        """
-        states = pybullet.getJointStates(self.body, self.hinge_joints, physicsClientId=self.client)
-        bend = np.abs([s[0] for s in states])
-        torque = self.realism.yaw_unit_pitch_hold_nm + self.realism.yaw_unit_pitch_stiffness_nm_per_rad * bend
+            self._pitch_spring = np.clip(stiffness * (reference - angle), -limit, limit)
+            damping = self.robot.servo_stall_torque_nm / self.robot.servo_max_speed_rad_s
+            pybullet.setJointMotorControlArray(
+                self.body,
+                self.pitch_joints,
+                pybullet.VELOCITY_CONTROL,
+                targetVelocities=rate.tolist(),
+                forces=(damping * np.abs(rate - speed)).tolist(),
+                physicsClientId=c,
+            )
+            pybullet.setJointMotorControlArray(
+                self.body,
+                self.pitch_joints,
+                pybullet.TORQUE_CONTROL,
+                forces=self._pitch_spring.tolist(),
+                physicsClientId=c,
+            )
+            return
+        self._pitch_torque_peak = np.maximum(self._pitch_torque_peak, np.abs([s[3] for s in states]))
         pybullet.setJointMotorControlArray(
             self.body,
-            self.hinge_joints,
+            self.pitch_joints,
             pybullet.POSITION_CONTROL,
-            targetPositions=[0.0] * len(self.hinge_joints),
-            forces=torque.tolist(),
-            physicsClientId=self.client,
+            targetPositions=reference.tolist(),
+            targetVelocities=rate.tolist(),
+            forces=limit.tolist(),
+            positionGains=[self.physics.pitch_position_gain] * self.n,
+            velocityGains=[1.0] * self.n,
+            physicsClientId=c,
         )
 
-    def hinge_angles(self) -> np.ndarray:
-        """Pitch bend [rad] of the hinges of yaw joint units 2..n, (front, rear) each (``lift_tilt``)."""
-        if not self.hinge_joints:
-            return np.zeros(0)
-        states = pybullet.getJointStates(self.body, self.hinge_joints, physicsClientId=self.client)
-        return np.array([s[0] for s in states])
+    def take_pitch_torque_peaks(self) -> np.ndarray:
+        """Largest |torque| [N m] each pitch motor applied in a step since the last call, shape (n,)."""
+        peaks, self._pitch_torque_peak = self._pitch_torque_peak, np.zeros(self.n)
+        return peaks
+
+    def pitch_reaction_torques(self) -> np.ndarray:
+        """Joint reaction torque [N m] of each pitch joint about its axis after the last step, shape (n,).
+
+        pybullet's force-torque sensor: the moment the joint transmits between its two bodies,
+        about the joint axis (the link frame's lateral axis ``y``).
+        """
+        states = pybullet.getJointStates(self.body, self.pitch_joints, physicsClientId=self.client)
+        return np.array([s[2][4] for s in states])
 
     def _shutdown(self) -> None:
         if self.client >= 0:

@@ -1,15 +1,15 @@
 """Realism profiles of the simulated hardware: which models the plant composes, with what figures.
 
 ``config/realism.yaml`` names the profiles (``ideal``: every model off; ``hardware``: the MX-106
-servos on a 1 Mbit/s bus, the paper's bending body, optical mocap, a real floor) and gives the source of
-every figure.  :class:`RealismSettings` is the typed, validated form; the models that use it are
+servos on a 1 Mbit/s bus, optical mocap, a real floor; both on the paper's body) and gives the
+source of every figure.  :class:`RealismSettings` is the typed, validated form; the models that use it are
 
 - :class:`sim_bridge.servo_model.YawServoModel` / :class:`~sim_bridge.servo_model.PitchServoModel`:
   velocity quantization, velocity-loop lag, torque-speed limit, command latency;
 - :class:`sim_bridge.servo_model.JointStateChannel`: encoder counts, rate and latency of
   ``joint_states``;
-- :mod:`sim_bridge.body_builder`: the paper's body, the pitch joint at the wheel axle (a lift
-  bends the link and tilts it and its neighbours);
+- :mod:`sim_bridge.body_builder`: the body, the paper's (pitch joints at the wheel axles, rigid
+  yaw joint units) or the carrier-arm body;
 - :class:`sim_bridge.mocap.MocapEmulator`: noise, latency with jitter, dropouts;
 - :class:`sim_bridge.plant.PhysicsSettings`: floor friction and rolling resistance.
 
@@ -26,11 +26,17 @@ from pathlib import Path
 from snake_shape_ros.params import ParameterError, _field, _read_yaml, config_dir, from_mapping
 
 ROUNDING = ('nearest', 'carry')
+BODIES = ('paper', 'carrier_arm')
 
 
 @dataclass(frozen=True)
 class RealismSettings:
-    """One realism profile; the defaults are the ``ideal`` profile (every model off)."""
+    """One realism profile; the defaults are the ``ideal`` profile.
+
+    ``ideal`` turns off every imperfection of bus, encoders, mocap and floor; what the robot is
+    made of stays: the paper's body, whose pitch servos follow the driver's profile and hold with
+    the MX-106's position-loop stiffness up to the stall torque.
+    """
 
     velocity_unit_rad_s: float = _field(0.0, 'yaw Goal Velocity quantum, 0 = continuous [rad/s]', 0.0, 1.0)
     velocity_rounding: str = _field('nearest', 'rounding of the goal velocity', choices=ROUNDING)
@@ -50,20 +56,19 @@ class RealismSettings:
         0.0, 'joint_states rate, 0 = the node parameter joint_state_rate_hz [1/s]', 0.0, 1000.0
     )
     joint_state_latency_s: float = _field(0.0, 'age of a joint state when published [s]', 0.0, 0.5)
-    lift_tilt: bool = _field(
-        False, "the paper's body: the pitch joint at the wheel axle bends the link, a lift tilts it"
-    )
-    yaw_unit_pitch_hold_nm: float = _field(
-        1.0, 'torque up to which a yaw joint unit of the lift_tilt body holds its pitch [N m]', 0.0, 100.0
-    )
-    yaw_unit_pitch_stiffness_nm_per_rad: float = _field(
-        0.0, 'the hold torque grows by this per radian of bend (a spring on top) [N m/rad]', 0.0, 1000.0
+    body: str = _field(
+        'paper',
+        "'paper': pitch joints at the wheel axles (Sec. II); 'carrier_arm': an arm lifts each axle",
+        choices=BODIES,
     )
     pitch_servo_stiffness_nm_per_rad: float = _field(
-        0.0, 'pitch servo position-loop stiffness, 0 = rigid up to the torque limit [N m/rad]', 0.0, 1000.0
+        36.8, 'pitch servo position-loop stiffness, 0 = rigid up to the torque limit [N m/rad]', 0.0, 1000.0
     )
-    pitch_max_speed_rad_s: float = _field(
-        0.0, 'pitch servo speed while lifting, 0 = robot.yaml servo_max_speed_rad_s [rad/s]', 0.0, 50.0
+    pitch_profile_time_scale: float = _field(
+        1.0,
+        'a pitch move takes s times its robot.yaml profile time (velocity / s, acceleration / s^2) [-]',
+        0.1,
+        10.0,
     )
     mocap_rate_hz: float = _field(0.0, 'mocap rate, 0 = the node parameter [1/s]', 0.0, 1000.0)
     mocap_position_noise_m: float = _field(0.0, 'mocap position noise std [m]', 0.0, 1.0)
@@ -91,7 +96,7 @@ class RealismSettings:
             for f in dataclasses.fields(self)
             if getattr(self, f.name) != getattr(ideal, f.name)
         ]
-        return ', '.join(changed) or 'ideal (every model off)'
+        return ', '.join(changed) or 'ideal (bus, encoders, mocap and floor exact)'
 
 
 def default_path() -> Path:

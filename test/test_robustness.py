@@ -44,8 +44,7 @@ def test_the_default_plan_covers_every_condition_and_pair_kind_once():
     runs = robustness.plan('default', conditions, pairs)
     assert {c for c, p in runs if p == robustness.FIG5} == {'ideal', 'hardware', 'real_time'}
     doubled = {c for c in conditions if c.startswith('x2_')} | {'low_friction'}
-    assert {c for c, p in runs if p == 'short'} == doubled  # lift_tilt is beyond the list
-    assert 'lift_tilt' not in {c for c, _ in runs}
+    assert {c for c, p in runs if p == 'short'} == doubled
     assert all(robustness.conditions()[c]['doubled'] for c in doubled)
     fast = {p for p in pairs if p.startswith('sec5f_')}
     assert len(fast) >= 5 and {p for c, p in runs if c == 'hardware'} == {robustness.FIG5} | fast
@@ -76,10 +75,19 @@ def test_targets_summary_and_table():
         head_pos_err_max_m=0.01, head_yaw_err_max_rad=0.03, final_joint_err_max_rad=0.015, d_min_m=0.26
     )
     good['wheel_slip_m'] = 0.05
+    stall = ROBOT.servo_stall_torque_nm
+    good.update(mode_fidelity=0.995, pitch_torque_peak_max_nm=0.7 * stall)
     off = dict(good, final_joint_err_max_rad=0.3)
     failed = dict(good, success=False, result='DEADLOCK')
     assert robustness.meets_targets(good) and not robustness.meets_targets(off)
     assert not robustness.meets_targets(failed)
+    # the lift's targets: contacts as the mode commands, pitch torques within 80 % of stall
+    for bad in (
+        {'mode_fidelity': 0.98},
+        {'pitch_torque_peak_max_nm': 0.81 * stall},
+        {'mode_fidelity': np.nan},
+    ):
+        assert not robustness.meets_targets(dict(good, **bad))
     summary = robustness.summarise([good, off, failed])['hardware']
     assert summary['runs'] == 3 and summary['successes'] == 2 and summary['meets_targets'] == 1
     assert summary['final_joint_err_max_rad']['max'] == 0.3

@@ -1,4 +1,9 @@
-"""The pybullet plant without ROS: geometry, ground contacts, lifting, wheel constraints, safety."""
+"""The pybullet plant without ROS: geometry, ground contacts, lifting, wheel constraints, safety.
+
+These tests run the carrier-arm body (``SimGeometry(body='carrier_arm')``), whose lift is one
+angle per wheel pair (``RobotParams.pitch_commands``), unless they name a geometry; the paper's
+body, the default, whose lift is a posture of every pitch joint: test_sim_paper_body.py.
+"""
 
 import math
 
@@ -9,6 +14,7 @@ from scipy.spatial import ConvexHull
 
 from sim_bridge.body_builder import SimGeometry, build_urdf
 from sim_bridge.plant import PybulletPlant
+from sim_bridge.realism import RealismSettings
 from snake_shape_ros.core.model import SnakeModel
 from snake_shape_ros.params import load_robot
 from snake_shape_ros.robot_interface import CommandRejected
@@ -18,6 +24,7 @@ N = ROBOT.n_joints
 MODEL = SnakeModel.from_params(ROBOT)
 CURLED = np.array([0.5, -0.6, 0.5, -0.6, 0.5, -0.6, 0.5, -0.5])
 HEAD = (0.3, -0.2, 2.0)
+CARRIER = SimGeometry(body='carrier_arm')
 
 
 @pytest.fixture
@@ -25,6 +32,7 @@ def make_plant():
     plants = []
 
     def make(**kwargs):
+        kwargs.setdefault('geometry', CARRIER)
         plant = PybulletPlant(ROBOT, **kwargs)
         plants.append(plant)
         return plant
@@ -56,7 +64,7 @@ def lift(plant, lifted, settle_s=0.5):
 
 
 def test_urdf_has_the_robot_yaml_joints_and_masses(make_plant):
-    urdf = build_urdf(ROBOT)
+    urdf = build_urdf(ROBOT, CARRIER)
     for name in ROBOT.yaw_joint_names + ROBOT.pitch_joint_names:
         assert urdf.count(f'<joint name="{name}"') == 1
     plant = make_plant()
@@ -92,7 +100,7 @@ def test_only_the_wheels_touch_the_ground(make_plant, angles):
     assert plant.wheel_contacts().all()
     assert plant.body_clearance() > 0.02
     # the robot stands on its wheels: the link centres are at the design ride height
-    ride = SimGeometry().ride_height_m(ROBOT)
+    ride = CARRIER.ride_height_m(ROBOT)
     np.testing.assert_allclose(plant.link_poses()[:, 2], ride, atol=1e-3)
 
 
@@ -119,13 +127,17 @@ def test_a_lift_pattern_lifts_exactly_those_wheels(make_plant, angles, lifted):
     )
     np.testing.assert_array_equal(plant.contacts(), ~lifted)
     assert plant.wheel_contacts()[~lifted].all()  # both wheels of every grounded pair
-    assert clearance[lifted].min() > 0.8 * SimGeometry().lift_height_m(ROBOT)
+    assert clearance[lifted].min() > 0.8 * CARRIER.lift_height_m(ROBOT)
     assert plant.non_wheel_contacts() == []
     # upright, and the lifted links carried at the same height by their neighbours
     assert np.abs(poses[:, 3:5]).max() < 0.01
-    np.testing.assert_allclose(poses[:, 2], SimGeometry().ride_height_m(ROBOT), atol=2e-3)
+    np.testing.assert_allclose(poses[:, 2], CARRIER.ride_height_m(ROBOT), atol=2e-3)
     assert stability_margin(plant) > 0.0
-    np.testing.assert_allclose(plant.read_state().pitch_position, ROBOT.pitch_commands(lifted), atol=0.01)
+    # Within the give of the MX-106's position loop (realism.yaml pitch_servo_stiffness_nm_per_rad)
+    # under an arm's load, below 1 N m: the arm of a grounded pair between two lifted ones
+    # carries ~0.5 N m, 0.014 rad at 36.8 N m/rad.
+    sag = 1.0 / RealismSettings().pitch_servo_stiffness_nm_per_rad
+    np.testing.assert_allclose(plant.read_state().pitch_position, ROBOT.pitch_commands(lifted), atol=sag)
 
 
 def test_pitch_commands_back_to_grounded_put_the_wheels_down(make_plant):

@@ -17,7 +17,14 @@ from sim_bridge.realism import (
     read_realism_file,
     scaled_overrides,
 )
-from sim_bridge.servo_model import DelayLine, JointStateChannel, YawServoModel, torque_limit
+from sim_bridge.servo_model import (
+    DelayLine,
+    JointStateChannel,
+    PitchServoModel,
+    TrapezoidProfile,
+    YawServoModel,
+    torque_limit,
+)
 from snake_shape_ros.dynamixel import control_table as ct
 from snake_shape_ros.dynamixel.quantization import RateQuantizer
 from snake_shape_ros.params import ParameterError, load_profile, load_robot
@@ -208,77 +215,92 @@ def test_command_to_motion_latency_and_quantized_rate_in_the_simulation(plant_wi
     assert np.mean(rates) == pytest.approx(0.1, abs=0.006)
 
 
-def test_a_lift_takes_time_tilts_the_links_and_loads_the_neighbours(plant_with):
-    results = {}
-    # The paper's body, off in the profile (see realism.yaml), with the MX-106's P loop.
-    bent = HARDWARE.with_overrides({'lift_tilt': True, 'pitch_servo_stiffness_nm_per_rad': 36.8})
-    for name, realism in (('ideal', None), ('hardware', bent)):
-        plant = plant_with(realism)
-        plant.command_yaw_velocities(np.zeros(N), plant.time_s)
-        plant.step(0.5)
-        tilt0 = plant.link_poses()[:, 4].copy()
-        load0 = _pair_loads(plant)
-        lifted = [False] * N
-        lifted[3] = True  # wheel pair 4, on link 5
-        plant.command_pitch_positions(ROBOT.pitch_commands(lifted), plant.time_s)
-        off, tilt, heights = None, np.zeros(N + 1), []
-        for step in range(1, 481):  # the lift, then 1.5 s held
-            plant.command_yaw_velocities(np.zeros(N), plant.time_s)
-            plant.step_once()
-            tilt = np.maximum(tilt, np.abs(plant.link_poses()[:, 4] - tilt0))
-            if off is None and not plant.contacts()[3]:
-                off = step * STEP
-            if step > 120:
-                heights.append(plant.link_poses()[4, 2])
-        load1 = _pair_loads(plant)
-        results[name] = {
-            'off_s': off,
-            'tilt_rad': tilt[4],  # link 5, the front half of the bent link
-            'neighbour_tilt_rad': max(tilt[3], tilt[5]),
-            'extra_load_n': load1[[2, 4]].sum() - load0[[2, 4]].sum(),
-            'load_moved_n': abs(np.delete(load1 - load0, 3)).sum(),
-            'down': plant.contacts().copy(),
-            'jitter_m': float(np.std(heights)),
-            'other_bodies': plant.non_wheel_contacts(),
-        }
-    report(
-        'lift of pair 4: '
-        + '; '.join(
-            f'{k}: off the ground after {1e3 * v["off_s"]:.0f} ms, link 5 tilts {v["tilt_rad"]:.3f} rad, '
-            f'links 4 and 6 {1e3 * v["neighbour_tilt_rad"]:.2f} mrad, pairs 3+5 carry '
-            f'{v["extra_load_n"]:+.2f} N more ({v["load_moved_n"]:.2f} N moved in all), '
-            f'axle height jitter {1e6 * v["jitter_m"]:.1f} um'
-            for k, v in results.items()
+def test_the_pitch_profile_is_the_servos_trapezoid_and_a_lift_takes_lift_time_s():
+    # From rest: d / v + v / a for a long move, 2 sqrt(d / a) for a short one; the reference
+    # never passes the profile's velocity and acceleration (finite differences).
+    v, a = ROBOT.pitch_profile_velocity_rad_s, ROBOT.pitch_profile_acceleration_rad_s2
+    for d in (0.35, 0.05, -0.2):
+        profile = TrapezoidProfile(v, a, 0.1)
+        profile.plan(0.1 + d, 1.0)
+        expected = abs(d) / v + v / a if abs(d) >= v * v / a else 2.0 * math.sqrt(abs(d) / a)
+        assert profile.end_s - 1.0 == pytest.approx(expected, rel=1e-12)
+        t = np.linspace(1.0, profile.end_s + 0.05, 20001)
+        samples = np.array([profile.sample(x) for x in t])
+        assert samples[-1, 0] == pytest.approx(0.1 + d, abs=1e-12) and samples[-1, 1] == 0.0
+        dt = t[1] - t[0]
+        np.testing.assert_allclose(
+            np.diff(samples[:, 0]) / dt, samples[:-1, 1] + 0.5 * np.diff(samples[:, 1]), atol=a * dt
         )
+        assert np.abs(samples[:, 1]).max() <= v * (1 + 1e-12)
+        assert np.abs(np.diff(samples[:, 1]) / dt).max() <= a * (1 + 1e-9)
+    lift = abs(ROBOT.pitch_lifted_rad - ROBOT.pitch_grounded_rad)
+    profile = TrapezoidProfile(v, a, 0.0)
+    profile.plan(lift, 0.0)
+    assert profile.end_s == pytest.approx(ROBOT.lift_time_s(), rel=1e-12)  # 0.275 s, not 0.175 s
+
+
+def test_a_new_goal_mid_move_replans_from_the_present_reference_without_a_jump():
+    v, a = 2.0, 20.0
+    profile = TrapezoidProfile(v, a, 0.0)
+    profile.plan(0.35, 0.0)
+    before = profile.sample(0.15)
+    profile.plan(0.0, 0.15)  # back while moving at full speed
+    after = profile.sample(0.15)
+    assert after == pytest.approx(before, abs=1e-12)
+    # decelerate from 2 rad/s (0.1 s), come back (peak 2 rad/s), stop: no step in speed
+    t = np.linspace(0.15, profile.end_s, 5001)
+    rates = np.array([profile.sample(x)[1] for x in t])
+    assert np.abs(np.diff(rates)).max() <= a * (t[1] - t[0]) * (1 + 1e-9)
+    assert profile.sample(profile.end_s) == (0.0, 0.0)
+    with pytest.raises(ValueError):
+        TrapezoidProfile(0.0, a)
+
+
+def test_the_bridge_pitch_servo_follows_the_profile_behind_the_bus_latency():
+    servo = PitchServoModel(
+        np.zeros(N),
+        HARDWARE,
+        ROBOT.servo_stall_torque_nm,
+        ROBOT.servo_max_speed_rad_s,
+        ROBOT.pitch_profile_velocity_rad_s,
+        ROBOT.pitch_profile_acceleration_rad_s2,
     )
-    ideal, hw = results['ideal'], results['hardware']
-    assert ideal['tilt_rad'] < 0.05e-3  # the carrier arm: the links do not tilt
-    assert 0.12 < hw['tilt_rad'] < 0.2  # the paper's body bends: about 0.17 rad
-    assert hw['off_s'] > ideal['off_s']  # the bus latency and the profile speed delay the lift
-    # The neighbours feel it: they tilt, and the bent link's hinge torques move load further
-    # out (pairs 3 and 5 carry less, 2 and 6 more), where the rigid body loads pairs 3 and 5.
-    assert ideal['neighbour_tilt_rad'] < 0.05e-3 and hw['neighbour_tilt_rad'] > 2e-3
-    assert ideal['extra_load_n'] > 1.0 and hw['load_moved_n'] > ideal['load_moved_n'] + 1.0
-    for v in results.values():  # only the lifted pair leaves the ground, and it stays still
-        assert v['down'].tolist() == [k != 3 for k in range(N)]
-        assert v['jitter_m'] < 0.1e-3 and not v['other_bodies']
+    goal = np.zeros(N)
+    goal[2] = ROBOT.pitch_lifted_rad
+    servo.command(goal, 0.0)
+    times = np.arange(0.0, 0.5, STEP)
+    reference = np.array([servo.reference(t)[0][2] for t in times])
+    # The goal takes effect at the first step after the latency; the profile starts there.
+    planned = times[np.argmax(times >= HARDWARE.command_latency_s - 1e-12)]
+    assert reference[times <= planned].max() == 0.0 and reference[times > planned][0] > 0.0
+    end = times[np.argmax(reference >= goal[2])]
+    assert -1e-9 <= end - planned - ROBOT.lift_time_s() < STEP
+    slow = PitchServoModel(
+        np.zeros(N),
+        HARDWARE.with_overrides({'pitch_profile_time_scale': 2.0}),
+        ROBOT.servo_stall_torque_nm,
+        ROBOT.servo_max_speed_rad_s,
+        ROBOT.pitch_profile_velocity_rad_s,
+        ROBOT.pitch_profile_acceleration_rad_s2,
+    )
+    assert slow.profiles[0].v == pytest.approx(0.5 * servo.profiles[0].v)
+    assert slow.profiles[0].a == pytest.approx(0.25 * servo.profiles[0].a)
 
 
-def test_the_ideal_body_has_no_pitch_hinges_and_the_hardware_body_bends_at_the_axles():
-    ideal = build_urdf(ROBOT)
-    assert 'rear' not in ideal and 'hinge' not in ideal and ideal.count('carrier_') > 0
-    bent = build_urdf(ROBOT, SimGeometry(axle_pitch=True))
-    assert 'carrier_' not in bent
-    assert bent.count('pitch_hinge') == 2 * (N - 1)  # yaw joints 2..n, front and rear
-    assert bent.count('_rear"/>') >= N  # every wheeled link in two halves
-
-
-def _pair_loads(plant):
-    """Normal force [N] on each wheel pair now."""
-    loads = np.zeros(N)
-    for k, link in enumerate(plant.wheel_links):
-        loads[k // 2] += sum(p[9] for p in plant._ground_points(link))
-    return loads
+def test_the_paper_body_has_rigid_yaw_units_and_pitch_joints_at_the_axles():
+    paper = build_urdf(ROBOT)
+    assert 'carrier_' not in paper and 'hinge' not in paper and 'unit_' not in paper
+    assert paper.count('_rear"/>') >= N  # every wheeled link in two halves
+    for i in range(1, N + 1):
+        # pitch joint i: from the front half of link i + 1 to its rear half; yaw joint i + 1
+        # leaves that rear half (one rigid piece between axles i and i + 1)
+        assert f'<parent link="link_{i + 1}"/><child link="link_{i + 1}_rear"/>' in paper
+        if i < N:
+            assert f'<parent link="link_{i + 1}_rear"/><child link="link_{i + 2}"/>' in paper
+    carrier = build_urdf(ROBOT, SimGeometry(body='carrier_arm'))
+    assert '_rear' not in carrier and carrier.count('<link name="carrier_') == N
+    with pytest.raises(ValueError):
+        SimGeometry(body='tilted')
 
 
 def test_rolling_resistance_and_friction_reach_the_wheel_contacts(plant_with):

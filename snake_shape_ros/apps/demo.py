@@ -247,6 +247,30 @@ def summarise(method: str, result, monitor, robot, target, wall_s: float) -> dic
         'wheel_slip_peak_m_s': float(monitor.wheel_slip[1]) if monitor.wheel_slip else float('nan'),
         'wheel_slip_m': float(monitor.wheel_slip[2]) if monitor.wheel_slip else float('nan'),
         'wall_s': wall_s,
+        **lift_summary(monitor, robot),
+    }
+
+
+def lift_summary(monitor, robot) -> dict:
+    """Mode fidelity (:func:`sim_bridge.fidelity.mode_fidelity`) and the pitch torque peaks of the goal."""
+    from sim_bridge.fidelity import mode_fidelity
+
+    periods = monitor.mode_periods
+    if periods:
+        times, lifted, touching = (np.array(column) for column in zip(*periods, strict=True))
+        fidelity = mode_fidelity(times, lifted, touching, robot.lift_time_s())
+    else:
+        fidelity = mode_fidelity(
+            np.zeros(0), np.zeros((0, robot.n_joints)), np.zeros((0, robot.n_joints)), 0.0
+        )
+    peaks = monitor.pitch_torque_peak
+    peaks = np.full(robot.n_joints, np.nan) if peaks is None else peaks
+    return {
+        'mode_fidelity': fidelity['fraction'],
+        'mode_periods_compared': fidelity['compared'],
+        'mode_mismatches': fidelity['mismatches'],
+        'pitch_torque_peak_nm': [float(v) for v in peaks],
+        'pitch_torque_peak_max_nm': float(np.max(peaks)) if np.all(np.isfinite(peaks)) else float('nan'),
     }
 
 

@@ -18,7 +18,7 @@ Conditions (realism profiles of ``config/realism.yaml``):
 - ``low_friction``: ``hardware`` on a floor with friction 0.5;
 - ``real_time``: ``hardware`` with the bridge paced by the wall clock instead of lockstep.
 
-- ``lift_tilt``: ``hardware`` with the paper's bending body (off in the profile).
+Every condition runs the paper's body (pitch joints at the wheel axles; ``config/realism.yaml``).
 
 Pairs: ``fig5`` (the paper's Fig. 5 goal); ``sec5_k``, trial k of the Section V benchmark
 (:func:`snake_shape_ros.apps.benchmark.draw_shapes`, seed 0: uniform in +-phi_limit, no self-collision);
@@ -26,8 +26,7 @@ Pairs: ``fig5`` (the paper's Fig. 5 goal); ``sec5_k``, trial k of the Section V 
 change (the ``--quick`` CI subset and the doubled conditions).
 
 The default plan (15 runs, about 1100 s of sim time): ``ideal``, ``hardware`` and ``real_time``
-on ``fig5``; every ``x2_*`` and ``low_friction`` on ``short``; ``hardware`` on every ``sec5f_k``
-(``lift_tilt``, beyond the issue's conditions, runs by name or in ``--full``).
+on ``fig5``; every ``x2_*`` and ``low_friction`` on ``short``; ``hardware`` on every ``sec5f_k``.
 Scheduling: the real-time runs go first, one at a time with nothing else of the matrix beside
 them (their physics must keep up with the wall clock); then the lockstep runs, whose results
 do not depend on the machine's speed, ``--jobs`` at a time, longest first.
@@ -38,7 +37,9 @@ product of the ones named.
 Writes the JSON table (one row per run; the summary per condition with the spread over pairs
 and repeats) and a plot beside it, and prints a Markdown table.  Progress: one line per run.
 Exit status: 0 when every ``ideal`` and ``hardware`` run (lockstep and real time) met the
-targets (head within 2 cm and 0.05 rad, final joint error <= 0.02 rad), 1 otherwise; every
+targets (head within 2 cm and 0.05 rad, final joint error <= 0.02 rad; the wheels on the floor
+as the mode commands in >= 99 % of the control periods outside a lift's transition, every pitch
+torque peak <= 80 % of the stall torque), 1 otherwise; every
 doubled condition only has to end with a clear result code.  2 for bad options.
 """
 
@@ -67,17 +68,27 @@ SECTION5_TRIALS = (0, 1, 2, 3, 4)
 # capped at this [rad], so that a run takes 51-117 s of sim time instead of 87-225 s.
 FAST_CHANGE_RAD = 0.3
 LOW_FRICTION = 0.5
-# The paper's body (realism.yaml lift_tilt, off in hardware) with the MX-106's P loop.
-LIFT_TILT = {'lift_tilt': True, 'pitch_servo_stiffness_nm_per_rad': 36.8}
 # The issue's targets for the ideal and hardware conditions.
 TARGET_HEAD_M = 0.02
 TARGET_YAW_RAD = 0.05
 TARGET_FINAL_RAD = 0.02
+# The lift's targets: share of the control periods outside a lift's transition whose wheels on
+# the floor match the mode (sim_bridge.fidelity), and the pitch torque peak per stall torque.
+TARGET_MODE_FIDELITY = 0.99
+TARGET_PITCH_TORQUE_FRACTION = 0.8
 # A head that left by more than this is a runaway, whatever the result code says [m].
 RUNAWAY_HEAD_M = 0.2
 # Result of a run that the matrix stopped at --wall-limit (a slow machine, not the controller).
 WALL_LIMIT = 'WALL_LIMIT'
-METRICS = ('head_pos_err_max_m', 'head_yaw_err_max_rad', 'final_joint_err_max_rad', 'd_min_m', 'wheel_slip_m')
+METRICS = (
+    'head_pos_err_max_m',
+    'head_yaw_err_max_rad',
+    'final_joint_err_max_rad',
+    'd_min_m',
+    'wheel_slip_m',
+    'mode_fidelity',
+    'pitch_torque_peak_max_nm',
+)
 
 
 def shape_pairs(robot) -> dict:
@@ -120,28 +131,20 @@ def conditions(realism_path=None) -> dict:
         'doubled': True,
     }
     out['real_time'] = {'realism': 'hardware', 'overrides': {}, 'lockstep': False, 'doubled': False}
-    # Beyond the profile like a doubled factor: it may fail, but must end with a clear code.
-    out['lift_tilt'] = {
-        'realism': 'hardware',
-        'overrides': dict(LIFT_TILT),
-        'lockstep': True,
-        'doubled': True,
-    }
     return out
 
 
 def conditions_doubled(name: str) -> bool:
     """Return True for the conditions beyond the profile (they only have to end with a clear code)."""
-    return name.startswith('x2_') or name in ('low_friction', 'lift_tilt')
+    return name.startswith('x2_') or name == 'low_friction'
 
 
 def plan(kind: str, condition_names, pair_names) -> list[tuple[str, str]]:
     """Return the (condition, pair) runs of ``kind`` ('default', 'full', 'quick').
 
     The default plan is cut to the 15 min of issue 11 (measured in the README): Fig. 5 under
-    the conditions with targets, the ``short`` pair under every doubled condition (not
-    ``lift_tilt``, which is beyond the issue's list), and the fast Section V pairs under
-    ``hardware``.
+    the conditions with targets, the ``short`` pair under every doubled condition, and the fast
+    Section V pairs under ``hardware``.
     """
     if kind == 'quick':
         return [(c, 'short') for c in ('ideal', 'hardware')]
@@ -149,7 +152,7 @@ def plan(kind: str, condition_names, pair_names) -> list[tuple[str, str]]:
         sec5 = [p for p in pair_names if p.startswith('sec5_')]
         return [(c, p) for c in condition_names for p in [FIG5, *sec5]]
     targeted = [c for c in ('ideal', 'hardware', 'real_time') if c in condition_names]
-    doubled = [c for c in condition_names if conditions_doubled(c) and c != 'lift_tilt']
+    doubled = [c for c in condition_names if conditions_doubled(c)]
     runs = [(c, FIG5) for c in targeted]
     runs += [(c, 'short') for c in doubled]
     runs += [('hardware', p) for p in pair_names if p.startswith('sec5f_')]
@@ -252,13 +255,25 @@ def stages(jobs: list[dict], workers: int) -> list[tuple[int, list[dict]]]:
 
 
 def meets_targets(row: dict) -> bool:
-    """Success with the head within 2 cm and 0.05 rad and the final joint error <= 0.02 rad."""
+    """Success, the head within 2 cm and 0.05 rad, the final joint error <= 0.02 rad, and the lift's."""
     return bool(
         row.get('success')
         and row.get('head_pos_err_max_m', np.inf) <= TARGET_HEAD_M
         and row.get('head_yaw_err_max_rad', np.inf) <= TARGET_YAW_RAD
         and row.get('final_joint_err_max_rad', np.inf) <= TARGET_FINAL_RAD
+        and meets_lift_targets(row)
     )
+
+
+def meets_lift_targets(row: dict) -> bool:
+    """Mode fidelity >= 99 % and every pitch torque peak <= 80 % of the stall torque.
+
+    A row without the figures (a run that ended before a control period) does not meet them.
+    """
+    stall = params.load_robot().servo_stall_torque_nm
+    fidelity = row.get('mode_fidelity', np.nan)
+    torque = row.get('pitch_torque_peak_max_nm', np.nan)
+    return bool(fidelity >= TARGET_MODE_FIDELITY and torque <= TARGET_PITCH_TORQUE_FRACTION * stall)
 
 
 def summarise(rows: list[dict]) -> dict:
@@ -285,8 +300,8 @@ def markdown_table(rows: list[dict]) -> str:
     """One line per run: condition, pair, result, the metrics."""
     lines = [
         '| condition | pair | result | targets met | elapsed [s] | head [mm] | yaw [rad] '
-        '| final joint error [rad] | d_min [m] | wheel slip [m] |',
-        '|---|---|---|---|---|---|---|---|---|---|',
+        '| final joint error [rad] | d_min [m] | wheel slip [m] | mode fidelity | pitch torque peak [N m] |',
+        '|---|---|---|---|---|---|---|---|---|---|---|---|',
     ]
     for r in rows:
 
@@ -299,7 +314,8 @@ def markdown_table(rows: list[dict]) -> str:
             f'| {r["condition"]} | {pair} | {r.get("result", "?")} | {"yes" if meets_targets(r) else "no"} '
             f'| {num("elapsed_s", fmt=".0f")} | {num("head_pos_err_max_m", 1e3, ".1f")} '
             f'| {num("head_yaw_err_max_rad")} | {num("final_joint_err_max_rad")} | {num("d_min_m")} '
-            f'| {num("wheel_slip_m")} |'
+            f'| {num("wheel_slip_m")} | {num("mode_fidelity", fmt=".4f")} '
+            f'| {num("pitch_torque_peak_max_nm", fmt=".2f")} |'
         )
     return '\n'.join(lines)
 
@@ -354,7 +370,8 @@ def _print_row(row: dict, done: int, total: int, since_s: float) -> None:
         f'{1e3 * row.get("head_pos_err_max_m", np.nan):6.1f} mm '
         f'{row.get("head_yaw_err_max_rad", np.nan):.3f} rad  final '
         f'{row.get("final_joint_err_max_rad", np.nan):.3f} rad  slip '
-        f'{row.get("wheel_slip_m", np.nan):.3f} m  wall {row["wall_s"]:4.0f} s',
+        f'{row.get("wheel_slip_m", np.nan):.3f} m  modes {row.get("mode_fidelity", np.nan):.3f}  pitch '
+        f'{row.get("pitch_torque_peak_max_nm", np.nan):.2f} N m  wall {row["wall_s"]:4.0f} s',
         file=sys.stderr,
         flush=True,
     )
@@ -482,7 +499,13 @@ def main(args=None) -> int:
             'load_average': os.getloadavg(),
             'python': platform.python_version(),
         },
-        'targets': {'head_m': TARGET_HEAD_M, 'yaw_rad': TARGET_YAW_RAD, 'final_joint_rad': TARGET_FINAL_RAD},
+        'targets': {
+            'head_m': TARGET_HEAD_M,
+            'yaw_rad': TARGET_YAW_RAD,
+            'final_joint_rad': TARGET_FINAL_RAD,
+            'mode_fidelity': TARGET_MODE_FIDELITY,
+            'pitch_torque_fraction_of_stall': TARGET_PITCH_TORQUE_FRACTION,
+        },
         'conditions': {c: all_conditions[c] for c in dict.fromkeys(r['condition'] for r in rows)},
         'pairs': {
             p: {'initial': all_pairs[p][0], 'target': all_pairs[p][1]}

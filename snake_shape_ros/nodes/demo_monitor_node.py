@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
 from snake_shape_interfaces.action import ChangeShape
 from snake_shape_interfaces.msg import ShapeControlStatus
@@ -74,6 +74,14 @@ class DemoMonitor(Node):
         self.wheel_slip: list[float] | None = None  # sim/wheel_slip of the goal: [now, peak, distance]
         self._slip_start: float | None = None
         self.create_subscription(Float64MultiArray, 'sim/wheel_slip', self._on_slip, 10)
+        # The bridge's contacts (wheels of each pair on the floor) and pitch torque peaks: the
+        # newest contacts go with each control period's status (mode fidelity), the peaks are
+        # kept per joint over the goal.
+        self.contacts: np.ndarray | None = None
+        self.mode_periods: list[tuple[float, np.ndarray, np.ndarray]] = []
+        self.pitch_torque_peak: np.ndarray | None = None
+        self.create_subscription(UInt8MultiArray, 'sim/wheel_contacts', self._on_contacts, 10)
+        self.create_subscription(Float64MultiArray, 'sim/pitch_torque_peak', self._on_torque, 10)
         self.status: ShapeControlStatus | None = None
         # Every period's status (not only the newest) while recording: a deeper queue.
         status_qos = QoSProfile(
@@ -121,9 +129,35 @@ class DemoMonitor(Node):
             peak = max(now, self.wheel_slip[1]) if self.wheel_slip else now
             self.wheel_slip = [now, peak, distance - self._slip_start]
 
+    def _on_contacts(self, msg: UInt8MultiArray) -> None:
+        if len(msg.data) == self.robot.n_joints:
+            with self.lock:
+                self.contacts = np.array(list(msg.data), dtype=int)
+
+    def _on_torque(self, msg: Float64MultiArray) -> None:
+        with self.lock:
+            if not self.recording or len(msg.data) != self.robot.n_joints:
+                return
+            peaks = np.abs(np.array(msg.data))
+            self.pitch_torque_peak = (
+                peaks if self.pitch_torque_peak is None else np.maximum(self.pitch_torque_peak, peaks)
+            )
+
     def _on_status(self, msg: ShapeControlStatus, info) -> None:
         with self.lock:
             self.status = msg
+            active = msg.state == ShapeControlStatus.STATE_ACTIVE
+            if (
+                self.recording
+                and active
+                and self.contacts is not None
+                and len(msg.lifted) == self.robot.n_joints
+            ):
+                # In lockstep the bridge publishes a chunk's contacts before its /clock, so the
+                # newest contacts are those of the instant the controller chose this mode at.
+                self.mode_periods.append(
+                    (_stamp_s(msg.header), np.array(msg.lifted, dtype=bool), self.contacts)
+                )
             if self.recording:
                 self._stamped['status'].append(
                     (
@@ -165,6 +199,7 @@ class DemoMonitor(Node):
                 'status': [],
             }
             self.wheel_slip, self._slip_start = None, None
+            self.mode_periods, self.pitch_torque_peak = [], None
             self.recording = True
 
     def stop_recording(self) -> None:
