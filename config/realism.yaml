@@ -39,17 +39,15 @@ profiles:
     joint_state_rate_hz: 100.0
     joint_state_latency_s: 0.005
     # --- lifting --------------------------------------------------------------------------
-    # Both profiles run the paper's body (realism field `body`, default paper): "the passive
-    # wheel is coaxially placed at the pitch joint" (Sec. II), the yaw joint units rigid in
-    # pitch (sim_bridge/body_builder.py).  Its pitch servos follow the Profile Velocity and
+    # Every profile runs the robot's body (realism field `body`, default: robot.yaml
+    # lift_mechanism; pitch_at_axle = the paper's body): "the passive wheel is coaxially placed
+    # at the pitch joint" (Sec. II), the yaw joint units rigid in pitch
+    # (sim_bridge/body_builder.py).  Its pitch servos follow the Profile Velocity and
     # Acceleration that the Dynamixel driver sets (robot.yaml; a 0.35 rad move takes
     # RobotParams.lift_time_s = 0.275 s), through the command latency and the torque-speed
-    # limit above, and hold with the position loop's stiffness:
-    # MX-106 2.0 e-manual, Position P Gain addr 84, default 800; KPP = 800 / 128 per position
-    # count into PWM, 885 = 100 % = the stall torque; I and D gains 0:
-    # 8 N m x 6.25 x 651.9 counts/rad / 885 = 36.8 N m/rad (the field's default, in `ideal` too).
-    # PWM to torque taken linear: an estimate.  `body: carrier_arm` lifts each axle on an arm
-    # under a level link instead (robots built that way).
+    # limit above, and hold with the position loop's stiffness, robot.yaml
+    # pitch_servo_stiffness_nm_per_rad (36.8 N m/rad, the MX-106's P gain; its source is there).
+    # `body: carrier_arm` lifts each axle on an arm under a level link instead.
     # --- motion capture (typical optical system, e.g. OptiTrack Prime at 120 Hz) -----------
     mocap_rate_hz: 120.0
     mocap_position_noise_m: 0.0005     # rigid-body jitter ~0.5 mm (issue 11; vendor: < 0.3 mm)

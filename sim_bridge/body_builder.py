@@ -60,7 +60,8 @@ class SimGeometry:
     Attributes
     ----------
     body_height_m, body_width_m : float
-        Size of each link box [m].
+        Size of each link box [m]; the paper's body takes its height from robot.yaml
+        (:meth:`box_height_m`).
     body_length_ratio : float
         Box length as a fraction of the link length ``2 l`` (a gap at the joints) [-].
     arm_length_m : float
@@ -79,6 +80,14 @@ class SimGeometry:
     body : str
         ``'paper'``: the pitch joint at the wheel axle (see the module docstring);
         ``'carrier_arm'``: an arm lifts the axle under a rigid link.
+    pitch_rotor_inertia_kg_m2 : float
+        The pitch servo's rotor inertia seen at its output, added about the lateral axis to
+        each half of a link of the paper's body by the plant (URDF inertias must satisfy the
+        triangle inequality, which a rotor's axial inertia on a small body breaks) [kg m^2].
+        Estimate: a coreless rotor of about 1 g cm^2 through the MX-106's 225 : 1 gearbox,
+        1e-7 x 225^2 = 0.005.  It makes the servo's explicit P-loop torque stable at 240 Hz
+        (without it a half link of 0.3 g m^2 on 36.8 N m/rad oscillates at 360 rad/s and the
+        body folds up).
     """
 
     body_height_m: float = 0.04
@@ -91,6 +100,7 @@ class SimGeometry:
     carrier_mass_ratio: float = 0.2
     wheel_mass_ratio: float = 0.15
     body: str = 'paper'
+    pitch_rotor_inertia_kg_m2: float = 0.005
 
     def __post_init__(self):
         if self.body not in BODIES:
@@ -100,6 +110,16 @@ class SimGeometry:
     def axle_pitch(self) -> bool:
         """True for the paper's body, whose pitch joints are at the wheel axles."""
         return self.body == 'paper'
+
+    def box_height_m(self, robot: RobotParams) -> float:
+        """Height of the link boxes [m].
+
+        On the paper's body the underside is at robot.yaml ``body_ground_clearance_m`` with every
+        wheel down: ``2 (r_w - clearance)``.
+        """
+        if self.axle_pitch:
+            return 2.0 * (robot.wheel_radius_m - robot.body_ground_clearance_m)
+        return self.body_height_m
 
     def pivot_drop_m(self) -> float:
         """Depth of the pitch pivot below the link centre: the box's bottom face [m] (0 at the axle)."""
@@ -172,9 +192,17 @@ def _box(xyz, rpy, size, colour) -> str:
     return f'<visual>{origin}{geom}<material name="{colour}"/></visual><collision>{origin}{geom}</collision>'
 
 
+def _wheel_mass(robot: RobotParams, g: SimGeometry) -> float:
+    """Mass of one wheel [kg]; on the paper's body within its link's mass at the axle."""
+    m = g.wheel_mass_ratio * robot.link_mass_kg
+    if g.axle_pitch:
+        m = min(m, 0.5 * robot.link_mass_axle_fraction * robot.link_mass_kg)
+    return m
+
+
 def _wheel_parts(robot: RobotParams, g: SimGeometry, i: int, parent: str, axle) -> list[str]:
     """Return the two wheels of pair ``i`` on ``parent``, their axle centre at ``axle`` in its frame."""
-    r, m_wheel = robot.wheel_radius_m, g.wheel_mass_ratio * robot.link_mass_kg
+    r, m_wheel = robot.wheel_radius_m, _wheel_mass(robot, g)
     inertia = (
         m_wheel * (3 * r**2 + g.wheel_width_m**2) / 12.0,
         0.5 * m_wheel * r**2,
@@ -250,16 +278,24 @@ def _carrier_link(robot: RobotParams, g: SimGeometry, i: int, box) -> list[str]:
 def _axle_link(robot: RobotParams, g: SimGeometry, i: int) -> list[str]:
     """Link i + 1 as the paper builds it: two halves joined by pitch joint i at the wheel axle."""
     l_half, mass = robot.half_link_length_m, robot.link_mass_kg
-    m_half = 0.5 * (mass - 2.0 * g.wheel_mass_ratio * mass)
-    half_box = (g.body_length_ratio * l_half, g.body_width_m, g.body_height_m)
-    # Two equal halves l / 2 ahead of and behind the axle put the link's centre of mass there.
+    # robot.yaml's mass model (snake_shape_ros.core.posture): link_mass_axle_fraction f of the
+    # mass at the axle, the rest as a point in the middle of each half.  The wheels carry part
+    # of the axle's share; the halves carry the rest of it with their centres of mass moved
+    # towards the axle so that each half's moment about it is that of (1 - f) m / 2 at l / 2.
+    f = robot.link_mass_axle_fraction
+    m_half = 0.5 * (mass - 2.0 * _wheel_mass(robot, g))
+    com = -(0.5 * (1.0 - f) * mass * 0.5 * l_half) / m_half
+    half_box = (g.body_length_ratio * l_half, g.body_width_m, g.box_height_m(robot))
     half_centre = (-0.5 * l_half, 0.0, 0.0)
-    half_body = f'{_inertial(m_half, half_centre, _box_inertia(m_half, *half_box))}'
-    half_body += _box(half_centre, (0, 0, 0), half_box, 'body')
-    parts = [f'<link name="{link_name(i + 1)}">{half_body}</link>']
+    inertia = _box_inertia(m_half, *half_box)
+    front = _inertial(m_half, (-l_half - com, 0.0, 0.0), inertia)
+    rear = _inertial(m_half, (com, 0.0, 0.0), inertia)
+    front_box = _box((-0.5 * l_half, 0.0, 0.0), (0, 0, 0), half_box, 'body')
+    rear_box = _box(half_centre, (0, 0, 0), half_box, 'body')
+    parts = [f'<link name="{link_name(i + 1)}">{front}{front_box}</link>']
     # Axis +y: a positive pitch turns the rear half up (module docstring).
     parts.append(_pitch_joint(robot, i, rear_name(i + 1), (-l_half, 0.0, 0.0), (0, 1, 0)))
-    parts.append(f'<link name="{rear_name(i + 1)}">{half_body}</link>')
+    parts.append(f'<link name="{rear_name(i + 1)}">{rear}{rear_box}</link>')
     parts += _wheel_parts(robot, g, i, link_name(i + 1), (-l_half, 0.0, 0.0))
     return parts
 
@@ -282,7 +318,7 @@ def build_urdf(robot: RobotParams, geometry: SimGeometry | None = None) -> str:
     """
     g = geometry or SimGeometry()
     n, l_half, mass = robot.n_joints, robot.half_link_length_m, robot.link_mass_kg
-    box = (g.body_length_ratio * 2.0 * l_half, g.body_width_m, g.body_height_m)
+    box = (g.body_length_ratio * 2.0 * l_half, g.body_width_m, g.box_height_m(robot))
     parts = [
         f'<?xml version="1.0"?><robot name="snake_{n}">',
         '<material name="body"><color rgba="0.2 0.4 0.8 1"/></material>',

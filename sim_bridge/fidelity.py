@@ -5,7 +5,9 @@ velocity constraints (1).  On a body where a lift is a posture of the whole body
 claim to check: :func:`mode_fidelity` compares, control period by control period, the commanded
 lift pattern (the controller's ``lifted``) with the pybullet contacts the bridge reports on
 ``sim/wheel_contacts`` (wheels of each pair on the floor, 0..2).  A period matches when every
-lifted pair has no wheel on the floor and every grounded pair both.  The periods within
+lifted pair has no wheel on the floor and every grounded pair at least one: on a curved body
+one wheel of a grounded pair may leave the floor, and the pair still holds its no-slip
+constraint (1) (:mod:`snake_shape_ros.core.posture`).  The periods within
 ``lift_time_s`` after a change of the pattern are the lift's transition, left out.  No ROS here.
 """
 
@@ -52,7 +54,7 @@ def mode_fidelity(times_s, lifted, touching, lift_time_s: float) -> dict:
         if t - switched < lift_time_s:
             continue
         compared += 1
-        if np.all(np.where(pattern, wheels == 0, wheels == 2)):
+        if np.all(np.where(pattern, wheels == 0, wheels >= 1)):
             matched += 1
         elif len(mismatches) < 20:
             mismatches.append(

@@ -41,7 +41,7 @@ from sim_bridge.body_builder import (
     wheel_joint_name,
     wheel_link_name,
 )
-from sim_bridge.realism import RealismSettings
+from sim_bridge.realism import BODY_OF_MECHANISM, RealismSettings
 from sim_bridge.servo_model import PitchServoModel, YawServoModel
 from snake_shape_ros.params import RobotParams
 from snake_shape_ros.robot_interface import JointStateSI, RobotInterface
@@ -73,8 +73,7 @@ class PhysicsSettings:
     yaw_position_gain : float
         pybullet position gain of the yaw servos' integrated-rate target [-].
     pitch_position_gain : float
-        pybullet position gain of the pitch motors [-]: 1 closes the error in one step, so the
-        stiffness-limited torque alone sets how the servo gives.
+        pybullet position gain of rigid pitch motors (zero stiffness) [-].
     yaw_max_lag_rad : float
         Anti-windup: the yaw target stays this close to the measured angle [rad].
     cone_friction : bool
@@ -136,7 +135,8 @@ class PybulletPlant(RobotInterface):
     realism : RealismSettings, optional
         The hardware models to compose (default: ``ideal``, none).  Its ``wheel_friction`` and
         ``wheel_rolling_resistance`` replace those of ``physics`` when non-zero, and its
-        ``body`` picks the body when ``geometry`` is not given.
+        ``body`` (default: the robot's ``lift_mechanism``) picks the body when ``geometry`` is
+        not given.
     """
 
     def __init__(
@@ -160,7 +160,9 @@ class PybulletPlant(RobotInterface):
                 physics, wheel_rolling_friction_m=self.realism.wheel_rolling_resistance * robot.wheel_radius_m
             )
         self.physics = physics
-        self.geometry = geometry or SimGeometry(body=self.realism.body)
+        self.geometry = geometry or SimGeometry(
+            body=self.realism.body or BODY_OF_MECHANISM[robot.lift_mechanism]
+        )
         self.time_step_s = 1.0 / self.physics.rate_hz
         self.step_count = 0
         self._reset_step = 0
@@ -277,8 +279,8 @@ class PybulletPlant(RobotInterface):
             r.pitch_profile_velocity_rad_s,
             r.pitch_profile_acceleration_rad_s2,
         )
-        self._pitch_spring = np.zeros(self.n)
         self._pitch_torque_peak = np.zeros(self.n)
+        self._pitch_spring = np.zeros(self.n)
 
     def _load_body(self) -> int:
         # loadURDF reads files only; the text is generated and never kept on disk.
@@ -309,6 +311,15 @@ class PybulletPlant(RobotInterface):
         self.carrier_links = [links[moved(i)] for i in pairs]
         for j in self.pitch_joints:
             pybullet.enableJointForceTorqueSensor(self.body, j, 1, physicsClientId=self.client)
+        if self.geometry.axle_pitch:
+            # The pitch servos' rotor inertia, about the lateral axis of both halves of each link.
+            for i in pairs:
+                for k in (links[link_name(i + 1)], links[rear_name(i + 1)]):
+                    diagonal = list(pybullet.getDynamicsInfo(self.body, k, physicsClientId=self.client)[2])
+                    diagonal[1] += self.geometry.pitch_rotor_inertia_kg_m2
+                    pybullet.changeDynamics(
+                        self.body, k, localInertiaDiagonal=diagonal, physicsClientId=self.client
+                    )
 
     def step_once(self) -> bool:
         """Run the watchdog and advance the physics by one step.
@@ -355,7 +366,7 @@ class PybulletPlant(RobotInterface):
     def joint_efforts(self) -> tuple[np.ndarray, np.ndarray]:
         """Motor torques [N m] applied in the last step: (yaw, pitch).
 
-        A pitch servo's torque is its P loop's joint torque plus its motor's (``_drive_pitch``).
+        A pitch servo's is its P loop's joint torque plus its motor's (``_drive_pitch``).
         """
         yaw = pybullet.getJointStates(self.body, self.yaw_joints, physicsClientId=self.client)
         pitch = pybullet.getJointStates(self.body, self.pitch_joints, physicsClientId=self.client)
@@ -500,35 +511,36 @@ class PybulletPlant(RobotInterface):
         """Drive the pitch servos towards their profile reference now (the goal after the bus latency).
 
         Each servo follows its trapezoidal profile (:class:`~sim_bridge.servo_model.PitchServoModel`).
-        With a stiffness k > 0 (``pitch_servo_stiffness_nm_per_rad``) it is the MX-106's P loop
-        and motor: the torque ``k (reference - angle)`` within the torque limit, applied as a
-        joint torque, and the motor's back-EMF ``b (reference rate - rate)``, ``b`` = stall
-        torque / no-load speed (the slope of the torque-speed line), as pybullet's velocity
-        motor with the force limit ``b |reference rate - rate|``: a constraint solved with the
-        contacts, implicit, so the damping cannot destabilise the step; under a static load
-        T the joint gives T / k.  k = 0: pybullet's position motor, rigid up to the torque limit.
+        With a stiffness k > 0 (robot.yaml ``pitch_servo_stiffness_nm_per_rad``) it is the MX-106's
+        P loop on its motor: the torque ``k (reference - angle)`` within the torque limit, a joint
+        torque, and the motor's back-EMF ``b (reference rate - rate)``, ``b`` = stall torque /
+        no-load speed (the slope of the torque-speed line), as pybullet's velocity motor with the
+        force limit ``b |reference rate - rate|`` (a constraint solved with the contacts, so the
+        damping is implicit).  Under a static load T the joint gives T / k.  The spring is
+        explicit: the rotor's inertia in the body (``SimGeometry.pitch_rotor_inertia_kg_m2``)
+        keeps it stable at 240 Hz.  k = 0: pybullet's position motor, rigid up to the torque limit.
         """
         if self.body < 0:
             return
         reference, rate = self.pitch_servo.reference(self._servo_time_s())
-        stiffness = self.realism.pitch_servo_stiffness_nm_per_rad
+        stiffness = self.robot.pitch_servo_stiffness_nm_per_rad
         states = pybullet.getJointStates(self.body, self.pitch_joints, physicsClientId=self.client)
         angle, speed = np.array([s[0] for s in states]), np.array([s[1] for s in states])
+        # The torque each servo applied over the last step: its P loop's and its motor's.
+        self._pitch_torque_peak = np.maximum(
+            self._pitch_torque_peak, np.abs(self._pitch_spring + np.array([s[3] for s in states]))
+        )
         limit = self.pitch_servo.torque(speed)
         c = self.client
         if stiffness > 0.0:
-            # The torque applied over the last step: the P loop's (set then) and the motor's.
-            self._pitch_torque_peak = np.maximum(
-                self._pitch_torque_peak, np.abs(self._pitch_spring + np.array([s[3] for s in states]))
-            )
             self._pitch_spring = np.clip(stiffness * (reference - angle), -limit, limit)
-            damping = self.robot.servo_stall_torque_nm / self.robot.servo_max_speed_rad_s
+            back_emf = self.robot.servo_stall_torque_nm / self.robot.servo_max_speed_rad_s
             pybullet.setJointMotorControlArray(
                 self.body,
                 self.pitch_joints,
                 pybullet.VELOCITY_CONTROL,
                 targetVelocities=rate.tolist(),
-                forces=(damping * np.abs(rate - speed)).tolist(),
+                forces=(back_emf * np.abs(rate - speed)).tolist(),
                 physicsClientId=c,
             )
             pybullet.setJointMotorControlArray(
@@ -539,7 +551,6 @@ class PybulletPlant(RobotInterface):
                 physicsClientId=c,
             )
             return
-        self._pitch_torque_peak = np.maximum(self._pitch_torque_peak, np.abs([s[3] for s in states]))
         pybullet.setJointMotorControlArray(
             self.body,
             self.pitch_joints,

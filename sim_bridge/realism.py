@@ -27,6 +27,8 @@ from snake_shape_ros.params import ParameterError, _field, _read_yaml, config_di
 
 ROUNDING = ('nearest', 'carry')
 BODIES = ('paper', 'carrier_arm')
+# The body of each robot.yaml lift_mechanism.
+BODY_OF_MECHANISM = {'pitch_at_axle': 'paper', 'carrier_arm': 'carrier_arm'}
 
 
 @dataclass(frozen=True)
@@ -34,8 +36,10 @@ class RealismSettings:
     """One realism profile; the defaults are the ``ideal`` profile.
 
     ``ideal`` turns off every imperfection of bus, encoders, mocap and floor; what the robot is
-    made of stays: the paper's body, whose pitch servos follow the driver's profile and hold with
-    the MX-106's position-loop stiffness up to the stall torque.
+    made of stays: its body (robot.yaml ``lift_mechanism``: the paper's body for
+    ``pitch_at_axle``), whose pitch servos follow the driver's profile and hold with the
+    position loop's stiffness (robot.yaml ``pitch_servo_stiffness_nm_per_rad``) up to the stall
+    torque.
     """
 
     velocity_unit_rad_s: float = _field(0.0, 'yaw Goal Velocity quantum, 0 = continuous [rad/s]', 0.0, 1.0)
@@ -57,12 +61,10 @@ class RealismSettings:
     )
     joint_state_latency_s: float = _field(0.0, 'age of a joint state when published [s]', 0.0, 0.5)
     body: str = _field(
-        'paper',
-        "'paper': pitch joints at the wheel axles (Sec. II); 'carrier_arm': an arm lifts each axle",
-        choices=BODIES,
-    )
-    pitch_servo_stiffness_nm_per_rad: float = _field(
-        36.8, 'pitch servo position-loop stiffness, 0 = rigid up to the torque limit [N m/rad]', 0.0, 1000.0
+        '',
+        "'paper': pitch joints at the wheel axles (Sec. II); 'carrier_arm': an arm lifts each axle; "
+        "'' = the robot's (robot.yaml lift_mechanism)",
+        choices=('', *BODIES),
     )
     pitch_profile_time_scale: float = _field(
         1.0,

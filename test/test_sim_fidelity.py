@@ -28,17 +28,19 @@ def test_every_period_matches_when_the_wheels_follow_the_mode():
     assert out['mismatches'] == []
 
 
-def test_a_wheel_left_down_or_a_grounded_pair_on_one_wheel_is_a_mismatch():
+def test_a_wheel_left_down_or_a_grounded_pair_off_the_floor_is_a_mismatch():
     modes = [_pattern(1)] * 10
     times = PERIOD_S * np.arange(10)
     touching = [_touching(m) for m in modes]
     touching[5] = np.array([2, 1, 2, 2])  # the lifted pair still has a wheel down
-    touching[7] = np.array([2, 0, 1, 2])  # a grounded pair on one wheel
+    touching[7] = np.array([2, 0, 0, 2])  # a grounded pair off the floor
+    touching[8] = np.array([1, 0, 1, 2])  # grounded pairs on one wheel each: they hold (1)
     out = mode_fidelity(times, modes, touching, LIFT_S)
     assert out['compared'] == 8 and out['matched'] == 6
     assert out['fraction'] == pytest.approx(6 / 8)
     assert [m[0] for m in out['mismatches']] == pytest.approx([1.0, 1.4])
     assert out['mismatches'][0][1:] == ('GLGG', '2122')
+    assert out['mismatches'][1][1:] == ('GLGG', '2002')
 
 
 def test_the_transition_after_each_switch_is_left_out_and_the_start_counts_as_all_grounded():

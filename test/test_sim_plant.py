@@ -14,7 +14,6 @@ from scipy.spatial import ConvexHull
 
 from sim_bridge.body_builder import SimGeometry, build_urdf
 from sim_bridge.plant import PybulletPlant
-from sim_bridge.realism import RealismSettings
 from snake_shape_ros.core.model import SnakeModel
 from snake_shape_ros.params import load_robot
 from snake_shape_ros.robot_interface import CommandRejected
@@ -133,10 +132,10 @@ def test_a_lift_pattern_lifts_exactly_those_wheels(make_plant, angles, lifted):
     assert np.abs(poses[:, 3:5]).max() < 0.01
     np.testing.assert_allclose(poses[:, 2], CARRIER.ride_height_m(ROBOT), atol=2e-3)
     assert stability_margin(plant) > 0.0
-    # Within the give of the MX-106's position loop (realism.yaml pitch_servo_stiffness_nm_per_rad)
+    # Within the give of the MX-106's position loop (robot.yaml pitch_servo_stiffness_nm_per_rad)
     # under an arm's load, below 1 N m: the arm of a grounded pair between two lifted ones
     # carries ~0.5 N m, 0.014 rad at 36.8 N m/rad.
-    sag = 1.0 / RealismSettings().pitch_servo_stiffness_nm_per_rad
+    sag = 1.0 / ROBOT.pitch_servo_stiffness_nm_per_rad
     np.testing.assert_allclose(plant.read_state().pitch_position, ROBOT.pitch_commands(lifted), atol=sag)
 
 
