@@ -21,7 +21,7 @@ PAPER = SimGeometry(body='paper')
 HARDWARE = load_realism('hardware')
 CURLED = np.array([0.5, -0.6, 0.5, -0.6, 0.5, -0.6, 0.5, -0.5])
 # pybullet's static pitch torques against the posture function's [N m]: 1.25 % of the stall
-# torque; measured at most 0.007 N m on a straight body and 0.047 N m on the curled one (whose
+# torque; measured at most 0.007 N m on a straight body and 0.024 N m on the curled one (whose
 # grounded wheels keep a least-squares residual, which the contact springs of the load model
 # and pybullet's rigid contacts share out differently).
 TORQUE_TOLERANCE_NM = 0.1
