@@ -106,12 +106,15 @@ controller:
       # On the robot a mode predicted to tip over or to pass a joint limit is not applied: the
       # body holds (u = 0, every wheel down) until a candidate is feasible again.
       infeasible_policy: hold
-      # The head feedback acts only outside the head target box (2 cm / 0.05 rad, issue 11): inside
-      # it, slip is left alone, because with the wheels ahead of the SCP grounded every correction
-      # turns finished joints (README, sec5f_0 in hardware: final 0.016-0.036 rad with 12 mm / 0.02 rad,
-      # 0.003-0.010 with this; its head yaw 0.039-0.056 rad, once past the box).
-      head_deadband_m: 0.02        # was 0.012 (and 0.006 before issue 13)
-      head_deadband_rad: 0.05      # was 0.02
+      # The head feedback acts only outside this dead zone, half of the acceptance box
+      # (accept_head_position_m / accept_head_yaw_rad below): a zone as wide as the box would
+      # leave the head unheld inside it.  Measured on the paper's body (core controller on the
+      # plant, hardware, Fig. 5 / short): 2 cm / 0.05 rad head 13.4 / 10.2 mm, final 0.002 /
+      # 0.003 rad; 5 mm / 0.01 rad head 11.0 / 8.6 mm, final 0.075 / 0.042 rad; no zone head
+      # 15.3 / 8.5 mm, final 0.148 / 0.147 rad.  The head's largest error comes from the posture
+      # changes (a curled body slides 5-17 mm per lift), not from the zone.
+      head_deadband_m: 0.005
+      head_deadband_rad: 0.01
       # Shape guard (not in the paper): once a finished joint is shape_guard_rad off, the head
       # feedback takes the wider zones below.  Off (0): the zones above are already the target box.
       shape_guard_rad: 0.0         # was 0.015
