@@ -29,6 +29,6 @@ sim_bridge:
     realism: ideal
     realism_config: ""             # profiles file; empty = the package's config/realism.yaml
     realism_overrides: ""          # "field=value,..." replacing profile fields (robustness matrix)
-    wheel_slip_rate_hz: 20.0       # sim/wheel_slip rate in sim time: lateral slip of grounded pairs
+    wheel_slip_rate_hz: 20.0       # rate in sim time of sim/wheel_slip (lateral slip of grounded pairs), sim/wheel_contacts, sim/pitch_torque_peak
     initial_head_pose: [0.0, 0.0, 3.141592653589793]   # [x0, y0, theta0] at start and reset (Table I w_d)
     # initial_joint_angles: n yaw angles [rad] at start and reset; default all zeros (straight).
