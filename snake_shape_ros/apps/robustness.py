@@ -88,7 +88,7 @@ METRICS = (
     'd_min_m',
     'wheel_slip_m',
     'mode_fidelity',
-    'pitch_torque_peak_max_nm',
+    'pitch_torque_peak_nm',
 )
 
 
@@ -143,7 +143,7 @@ def conditions_doubled(name: str) -> bool:
 def plan(kind: str, condition_names, pair_names) -> list[tuple[str, str]]:
     """Return the (condition, pair) runs of ``kind`` ('default', 'full', 'quick').
 
-    The default plan is cut to the 15 min of issue 11 (measured in the README): Fig. 5 under
+    The default plan is cut to fit in 15 min (measured on the results page): Fig. 5 under
     the conditions with targets, the ``short`` pair under every doubled condition, and the fast
     Section V pairs under ``hardware``.
     """
@@ -273,7 +273,7 @@ def meets_lift_targets(row: dict) -> bool:
     """
     stall = params.load_robot().servo_stall_torque_nm
     fidelity = row.get('mode_fidelity', np.nan)
-    torque = row.get('pitch_torque_peak_max_nm', np.nan)
+    torque = row.get('pitch_torque_peak_nm', np.nan)
     return bool(fidelity >= TARGET_MODE_FIDELITY and torque <= TARGET_PITCH_TORQUE_FRACTION * stall)
 
 
@@ -316,7 +316,7 @@ def markdown_table(rows: list[dict]) -> str:
             f'| {num("elapsed_s", fmt=".0f")} | {num("head_pos_err_max_m", 1e3, ".1f")} '
             f'| {num("head_yaw_err_max_rad")} | {num("final_joint_err_max_rad")} | {num("d_min_m")} '
             f'| {num("wheel_slip_m")} | {num("mode_fidelity", fmt=".4f")} '
-            f'| {num("pitch_torque_peak_max_nm", fmt=".2f")} |'
+            f'| {num("pitch_torque_peak_nm", fmt=".2f")} |'
         )
     return '\n'.join(lines)
 
@@ -372,7 +372,7 @@ def _print_row(row: dict, done: int, total: int, since_s: float) -> None:
         f'{row.get("head_yaw_err_max_rad", np.nan):.3f} rad  final '
         f'{row.get("final_joint_err_max_rad", np.nan):.3f} rad  slip '
         f'{row.get("wheel_slip_m", np.nan):.3f} m  modes {row.get("mode_fidelity", np.nan):.3f}  pitch '
-        f'{row.get("pitch_torque_peak_max_nm", np.nan):.2f} N m  wall {row["wall_s"]:4.0f} s',
+        f'{row.get("pitch_torque_peak_nm", np.nan):.2f} N m  wall {row["wall_s"]:4.0f} s',
         file=sys.stderr,
         flush=True,
     )

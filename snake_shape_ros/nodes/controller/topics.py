@@ -50,15 +50,15 @@ class TopicIO:
     """Mixin of :class:`~snake_shape_ros.nodes.controller.node.ShapeControllerNode`: its topics.
 
     :meth:`_init_topics` creates the sensor state, the publishers and the subscriptions.  Uses
-    the node's ``_robot``, ``_zeros``, ``_goal``, ``_last_code``, ``_last_message`` and
+    the node's ``_robot``, ``_model``, ``_zeros``, ``_goal``, ``_last_code``, ``_last_message`` and
     ``_last_output``.
     """
 
     def _init_topics(self) -> None:
         """Create the sensor state, the publishers and the subscriptions (in ``_sensor_group``)."""
-        self._model = None
         self._markers_failed = False
         self._last_marker_s = -math.inf
+        self._witness = None  # the running goal's GoalWitness, fed by every valid reading
         self._sensor_lock = threading.Lock()  # newest readings only; held for microseconds
         self._head = _Sensor()
         self._joints = _Sensor()
@@ -101,7 +101,8 @@ class TopicIO:
         except BadMessageError as exc:
             self._drop(self._head, 'head_pose', str(exc))
             return
-        self._store(self._head, w, None, msg.header.stamp)
+        if self._store(self._head, w, None, msg.header.stamp):
+            self._witness_reading(self._head, w)
 
     def _on_joint_states(self, msg: JointState) -> None:
         try:
@@ -113,17 +114,33 @@ class TopicIO:
             pitch = joint_positions(msg, self._robot.pitch_joint_names)
         except BadMessageError:
             pitch = None  # the pitch angles are only shown, never used for control
-        self._store(self._joints, phi, pitch, msg.header.stamp)
+        if self._store(self._joints, phi, pitch, msg.header.stamp):
+            self._witness_reading(self._joints, phi)
 
-    def _store(self, sensor: _Sensor, value, pitch, header_stamp) -> None:
-        """Keep a valid reading unless an older message overtook a newer one (parallel callbacks)."""
+    def _store(self, sensor: _Sensor, value, pitch, header_stamp) -> bool:
+        """Keep a valid reading unless an older message overtook a newer one (parallel callbacks).
+
+        Returns True when it was kept.
+        """
         stamp_ns = header_stamp.sec * 1_000_000_000 + header_stamp.nanosec
         now = self._now_s()
         with self._sensor_lock:
             if 0 < sensor.header_ns - stamp_ns < REORDER_WINDOW_NS:
-                return  # overtaken by a newer one; a larger jump back is a restarted source: take it
+                return False  # overtaken by a newer one; a larger jump back is a restarted source: take it
             sensor.value, sensor.pitch, sensor.header_ns = value, pitch, stamp_ns
             sensor.stamp_s, sensor.problem = now, ''
+            return True
+
+    def _witness_reading(self, sensor: _Sensor, value) -> None:
+        """Hand a kept reading to the running goal's witness (outside the sensor lock)."""
+        with self._sensor_lock:
+            witness = self._witness
+        if witness is None:
+            return
+        if sensor is self._head:
+            witness.head(value)
+        elif value.shape == (self._robot.n_joints,):
+            witness.joints(value)
 
     def _snapshot(self, now: float):
         """Return (w, phi, head_age, joint_age, problem): ages -1 when never received."""
@@ -216,11 +233,8 @@ class TopicIO:
         self._last_marker_s = now
         try:
             from snake_shape_ros.core import stability
-            from snake_shape_ros.core.model import SnakeModel
             from snake_shape_ros.ros.markers import shape_markers
 
-            if self._model is None:
-                self._model = SnakeModel.from_params(self._robot)
             grounded = ~np.asarray(lifted, dtype=bool)
             points = stability.contact_points(self._model, w, phi, grounded, self._robot.track_m)
             msg = shape_markers(
