@@ -44,7 +44,7 @@ controller:
       selection_keep: 16           # fast: candidates predicted over the full horizon per round
       selection_budget: 6000       # fast: coarse prediction budget, candidates x Euler steps
       # No candidate meets (22)-(23): the kinematic benchmark takes the least-violating mode,
-      # as the paper does (README "Infeasible selections").
+      # as the paper does (doc/method.md, "Mode selection").
       infeasible_policy: least_violating
       head_deadband_m: 0.0         # no dead zone on the head feedback in the kinematic simulation
       head_deadband_rad: 0.0
@@ -69,8 +69,8 @@ controller:
       time_limit_s: 600.0
       head_pose: [0.0, 0.0, 3.141592653589793]   # w_d of Table I, the simulator's head pose
     # Paper Section VI experiment: 0.2 s sampling, a_c = 67, K' = diag(1, 1, 0.5, 0.5), k'_eta = 1.
-    # Issue 13 made it faster (Fig. 5 through pybullet in 54 s, was 99 s): the values marked
-    # below, chosen over pybullet runs in the ideal and the hardware realism (README).
+    # Faster than the paper's values (Fig. 5 through pybullet in about 54 s against 99 s): the
+    # values marked below, chosen over pybullet runs in the ideal and the hardware realism.
     experiment:
       sampling_time_s: 0.2
       switching_period_s: 2.0      # Table I: 3 s
@@ -97,7 +97,7 @@ controller:
       prediction_step_s: 0.3
       stability_margin_m: 0.005
       min_grounded_wheels: 3
-      max_lifted_run: 3   # no four adjacent pairs lifted: the hardware realism slipped the head there (README)
+      max_lifted_run: 3   # no four adjacent pairs lifted: the hardware realism slipped the head there (doc/method.md)
       transition_support: true    # a lift takes 0.3 s: the wheels grounded in both modes carry the body meanwhile (not in the paper)
       mode_table: all
       selection: fast

@@ -76,7 +76,7 @@ def test_targets_summary_and_table():
     )
     good['wheel_slip_m'] = 0.05
     stall = ROBOT.servo_stall_torque_nm
-    good.update(mode_fidelity=0.995, pitch_torque_peak_max_nm=0.7 * stall)
+    good.update(mode_fidelity=0.995, pitch_torque_peak_nm=0.7 * stall)
     off = dict(good, final_joint_err_max_rad=0.3)
     failed = dict(good, success=False, result='DEADLOCK')
     assert robustness.meets_targets(good) and not robustness.meets_targets(off)
@@ -84,7 +84,7 @@ def test_targets_summary_and_table():
     # the lift's targets: contacts as the mode commands, pitch torques within 80 % of stall
     for bad in (
         {'mode_fidelity': 0.98},
-        {'pitch_torque_peak_max_nm': 0.81 * stall},
+        {'pitch_torque_peak_nm': 0.81 * stall},
         {'mode_fidelity': np.nan},
     ):
         assert not robustness.meets_targets(dict(good, **bad))
@@ -131,7 +131,7 @@ def test_quick_matrix_through_the_bridge_and_the_controller(ros_domain, tmp_path
     # target, in meets_targets, is the matrix's: on `short` in hardware it measured 0.93-0.96).
     for row in rows.values():
         assert row['mode_periods_compared'] > 0 and 0.0 <= row['mode_fidelity'] <= 1.0
-        assert len(row['pitch_torque_peak_nm']) == ROBOT.n_joints
+        assert len(row['pitch_torque_peaks_nm']) == ROBOT.n_joints
     assert rows['hardware']['success'], rows['hardware']['message']
     # The hardware models ran (on issue 13's profile its slip on `short` is no longer always the
     # larger: 0.022 m against 0.025 m in one run), and the two runs are not the same.
