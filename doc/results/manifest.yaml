@@ -141,7 +141,9 @@ sections:
       - {file: robustness_paper_body_short.json, label: "short twice, lockstep and real time"}
       - {file: robustness_paper_body_sec5_0.json, label: "sec5_0 twice, lockstep and real time"}
       - {file: robustness_paper_body_sec5_1.json, label: "sec5_1 twice, lockstep and real time"}
-    plots: [robustness_paper_body_fig5.png, robustness_paper_body_short.png, robustness_paper_body_sec5_0.png, robustness_paper_body_sec5_1.png]
+      - {file: robustness_paper_body_sec5_2.json, label: "sec5_2 twice, lockstep and real time"}
+      - {file: robustness_paper_body_sec5_3.json, label: "sec5_3 twice, lockstep and real time"}
+    plots: [robustness_paper_body_fig5.png, robustness_paper_body_short.png, robustness_paper_body_sec5_0.png, robustness_paper_body_sec5_1.png, robustness_paper_body_sec5_2.png, robustness_paper_body_sec5_3.png]
 
   - title: A recorded run read back
     renderer: bag
