@@ -179,7 +179,18 @@ def test_lockstep_bridge_publishes_at_its_rates_refuses_bad_commands_and_repeats
     log = tmp_path / 'bridge.log'
     with open(log, 'w') as out:
         proc = processes.start(
-            [*BRIDGE, '-p', 'lockstep:=true', '-p', f'initial_joint_angles:={CURLED}'], stdout=out, stderr=out
+            # The carrier-arm body: this test sends the per-pair lift angles (RobotParams.pitch_commands).
+            [
+                *BRIDGE,
+                '-p',
+                'lockstep:=true',
+                '-p',
+                f'initial_joint_angles:={CURLED}',
+                '-p',
+                'realism_overrides:=body=carrier_arm',
+            ],
+            stdout=out,
+            stderr=out,
         )
     assert controller.spin_until(lambda: len(controller.clocks) >= 2, 20.0), log.read_text()
 
@@ -218,7 +229,9 @@ def test_lockstep_bridge_publishes_at_its_rates_refuses_bad_commands_and_repeats
     # the commands took effect: wheels lifted, joint 4 turning at 0.1 rad/s
     run = first if first[6] is not None else second
     position, velocity = joint_arrays(run[6])
-    np.testing.assert_allclose(position[N:], ROBOT.pitch_commands(LIFTED), atol=0.01)
+    # within the give of the pitch servos' position loop under an arm's load (below 1 N m)
+    sag = 1.0 / ROBOT.pitch_servo_stiffness_nm_per_rad
+    np.testing.assert_allclose(position[N:], ROBOT.pitch_commands(LIFTED), atol=sag)
     assert velocity[3] == pytest.approx(0.1, abs=0.01)
     # the NaN command of chunk NAN_CHUNK was refused: chunk NAN_CHUNK ran on the previous command
     run = first if first[NAN_CHUNK + 1] is not None else second
