@@ -103,7 +103,11 @@ def run(
         rows = []
         while True:
             out = controller.step(plant.time_s, w, phi)
-            plant.command_pitch_positions(robot.pitch_commands(out.lifted), plant.time_s)
+            # The mode's posture, as the controller node sends it (an infeasible one never: the
+            # last stays).
+            pitch = controller.pitch_commands(out.lifted, phi)
+            if pitch is not None:
+                plant.command_pitch_positions(pitch, plant.time_s)
             plant.command_yaw_velocities(out.u, plant.time_s)
             rows.append(
                 (out.main_phase, plant.head_pose(), plant.read_state().yaw_position, out.u.copy(), out)
