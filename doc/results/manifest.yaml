@@ -190,6 +190,24 @@ sections:
       - {file: robustness_sec5f023_actuation_delay_repeat4.json, label: "Three benchmark draws, four times each"}
     plots: [robustness_fig5_actuation_delay_repeat5.png, robustness_sec5f023_actuation_delay_repeat4.png]
 
+  - title: The paper's body, hardware
+    renderer: robustness
+    text: >
+      The matrix on the paper's body (pitch joints at the wheel axles, the posture of every pitch
+      joint per mode from `core/posture.py`, the `experiment` profile with its 5 mm / 0.01 rad
+      head dead zone), `hardware` in lockstep and in real time, `--jobs 1` on a machine with load
+      average 7-12 on 2 cores. Every run reports the mode fidelity (the share of the control
+      periods outside a lift's transition whose wheels on the floor match the mode, from
+      pybullet's contacts) and the pitch torque peaks.
+    artifacts:
+      - {file: robustness_paper_body_fig5.json, label: "Fig. 5 five times, lockstep and real time"}
+      - {file: robustness_paper_body_short.json, label: "short twice, lockstep and real time"}
+      - {file: robustness_paper_body_sec5_0.json, label: "sec5_0 twice, lockstep and real time"}
+      - {file: robustness_paper_body_sec5_1.json, label: "sec5_1 twice, lockstep and real time"}
+      - {file: robustness_paper_body_sec5_2.json, label: "sec5_2 twice, lockstep and real time"}
+      - {file: robustness_paper_body_sec5_3.json, label: "sec5_3 twice, lockstep and real time"}
+    plots: [robustness_paper_body_fig5.png, robustness_paper_body_short.png, robustness_paper_body_sec5_0.png, robustness_paper_body_sec5_1.png, robustness_paper_body_sec5_2.png, robustness_paper_body_sec5_3.png]
+
   - title: A recorded run read back
     renderer: bag
     text: >
