@@ -119,6 +119,11 @@ LIST_OPTIONS = [
         'target',
     ),
     ('snake_shape_ros.apps.change_shape_client', ['--target', 'straight', '--head', '-1.5,-2,3.1'], 'head'),
+    (
+        'snake_shape_ros.apps.plots',
+        ['--posture', 'LGLLGGGG', '--out', 'o', '--shape', '-0.29,0,0,0,0,0,0,0'],
+        'shape',
+    ),
 ]
 
 

@@ -10,7 +10,9 @@ from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.simulator import simulate
 from snake_shape_ros.core.status import ResultCode
 
-ROBOT = params.load_robot()
+# Trial 2's stall (below) is the one of abstract modes, a robot whose every pair lifts alone
+# (carrier_arm); on the paper's body its posture screen changes which modes phase 1 has.
+ROBOT = dataclasses.replace(params.load_robot(), lift_mechanism='carrier_arm')
 GAINS = params.load_profile('simulation')
 
 

@@ -66,6 +66,7 @@ def run(
     from sim_bridge.servo_model import JointStateChannel
     from snake_shape_ros.apps.robustness import shape_pairs
     from snake_shape_ros.core.controller import ShapeController
+    from snake_shape_ros.core.posture import PostureModel
 
     robot = params.load_robot()
     settings = load_realism(realism, None, overrides)
@@ -98,6 +99,7 @@ def run(
     try:
         advance(round(0.2 * plant.physics.rate_hz))  # the first mocap frames and joint states
         controller = ShapeController(robot, gains)
+        postures = PostureModel(robot)
         controller.start(plant.time_s, w, phi, target, w_desired=np.array(HEAD_POSE))
         steps = round(gains.sampling_time_s * plant.physics.rate_hz)
         rows = []
@@ -105,9 +107,9 @@ def run(
             out = controller.step(plant.time_s, w, phi)
             # The mode's posture, as the controller node sends it (an infeasible one never: the
             # last stays).
-            pitch = controller.pitch_commands(out.lifted, phi)
-            if pitch is not None:
-                plant.command_pitch_positions(pitch, plant.time_s)
+            posture = postures.posture(out.lifted, phi)
+            if posture.feasible:
+                plant.command_pitch_positions(posture.pitch_rad, plant.time_s)
             plant.command_yaw_velocities(out.u, plant.time_s)
             rows.append(
                 (out.main_phase, plant.head_pose(), plant.read_state().yaw_position, out.u.copy(), out)

@@ -175,25 +175,29 @@ class TopicIO:
         """Publish the posture of the wheel state ``lifted`` (bool, (n,)) at the newest yaw angles.
 
         The n pitch angles of :mod:`snake_shape_ros.core.posture` (``carrier_arm``: the per-pair
-        angles).  An infeasible posture is never sent: the pitch joints keep the last command.
-        Before any joint state, only every pair down is sent, at the grounded angles.
+        angles).  An infeasible posture is never sent: the last command sent goes out again, so
+        the pitch joints stay where they are and the driver's command watchdog still hears the
+        stream.  Before any joint state, and before any command, every pair down is sent.
         """
+        grounded = self._robot.pitch_commands(np.zeros(self._robot.n_joints, dtype=bool))
+        last = getattr(self, '_last_pitch_command', None)
+        held = grounded if last is None else last
         with self._sensor_lock:
             phi = self._joints.value
         if phi is None:
-            if np.any(lifted):
-                return
-            commands = self._robot.pitch_commands(lifted)
+            commands = held if np.any(lifted) else self._robot.pitch_commands(lifted)
         else:
             posture = self._postures.posture(lifted, phi)
-            if not posture.feasible:
+            if posture.feasible:
+                commands = posture.pitch_rad
+            else:
                 self.get_logger().warning(
                     f'no feasible posture for the mode {describe(lifted)}: {posture.reason}; '
                     'the pitch joints keep their last command',
                     throttle_duration_sec=1.0,
                 )
-                return
-            commands = posture.pitch_rad
+                commands = held
+        self._last_pitch_command = np.array(commands, dtype=float)
         self._pitch_pub.publish(float64_array(commands, 'pitch_joints'))
 
     def _publish_status(self, head_age: float, joint_age: float, problem: str) -> None:
