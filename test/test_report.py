@@ -74,14 +74,14 @@ def test_check_passes_on_the_checkout_and_fails_when_an_artifact_changes(tmp_pat
     root = _copy_tree(tmp_path)
     path = root / report.RESULTS_DIR / 'benchmark_seed0_summary.json'
     data = json.loads(path.read_text(encoding='utf-8'))
-    data['successes'] = data['trials'] - 1
+    data['acceptance']['accepted'] = data['trials'] - 1
     path.write_text(json.dumps(data), encoding='utf-8')
     done = _run('--root', str(root), '--check')
     assert done.returncode == 1
     assert 'results.md differs' in done.stderr and 'README.md differs' in done.stderr
     assert _run('--root', str(root)).returncode == 0
     page = (root / report.PAGE).read_text(encoding='utf-8')
-    assert f'| succeeded | {data["trials"] - 1}/{data["trials"]} |' in page
+    assert f'| outcome | {data["trials"] - 1}/{data["trials"]} accepted |' in page
 
 
 def test_every_file_in_doc_results_is_cited_and_the_folder_is_at_most_2_mb():
@@ -133,7 +133,8 @@ def _add_section(root: Path, entry: dict, artifact: str, data: dict) -> None:
 
 def test_a_manifest_entry_adds_a_section_with_its_optional_fields(tmp_path):
     root = _copy_tree(tmp_path)
-    matrix = json.loads((RESULTS / 'robustness_default_preview.json').read_text(encoding='utf-8'))
+    matrix = json.loads((RESULTS / 'robustness_paper_body_short.json').read_text(encoding='utf-8'))
+    matrix['rows'] = [dict(matrix['rows'][0], meets_targets=True)]  # one run within the targets: 1/1
     for k, row in enumerate(matrix['rows']):
         row.update(mode_fidelity=0.5 + 0.01 * k, pitch_torque_peak_nm=2.0 + k, accepted=k != 0)
     _add_section(
@@ -175,7 +176,7 @@ def test_a_manifest_entry_adds_a_section_with_its_optional_fields(tmp_path):
     assert '| accepted (every guarantee) | 498/500 |' in page
     assert '| accepted: final_shape | 498 |' in page and '| accepted: head | 499/500 |' in page
     readme = (root / report.README).read_text(encoding='utf-8')
-    assert '[Acceptance](doc/results.md#acceptance-per-guarantee) | 500/500 succeeded' in readme
+    assert '[Acceptance](doc/results.md#acceptance-per-guarantee) | 498/500 accepted' in readme
     # The new files are cited: nothing is reported uncited.
     assert 'not cited' not in done.stderr
 

@@ -107,7 +107,6 @@ sections:
 
   - title: Larger snakes
     renderer: benchmark
-    headline: Larger snakes, n = 8 to 16 joints
     text: >
       The benchmark on robots of n joints derived from `config/robot.yaml` (`--joints N`), one
       process (`--jobs 1`), with the fast mode selector: exhaustive while the phase's candidates
@@ -159,39 +158,16 @@ sections:
     renderer: demo
     headline: "`make demo`: pybullet bridge and controller node"
     text: >
-      `make demo` runs the `sim_bridge` (pybullet, lockstep, `ideal` realism) and the `controller`
+      `make demo` runs the `sim_bridge` (pybullet, the paper's body, lockstep, `ideal` realism) and the `controller`
       node, sends the Fig. 5 goal through `change_shape`, then runs the naive baseline of the
       paper's Fig. 7(a) (every joint at once, every wheel down). Head errors are the simulator's
       ground truth; wheel slip is the sideways travel of the grounded wheels.
     artifacts: [demo_summary.json]
     plots: [demo_proposed_time_response.png, demo_head_error_comparison.png]
 
-  - title: Robustness matrix
-    renderer: robustness
-    headline: Robustness matrix (pybullet, ideal to harsh conditions)
-    text: >
-      `make robustness`: shape changes through the bridge and the controller node under the
-      conditions `ideal`; `hardware` (the MX-106 servos on a 1 Mbit/s bus, optical mocap, a real
-      floor); `hardware` with one group of models doubled (`x2_*`); `low_friction` (μ 0.5); and
-      `real_time` (the bridge on the wall clock instead of lockstep). Pairs: the Fig. 5 goal
-      (`fig5`), a short change (`short`) and five benchmark draws with each joint's change capped at
-      0.3 rad (`sec5f_0` to `sec5f_4`). The targets apply to `ideal`, `hardware` and `real_time`; a
-      doubled condition has to end with a clear result code.
-    artifacts: [robustness_default_preview.json]
-    plots: [robustness_default_preview.png]
-
-  - title: Repeated runs on the hardware model
-    renderer: robustness
-    text: >
-      The runs of the matrix that vary most, repeated: lockstep physics does not depend on the
-      machine's speed, but the controller node's timing does, so runs through the nodes spread.
-    artifacts:
-      - {file: robustness_fig5_actuation_delay_repeat5.json, label: "Fig. 5 five times, lockstep and real time"}
-      - {file: robustness_sec5f023_actuation_delay_repeat4.json, label: "Three benchmark draws, four times each"}
-    plots: [robustness_fig5_actuation_delay_repeat5.png, robustness_sec5f023_actuation_delay_repeat4.png]
-
   - title: The paper's body, hardware
     renderer: robustness
+    headline: "Robustness on the paper's body (pybullet, `hardware` realism)"
     text: >
       The matrix on the paper's body (pitch joints at the wheel axles, the posture of every pitch
       joint per mode from `core/posture.py`, the `experiment` profile with its 5 mm / 0.01 rad

@@ -240,7 +240,7 @@ def render_benchmark(section: Section) -> tuple[list[str], str]:
         return any(a.data.get(key) for a in arts)
 
     rows = [
-        row('succeeded', lambda d: f'{d.get("successes")}/{d.get("trials")}'),
+        row('outcome', _outcome),
         row('deadlocks / time-outs', lambda d: f'{d.get("deadlocks")} / {d.get("timeouts")}'),
         row('joint-limit violations (samples)', lambda d: str(d.get('joint_limit_violations'))),
         row('d_min (≥ 0.18 m)', lambda d: num(d.get('d_min_m'), '.4f', unit='m')),
@@ -292,14 +292,11 @@ def render_benchmark(section: Section) -> tuple[list[str], str]:
     first = arts[0].data
     if len(arts) == 1:
         headline = (
-            f'{first.get("successes")}/{first.get("trials")} succeeded, elapsed '
+            f'{_outcome(first)}, elapsed '
             f'{spread(first.get("elapsed_s"), ".3g", unit="s")}, d_min {num(first.get("d_min_m"), ".3f")} m'
         )
     else:
-        headline = '; '.join(
-            f'{lab}: {a.data.get("successes")}/{a.data.get("trials")}'
-            for lab, a in zip(labels, arts, strict=True)
-        )
+        headline = '; '.join(f'{lab}: {_outcome(a.data)}' for lab, a in zip(labels, arts, strict=True))
     return lines, headline
 
 
@@ -708,6 +705,22 @@ def provenance_lines(section: Section) -> list[str]:
     return lines
 
 
+def _outcome(data: dict) -> str:
+    """Give the accepted trials of a benchmark summary (one from before the acceptance check says so)."""
+    if isinstance(data.get('acceptance'), dict):
+        return f'{data["acceptance"].get("accepted")}/{data.get("trials")} accepted'
+    return f"{data.get('successes')}/{data.get('trials')} succeeded (the controller's word, not judged)"
+
+
+def measured_on(section: Section) -> str:
+    """Date and commit of the section's oldest artifact, so a headline measured on older code says so."""
+    dated = sorted(
+        ((a.provenance.get('date') or '')[:10], a.provenance.get('commit') or '') for a in section.artifacts
+    )
+    date, commit = dated[0] if dated else ('', '')
+    return f'{date or "date unknown"}, `{commit[:7]}`' if commit else (date or 'unknown')
+
+
 def render_section(section: Section) -> tuple[list[str], str]:
     """Return the Markdown of one section and its headline figure."""
     body, headline = RENDERERS[section.renderer](section)
@@ -797,9 +810,10 @@ def build(root: Path) -> tuple[str, str, list[str]]:
         body, figure = render_section(section)
         lines += body
         if section.headline is not None:
-            headlines.append([f'[{section.headline}]({PAGE.as_posix()}#{section.anchor})', figure])
+            link = f'[{section.headline}]({PAGE.as_posix()}#{section.anchor})'
+            headlines.append([link, figure, measured_on(section)])
     text = '\n'.join(lines).rstrip('\n') + '\n'
-    block = '\n'.join([BEGIN, *table(['result', 'measured'], headlines), END])
+    block = '\n'.join([BEGIN, *table(['result', 'measured', 'measured on'], headlines), END])
     uncited = sorted(p.name for p in results.iterdir() if p.is_file() and p.name not in cited(sections))
     return text, block, uncited
 
