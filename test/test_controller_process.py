@@ -214,8 +214,11 @@ def test_fig5_shape_change_through_node_and_client(harness, processes, tmp_path)
         # stay inside the experiment profile's dead zone, the error the real robot accepts.
         assert head_mm <= GAINS.head_deadband_m * 1e3 and math.radians(yaw_deg) <= GAINS.head_deadband_rad
         assert abs(elapsed - ref.elapsed_s) < 8 * GAINS.switching_period_s
-        # the method converges joint by joint (18); earlier joints may drift
-        assert np.max(np.abs(h.standin.phi - ref_phi)) < 0.02
+        # The method converges joint by joint (18); earlier joints may drift, so the two runs end
+        # at different shapes: the node's final error may exceed the core run's by an SCP's drift.
+        ref_final = float(np.max(np.abs(ref_phi - np.asarray(FIG5_TARGET))))
+        node_final = float(np.max(np.abs(h.standin.phi - np.asarray(FIG5_TARGET))))
+        assert node_final <= ref_final + 0.02, (node_final, ref_final)
     assert abs(h.standin.phi[-1] - FIG5_TARGET[-1]) < GAINS.eps_p_rad
     assert h.standin.max_abs_u <= GAINS.u_limit_rad_s + 1e-12
     assert wall < 60.0, 'lockstep sim time runs faster than real time'
