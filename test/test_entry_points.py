@@ -1,7 +1,6 @@
 """Every entry point runs: each console script of setup.py, and each ``python -m`` alias of an old path."""
 
-import ast
-import importlib
+import importlib.metadata
 import os
 import subprocess
 import sys
@@ -13,19 +12,10 @@ REPO = Path(__file__).resolve().parents[1]
 ALIASES = ('demo', 'simulate', 'benchmark', 'robustness', 'plots')
 
 
-def _console_scripts() -> dict[str, str]:
-    """Console script name -> ``module:function``, read from setup.py."""
-    tree = ast.parse((REPO / 'setup.py').read_text(encoding='utf-8'))
-    scripts = {}
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Dict):
-            for key, value in zip(node.keys, node.values, strict=True):
-                if isinstance(key, ast.Constant) and key.value == 'console_scripts':
-                    for entry in value.elts:
-                        text = ast.unparse(entry).strip('\'"f').replace('{PACKAGE}', 'snake_shape_ros')
-                        name, target = (part.strip() for part in text.split('='))
-                        scripts[name] = target
-    return scripts
+def _console_scripts() -> dict[str, object]:
+    """Console script name -> its installed entry point (test_reference checks them against setup.py)."""
+    distribution = importlib.metadata.distribution('snake_shape_ros')
+    return {e.name: e for e in distribution.entry_points if e.group == 'console_scripts'}
 
 
 SCRIPTS = _console_scripts()
@@ -38,8 +28,7 @@ def test_setup_py_names_every_node_and_application():
 
 @pytest.mark.parametrize('name', sorted(SCRIPTS))
 def test_every_console_script_imports_its_main(name):
-    module, function = SCRIPTS[name].split(':')
-    assert callable(getattr(importlib.import_module(module), function)), SCRIPTS[name]
+    assert callable(SCRIPTS[name].load()), SCRIPTS[name].value
 
 
 @pytest.mark.parametrize('name', ALIASES)
