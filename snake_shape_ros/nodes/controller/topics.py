@@ -63,6 +63,9 @@ class TopicIO:
         self._head = _Sensor()
         self._joints = _Sensor()
         self._postures = PostureModel(self._robot)  # the modes' pitch postures, per (mode, shape)
+        # The last pitch command sent: re-sent while a mode has no feasible posture (every pair
+        # down until a first command).
+        self._last_pitch_command = self._robot.pitch_commands(np.zeros(self._robot.n_joints, dtype=bool))
         self._yaw_pub = self.create_publisher(Float64MultiArray, 'yaw_velocity_controller/commands', 10)
         self._pitch_pub = self.create_publisher(Float64MultiArray, 'pitch_position_controller/commands', 10)
         self._status_pub = self.create_publisher(ShapeControlStatus, 'shape_control/status', LATCHED_QOS)
@@ -179,9 +182,7 @@ class TopicIO:
         the pitch joints stay where they are and the driver's command watchdog still hears the
         stream.  Before any joint state, and before any command, every pair down is sent.
         """
-        grounded = self._robot.pitch_commands(np.zeros(self._robot.n_joints, dtype=bool))
-        last = getattr(self, '_last_pitch_command', None)
-        held = grounded if last is None else last
+        held = self._last_pitch_command
         with self._sensor_lock:
             phi = self._joints.value
         if phi is None:
