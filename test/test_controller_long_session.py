@@ -172,9 +172,9 @@ class Session:
         # figures: from the feedback of every step, and the stand-in's final shape
         if feedback:
             head = max(f.head_position_error for f in feedback), max(f.head_yaw_error for f in feedback)
-            if kind == 'sensor_during':
-                # the head pose still came after the joint states stopped: the node judged those
-                # readings too, which no step (and no feedback) used
+            if kind in ('sensor_during', 'head_pushed'):
+                # the node judged readings that no step (and no feedback) used: the head pose after
+                # the joint states stopped, or a pushed pose that arrived after the last feedback
                 assert res.head_position_error_max >= head[0] - 1e-12, kind
                 assert res.head_yaw_error_max >= head[1] - 1e-12, kind
             else:

@@ -145,9 +145,9 @@ def test_sim_launch_runs_a_fig5_goal_from_the_cli_and_stops_on_sigint(ros2, work
     assert 'Goal finished with status: ' in result, result
     figures = dict(re.findall(r'^\s*(\w+): (\S+)$', result, re.M))
     code = int(figures['error_code'])
-    # SUCCESS, or the code of a guarantee the paper's body still misses (the head or the final
-    # shape, doc/results.md); never a fault, a timeout or a refusal.
-    assert code in (0, 8, 9), result
+    # SUCCESS, or an outcome the paper's body still has (a deadlock, the head or the final shape
+    # missed, doc/results.md); never a fault, a timeout or a refusal.
+    assert code in (0, 2, 8, 9), result
     assert ('Goal finished with status: SUCCEEDED' in result) == (code == 0), result
     # Sim time, not wall time: each of the 8 phases lasts one switching period at least (the
     # pybullet runs of the experiment profile: 48-78 s; the paper's: about 100 s).
