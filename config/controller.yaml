@@ -46,6 +46,7 @@ controller:
       min_grounded_wheels: 3
       max_lifted_run: 0   # 0: no limit, as the paper
       transition_support: false   # lifts are instantaneous in the kinematic model
+      transition_constraints: false   # so are the switches
       mode_table: all              # all | paper_table_ii
       selection: fast              # fast | exhaustive (the reference): see core/selection.py
       selection_keep: 16           # fast: candidates predicted over the full horizon per round
@@ -115,6 +116,10 @@ controller:
       min_grounded_wheels: 3
       max_lifted_run: 3   # no four adjacent pairs lifted: the hardware realism slipped the head there (doc/method.md); restricts every table, "exhaustive" included (phase 1: 91 of 99 candidates at n = 8)
       transition_support: true    # a lift takes 0.3 s: the wheels grounded in both modes carry the body meanwhile (not in the paper)
+      # A switch's pitch move takes 0.3-0.4 s, more than a sample: meanwhile u keeps the constraints of
+      # every wheel down in either mode, so neither the wheels still going up nor those coming down
+      # skid (not in the paper).
+      transition_constraints: true
       mode_table: all
       selection: fast
       selection_keep: 16
@@ -195,6 +200,7 @@ controller:
       min_grounded_wheels: 3
       max_lifted_run: 0   # 0: no limit (not in the paper)
       transition_support: false   # not in the paper
+      transition_constraints: false   # not in the paper
       mode_table: all
       selection: exhaustive        # the paper compares J over every candidate (21)
       selection_keep: 16           # unused with exhaustive; every profile holds every field

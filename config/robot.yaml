@@ -26,8 +26,12 @@ robot:
   pitch_lifted_rad: 0.35       # carrier_arm: pitch angle that lifts the wheel pair off the ground
   pitch_limit_rad: 0.6         # |pitch| limit
   # pitch_at_axle: lowest wheel bottom of a lifted pair above the floor in its posture.  It must
-  # exceed the pair's sag under load (a few mm at the servos' stiffness) and a floor's unevenness.
-  lift_clearance_m: 0.02
+  # exceed the pair's sag under load (under 1 mm with pitch_load_compensation) and a floor's
+  # unevenness.  The paper lifts "slightly": every pitch angle of a posture grows with it, and
+  # on a curved body so does the sideways motion of the grounded wheels at each switch (their
+  # axles roll).  pybullet, hardware, one switch at rest on a curled shape: head moved 5.8 mm
+  # at 5 mm clearance, 16 mm at 10 mm, 46 mm at 20 mm (before the spreads were levelled).
+  lift_clearance_m: 0.01
   # Underside of the link bodies above the floor with every wheel down (wheel radius less half
   # the 40 mm body height): the head and the tail must keep it above zero under load.
   body_ground_clearance_m: 0.015
@@ -45,6 +49,12 @@ robot:
   # Wheel-floor contact stiffness of the load model: it shares the load among more than three
   # wheels (tyre and floor compliance; estimate for small rubber wheels).
   wheel_contact_stiffness_n_per_m: 20000.0
+  # With load compensation the commands also choose how the weight is shared (more than three
+  # wheels: the servos' torques decide it): the sharing with the least squared pitch torques
+  # that keeps at least this force on every grounded pair, so that each holds its no-slip
+  # constraint.  The screen's pass line is a positive force; this is the margin above it
+  # (about half a link's weight, 4.4 N).
+  min_pair_load_n: 1.0
   # A grounded pair that the load model leaves this close above the floor counts as down: the
   # model is first order in the pitch angles (~0.2 rad: mm over a link), and a tyre gives that
   # much.  Far below lift_clearance_m, the height a lifted pair must clear.

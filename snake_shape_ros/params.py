@@ -175,7 +175,7 @@ class RobotParams:
     pitch_lifted_rad: float = _field(0.35, 'carrier_arm: pitch angle that lifts the wheels [rad]', -1.0, 1.0)
     pitch_limit_rad: float = _field(0.6, 'pitch joint limit [rad]', 0.0, 1.6)
     lift_clearance_m: float = _field(
-        0.02, 'pitch_at_axle: lowest wheel bottom of a lifted pair above the floor [m]', 0.001, 0.2
+        0.01, 'pitch_at_axle: lowest wheel bottom of a lifted pair above the floor [m]', 0.001, 0.2
     )
     body_ground_clearance_m: float = _field(
         0.015, 'underside of the link bodies above the floor with every wheel down [m]', 0.0, 0.5
@@ -193,6 +193,13 @@ class RobotParams:
     )
     wheel_contact_stiffness_n_per_m: float = _field(
         2e4, 'wheel-floor contact stiffness of the load model [N/m]', 10.0, 1e8
+    )
+    min_pair_load_n: float = _field(
+        2.0,
+        'pitch_at_axle with load compensation: support force that the chosen load sharing keeps on '
+        'every grounded wheel pair [N]',
+        0.0,
+        100.0,
     )
     wheel_contact_tolerance_m: float = _field(
         0.001, 'a grounded pair this close to the floor under load counts as down [m]', 0.0, 0.01
@@ -338,6 +345,11 @@ class ShapeControlParams:
         False,
         '(22) holds at t_k also on the wheels grounded in both the present and the candidate mode, '
         'the support while the lifts move (not in the paper)',
+    )
+    transition_constraints: bool = _field(
+        False,
+        "while a switch's pitch joints move (their profile's time plus actuation_delay_s), u keeps the "
+        'no-slip constraints of every wheel down in either mode (not in the paper)',
     )
     mode_table: str = _field(
         'all', 'candidate modes: all, or the paper Table II', choices=('all', 'paper_table_ii')

@@ -10,7 +10,7 @@ import pytest
 
 from snake_shape_ros import params
 from snake_shape_ros.core import geometry
-from snake_shape_ros.core.posture import GRAVITY_M_S2, REASONS, TORQUE, PostureModel
+from snake_shape_ros.core.posture import GRAVITY_M_S2, REASONS, TORQUE, PostureModel, lift_posture
 
 ROBOT = params.load_robot()
 N = ROBOT.n_joints
@@ -98,8 +98,11 @@ def test_compensation_adds_each_servos_deflection_to_the_same_geometry():
     compensated = model(pitch_load_compensation=True).posture(mask(4), STRAIGHT)
     k = ROBOT.pitch_servo_stiffness_nm_per_rad
     np.testing.assert_allclose(compensated.pitch_rad - compensated.torques_nm / k, plain.pitch_rad, atol=1e-9)
-    # The loaded body keeps the posture: the lifted axle drops by the contact springs' share only.
-    assert compensated.sag_m[3] < 0.1 * plain.sag_m[3] + 1e-4
+    # The loaded body keeps the posture: the lifted axle drops only as far as its neighbours'
+    # wheels are pressed into the floor (lambda / k_c), a fraction of the servos' sag.
+    pressed = compensated.support_force_n[[2, 4]].max() / ROBOT.wheel_contact_stiffness_n_per_m
+    assert compensated.sag_m[3] <= pressed * (1 + 1e-6)
+    assert compensated.sag_m[3] < 0.5 * plain.sag_m[3]
 
 
 @pytest.mark.parametrize('compensation', [False, True])
@@ -187,3 +190,110 @@ def test_carrier_arm_keeps_the_per_pair_angle():
     posture = model(lift_mechanism='carrier_arm').posture(mask(2, 5), STRAIGHT)
     np.testing.assert_allclose(posture.pitch_rad, ROBOT.pitch_commands(mask(2, 5)))
     assert posture.feasible
+
+
+# A coiled shape of the benchmark (seed 0, trial 21): a body rigid in pitch would rest on three
+# or four of its wheels.
+COILED = np.array([0.4, -0.42, -1.2, 1.29, 0.42, -0.47, -0.64, 1.43])
+
+
+def wheel_points(robot, phi) -> np.ndarray:
+    """Ground points (n, 2, 2) [m] of the wheels (left, right) in the planar model, head at the origin."""
+    theta = geometry.link_yaws(0.0, phi)
+    centres = geometry.link_centres(np.zeros(2), theta, robot.half_link_length_m)
+    lateral = geometry.lateral_axes(theta)[1:]
+    half = 0.5 * robot.track_m
+    return np.stack([centres[1:] + half * lateral, centres[1:] - half * lateral], axis=1)
+
+
+def test_the_sharing_keeps_every_grounded_pair_loaded_and_balances_the_weight():
+    lifted = mask(8)
+    shared = model().posture(lifted, COILED)
+    assert shared.feasible, shared.reason
+    pairs = shared.support_force_n.sum(axis=1)
+    assert pairs[~lifted].min() >= ROBOT.min_pair_load_n * (1 - 1e-6)
+    assert np.all(shared.support_force_n >= 0.0) and pairs[lifted].max() == 0.0
+    # Statics from the geometry alone: the forces carry the weight, and their centre is the
+    # centre of mass (equal links, each centred on its link centre).
+    weight = (N + 1) * ROBOT.link_mass_kg * GRAVITY_M_S2
+    np.testing.assert_allclose(pairs.sum(), weight, rtol=1e-4)
+    theta = geometry.link_yaws(0.0, COILED)
+    centre_of_mass = geometry.link_centres(np.zeros(2), theta, L).mean(axis=0)
+    points = wheel_points(ROBOT, COILED)
+    moment = np.einsum('kw,kwc->c', shared.support_force_n, points)
+    np.testing.assert_allclose(moment / weight, centre_of_mass, atol=1e-4)
+    # The command carries each servo's torque as its deflection.
+    assert (
+        np.abs(
+            shared.pitch_rad
+            - lift_posture(
+                dataclasses.replace(ROBOT, pitch_load_compensation=False), lifted, COILED
+            ).pitch_rad
+        ).max()
+        > 0.0
+    )
+
+
+def test_the_sharing_has_the_least_squared_torques_of_an_independent_solver():
+    from scipy.optimize import minimize
+
+    posture_model = model()
+    lifted = mask(1)
+    posture = posture_model.posture(lifted, COILED)
+    assert posture.feasible, posture.reason
+    assert posture.sharing == 'least_torque'
+    frame = posture_model.frame(COILED)
+    jac, gravity = frame.jac_wheels, frame.gravity_force
+    wheels = np.flatnonzero(posture.support_force_n.reshape(-1) > 0.0)
+    # Over the wheels the sharing loads, (P4): min |G_delta - J_delta^T lambda|^2 subject to the
+    # rigid rows, each wheel at least its share of min_pair_load_n (split among the pair's wheels
+    # on the floor), by SLSQP from the equal sharing.
+    pair_of = wheels // 2
+    share = ROBOT.min_pair_load_n / np.bincount(pair_of, minlength=N)[pair_of]
+
+    def torques(lam):
+        return gravity[3:] - jac[wheels, 3:].T @ lam
+
+    constraints = [{'type': 'eq', 'fun': lambda lam: jac[wheels, :3].T @ lam - gravity[:3]}]
+    start = np.full(wheels.size, gravity[0] / wheels.size)
+    best = minimize(
+        lambda lam: torques(lam) @ torques(lam),
+        start,
+        method='SLSQP',
+        bounds=[(low, None) for low in share],
+        constraints=constraints,
+        options={'ftol': 1e-12, 'maxiter': 500},
+    )
+    assert best.success, best.message
+    mine = posture.torques_nm @ posture.torques_nm
+    assert mine <= best.fun * (1 + 1e-3) + 1e-6
+    np.testing.assert_allclose(
+        posture.torques_nm, torques(posture.support_force_n.reshape(-1)[wheels]), atol=1e-6
+    )
+
+
+def spreads(phi, lifted, spread_weight=None) -> np.ndarray:
+    """Height of each grounded pair's upper wheel (its lower one is on the floor) [m], on the chain."""
+    from snake_shape_ros.core import posture as posture_module
+
+    saved = posture_module.POSTURE_WEIGHTS.copy()
+    if spread_weight is not None:
+        posture_module.POSTURE_WEIGHTS[1] = spread_weight
+    try:
+        posture = model(pitch_load_compensation=False).posture(lifted, phi)
+    finally:
+        posture_module.POSTURE_WEIGHTS[:] = saved
+    bottoms = chain_wheel_bottoms(ROBOT, phi, posture.pitch_rad, posture.head_rise_m, posture.head_tilt_rad)
+    grounded = bottoms[~lifted]
+    np.testing.assert_allclose(grounded.min(axis=1), 0.0, atol=1e-5)
+    return grounded.max(axis=1)
+
+
+def test_the_spread_rows_keep_the_grounded_axles_level_on_a_curved_body():
+    # A grounded axle that rolls moves its wheels' hubs sideways at every switch; the spread rows
+    # of (P2) keep the rolls small.  Checked on the independent chain, against the rows off.
+    for pairs in ((1,), (4,), (3, 6)):
+        lifted = mask(*pairs)
+        levelled, free = spreads(COILED, lifted), spreads(COILED, lifted, spread_weight=0.0)
+        assert np.sum(levelled**2) < 0.8 * np.sum(free**2)
+        assert levelled.max() < C

@@ -107,7 +107,10 @@ def test_a_lift_follows_the_profile_and_the_pair_leaves_the_floor_in_its_time(ma
         angles.append(plant.read_state().pitch_position[3])
         if off is None and not plant.contacts()[3]:
             off = plant.time_s - start
-    move = posture.pitch_rad[3]
+    # The joint goes to the posture's angle; its command also carries the servo's deflection
+    # under the load it is to hold (core/posture.py), which the loaded joint does not reach.
+    command = posture.pitch_rad[3]
+    move = command - posture.torques_nm[3] / ROBOT.pitch_servo_stiffness_nm_per_rad
     # the joint is half way through its move about when the profile is (latency + half the
     # profile's time, the P loop a few tens of ms behind), done within the profile's time
     half = (np.argmax(np.abs(angles) >= 0.5 * abs(move)) + 1) / 240.0
@@ -117,7 +120,7 @@ def test_a_lift_follows_the_profile_and_the_pair_leaves_the_floor_in_its_time(ma
         f'{1e3 * half:.0f} ms, 95 % {1e3 * done:.0f} ms'
     )
     profile = TrapezoidProfile(ROBOT.pitch_profile_velocity_rad_s, ROBOT.pitch_profile_acceleration_rad_s2)
-    profile.plan(move, 0.0)
+    profile.plan(command, 0.0)
     lift = profile.end_s  # this joint's move, d / v + v / a
     assert HARDWARE.command_latency_s + 0.3 * lift < half < HARDWARE.command_latency_s + 0.5 * lift + 0.05
     assert done < HARDWARE.command_latency_s + lift + 0.1

@@ -433,6 +433,7 @@ class ShapeController:
         timeout = self._time_limit_output(t_s, w, phi, elapsed)
         if timeout is not None:
             return timeout
+        self._track_switch(t_s, phi)
         # Holding ramps u to rest within the step bound, with the mode in force, before every wheel
         # comes down; waiting_down follows a phase shift or a relief phase, which wait until
         # max |u| <= a dt (phases.input_too_fast_to_drop), so its drop to zero is within the bound.
@@ -454,8 +455,11 @@ class ShapeController:
             half = 0.5 * g.sampling_time_s + g.actuation_delay_s
             w_eval = w + half * goal.last_head_rate
             phi_eval = phi + half * goal.last_u
+        law_lifted = goal.lifted
+        if goal.interim_lifted is not None and t_s < goal.interim_until:
+            law_lifted = goal.interim_lifted  # the switch's pitch move is still on
         terms = self._law(self.scp)(
-            w_eval[None], phi_eval[None], goal.lifted[None], goal.w_d, float(scp_ref), float(scp_rate), k_eta
+            w_eval[None], phi_eval[None], law_lifted[None], goal.w_d, float(scp_ref), float(scp_rate), k_eta
         )
         u, head_rate = terms.u[0], terms.head_rate[0]
         speed = float(cam_speed(terms, g)[0])
@@ -477,6 +481,34 @@ class ShapeController:
         out = self._output(w, phi, u, elapsed)
         out.selection = selection
         return out
+
+    def _track_switch(self, t_s: float, phi) -> None:
+        """Note a change of the applied lift pattern; start its interim (``transition_constraints``).
+
+        A switch moves the pitch joints from one posture to the next in the driver's profile
+        time (:meth:`RobotParams.move_time_s` of the largest move) plus ``actuation_delay_s``,
+        more than a sample on the robot.  Until then the wheels lifted in only one of the two
+        modes may be on the floor, so the input takes the constraints of every wheel down in
+        either: the law of the pattern lifted in both.  It keeps the SCP only when both modes
+        lift it (within a phase); at a phase shift u is at rest already (the step bound).
+        """
+        goal = self._goal
+        now = goal.lifted
+        before, goal.applied_lifted = goal.applied_lifted, None if now is None else now.copy()
+        if not self.gains.transition_constraints or before is None or now is None:
+            return
+        if np.array_equal(before, now):
+            return
+        interim = before & now
+        if not interim[self.scp - 1]:
+            goal.interim_lifted, goal.interim_until = None, -math.inf
+            return
+        postures = self.selector.postures
+        move = np.abs(postures.posture(now, phi).pitch_rad - postures.posture(before, phi).pitch_rad).max()
+        if not np.isfinite(move):  # a posture without a feasible command: the longest lift
+            move = self.robot.pitch_limit_rad
+        goal.interim_lifted = interim
+        goal.interim_until = t_s + self.robot.move_time_s(float(move)) + self.gains.actuation_delay_s
 
     # ------------------------------------------------------------------ mode selection
     def _submit_selection(self, w, phi, cam) -> PendingSelection:

@@ -102,6 +102,11 @@ class GoalState:
     # an unstable support while the old mode's wheels come down (transition_support), so every
     # wheel is down and u = 0 until the selection is applied.
     waiting_down: bool = False
+    # The lift pattern applied at the last step, and while a switch's pitch move runs
+    # (transition_constraints), the pattern of the wheels lifted in both modes and its end [s].
+    applied_lifted: np.ndarray | None = None
+    interim_lifted: np.ndarray | None = None
+    interim_until: float = -math.inf
     # A relief phase is due but u is still moving: brake to rest, push it at the next t_k.
     braking: bool = False
     infeasible_selections: int = 0

@@ -39,15 +39,18 @@ parallel and the two wheels of a pair rise by different amounts.
 
 The posture (commanded angles, no load)
 ---------------------------------------
-The head segment ``S_0`` is level along its own direction and the tail segment ``S_n`` level
-along its own: ``alpha e_0y - beta e_0x = 0`` and ``sum_j delta_j cos(theta_n - theta_j) = 0`` (to
-first order).  Each pair's *lower* wheel is put at its level, 0 for a grounded pair and
+The head segment ``S_0`` is level, along its own direction and across it, and the tail segment
+``S_n`` level along its own: ``alpha e_0y - beta e_0x = 0``, ``alpha e_0x + beta e_0y = 0`` and
+``sum_j delta_j cos(theta_n - theta_j) = 0`` (to first order).  The head's level across fixes the
+body's roll, which the axle centres leave free on a curved body (the spreads below are not
+levelled); without it the least squares drifts to a roll that holds a whole side of the body a
+few mm above the floor.  Each pair's *lower* wheel is put at its level, 0 for a grounded pair and
 ``c = lift_clearance_m`` for a lifted one: the axle's centre at the level plus half the spread
 ``s_k = h_left - h_right`` of its two wheels, which a curved body forces (the pitch axes are not
 parallel, and the rigid segments cannot twist).  The unknowns ``u = (z, alpha, beta, delta)``
 solve, in weighted least squares (``POSTURE_WEIGHTS``: the centres as constraints),
 
-    (h_kL + h_kR) / 2 = level_k + |s_k| / 2  (k = 1..n),  head level,  tail level          (P2)
+    (h_kL + h_kR) / 2 = level_k + |s_k| / 2  (k = 1..n),  head level (2 rows),  tail level  (P2)
 
 on the exact forward kinematics (rotations composed as products of exponentials about the
 axes of the flat posture), by a chord iteration on the linear operator of (P1), which is the
@@ -82,15 +85,34 @@ mass, so the support polygon test (22) of :mod:`snake_shape_ros.core.stability` 
 
 The supports are unilateral: the solve starts with every wheel of the grounded pairs on the
 floor, releases the wheel with the most negative force and solves again, until no force is
-negative (an active set).  With ``pitch_load_compensation`` the servos' static deflection
-``tau / K`` is added to the command of a mode that lifts a pair, so the loaded body takes the
-posture itself (with every pair down the command is the flat posture, every angle 0); its load is
-then shared as by a body rigid in pitch (the solve with ``10^4 K``) and the sag is that of the
-contact springs only.
+negative (an active set).
+
+Load sharing (with ``pitch_load_compensation``)
+-----------------------------------------------
+With compensation the servos' static deflection ``tau / K`` is added to the command of a mode
+that lifts a pair, so the loaded body takes the posture itself (with every pair down the command
+is the flat posture, every angle 0).  On more than three wheels the commands then also choose how
+the weight is shared: where the floor holds the body, a servo's torque is ``K`` times its offset,
+whatever the sub-millimetre compression of the wheels.  The module takes the sharing
+
+    min |tau|^2  over  lambda = f + nu,  nu >= 0,   J_r^T lambda = G_r                  (P4)
+    tau = G_delta - J_delta^T lambda                                                    (P5)
+
+on the wheels of the grounded pairs within ``wheel_contact_tolerance_m`` of the floor where the
+body comes to rest (the rest pose is the rigid solve below); ``f`` puts ``min_pair_load_n`` on
+every grounded pair, ``J_r`` / ``J_delta`` are the columns (z, alpha, beta) / (delta) of the
+wheels' Jacobian: (P5) is the statics of the joints, the rigid rows the weight and its two
+moments.  It is solved as non-negative least squares (Lawson-Hanson) with the rigid rows weighted
+``SHARE_WEIGHT``.  The command is the posture plus ``tau / K``; the sag is the motion that
+compresses each loaded wheel by ``lambda / k_c``.  Where (P4) has no solution (a grounded pair
+that no sharing can keep at ``min_pair_load_n``) or its posture fails a check below, the sharing
+of a body rigid in pitch is taken instead: the solve (P3) with ``10^4 K``, the deflection added to
+the command, and the sag that of the contact springs only.
 
 Feasibility, in this order: every ``|delta_k| <= pitch_limit_rad``; the grounded wheels hold the
 body (the stiffness of the solve is definite); every ``|tau_k| <= pitch_torque_fraction
-servo_stall_torque_nm``; every grounded pair keeps a positive support force or stays within
+servo_stall_torque_nm``; every grounded pair carries load: ``min_pair_load_n`` in the sharing
+(P4), and in the rigid sharing a positive support force or a place within
 ``wheel_contact_tolerance_m`` of the floor (on a curved body one wheel of a pair may leave the
 floor; the pair still holds its no-slip constraint (1); the tolerance is the load model's
 first-order accuracy and the tyre's give);
@@ -116,13 +138,25 @@ from snake_shape_ros.core.joint_input import _solve_spd
 
 GRAVITY_M_S2 = 9.80665
 CHORD_ITERATIONS = 12  # chord steps of (P2)
-# Weights of (P2)'s rows: axle centres, axle spreads, head slope, tail slope.  The spreads are
-# left free: on the benchmark's shapes, levelling them by tilting the head left no feasible mode
-# in 44 of 960 (shape, phase) cases, against 17 with the head level.
-POSTURE_WEIGHTS = np.array([1000.0, 0.0, 1.0, 1.0])
+# Weights of (P2)'s rows: axle centres, axle spreads, head slope along, tail slope, head slope
+# across.  The centres are constraints.  The spreads are a grounded axle's roll, and a wheel whose
+# axle rolls moves its hub sideways by about its radius times the roll: in pybullet
+# (tools: a switch at rest on a curled Fig. 5 shape, hardware, clearance 1 cm) weight 0 moved the
+# head 16 mm per switch, 1 moved it 5 mm, 10 moved it 3 mm but left a mode of that switch
+# without a feasible posture.  The kinematic benchmark (100 trials): 99 accepted with 0, 100
+# with 1.
+POSTURE_WEIGHTS = np.array([1000.0, 1.0, 1.0, 1.0, 1.0])
 CONTACT_TOLERANCE_M = 1e-6  # a wheel this close to the floor in the posture starts on it
 RIGID_FACTOR = 1e4  # servo stiffness multiple for the load of a compensated posture (shape held)
+SHARE_TOLERANCE = 1e-4  # (P4): the rigid rows met to this share of the weight (4 mN at n = 8)
+SHARE_WEIGHT = 1e2  # (P4): weight of the rigid rows (the body's equilibrium) against the torques
 FAINT_SUPPORT = 1e-9  # share of the contact stiffness on the rigid motion in the load step
+
+# How the kernel shared the load: no lift (or no compensation), (P4), a body rigid in pitch.
+SHARING_NONE = 0
+SHARING_LEAST_TORQUE = 1
+SHARING_RIGID = 2
+SHARINGS = ('', 'least_torque', 'rigid')
 
 # Reason codes of the kernel, in the order they are tested.
 FEASIBLE = 0
@@ -139,7 +173,7 @@ REASONS = (
     'a pitch angle is beyond pitch_limit_rad',
     'the grounded wheels do not hold the body',
     'a pitch torque is beyond pitch_torque_fraction x servo_stall_torque_nm',
-    'a grounded pair would leave the floor (no positive support force)',
+    'a grounded pair would leave the floor (no command keeps min_pair_load_n on every grounded pair)',
     'a lifted axle sags onto the floor',
     'the body touches the floor',
 )
@@ -173,6 +207,9 @@ class Posture:
         All the checks of the module docstring pass.
     reason : str
         Why it is not feasible ('' when it is).
+    sharing : str
+        How the load is shared: ``'least_torque'`` (P4), ``'rigid'`` (a body rigid in pitch), or
+        ``''`` (no pair lifted, no compensation, or ``carrier_arm``).
     """
 
     pitch_rad: np.ndarray
@@ -185,6 +222,7 @@ class Posture:
     body_clearance_m: float
     feasible: bool
     reason: str
+    sharing: str = ''
 
 
 # ---------------------------------------------------------------------------------- kernels
@@ -207,7 +245,9 @@ def _rotation(axis, angle, out):
 
 
 @njit(cache=True)
-def _exact_rows(u, axes, axle_points, wheel_points, origin, head_dir, tail_dir, wheel_radius, weight, out):
+def _exact_rows(
+    u, axes, axle_points, wheel_points, origin, head_dir, head_lat, tail_dir, wheel_radius, weight, out
+):
     """Exact left-hand sides of (P2) for ``u = (z, alpha, beta, delta)``.
 
     Rows ``0 .. 2n-1`` the wheel bottoms [m] (pair k left, right), row ``2n`` the head's slope
@@ -230,6 +270,7 @@ def _exact_rows(u, axes, axle_points, wheel_points, origin, head_dir, tail_dir, 
         trans[i] = origin[i] - (rot[i, 0] * origin[0] + rot[i, 1] * origin[1] + rot[i, 2] * origin[2])
     trans[2] += u[0]
     out[2 * n] = weight * (rot[2, 0] * head_dir[0] + rot[2, 1] * head_dir[1] + rot[2, 2] * head_dir[2])
+    out[2 * n + 2] = weight * (rot[2, 0] * head_lat[0] + rot[2, 1] * head_lat[1] + rot[2, 2] * head_lat[2])
     q = np.empty((3, 3))
     product = np.empty((3, 3))
     arm = np.empty(3)
@@ -254,13 +295,16 @@ def _exact_rows(u, axes, axle_points, wheel_points, origin, head_dir, tail_dir, 
 
 
 @njit(cache=True)
-def _load(lifted, heights, stiffness, contact_stiffness, jac_wheels, contact_all, gravity_force, dx, force):
+def _load(
+    lifted, heights, stiffness, contact_stiffness, jac_wheels, contact_all, gravity_force, offset, dx, force
+):
     """Solve the loaded body (P3) on unilateral supports: ``dx`` (n + 3,), wheel forces (2n,).
 
     Active set: the wheels of the grounded pairs that the posture puts on the floor start on
     it; those with a negative force leave it and the grounded wheels that the body presses into
     the floor join it, and the body is solved again, until no wheel changes (a primal-dual
-    active set; at most ``4 n`` rounds).
+    active set; at most ``4 n`` rounds).  ``offset`` (n,) is added to the servos' commands
+    (their springs pull toward ``delta + offset``).
     ``contact_all`` (n + 3, n + 3) is ``k_c J^T J`` over every wheel.
     Returns False when the wheels on the floor leave the body free to move (no support).
     """
@@ -282,6 +326,8 @@ def _load(lifted, heights, stiffness, contact_stiffness, jac_wheels, contact_all
             a[i, i] += FAINT_SUPPORT * contact_stiffness
         for i in range(dim):
             rhs[i] = -gravity_force[i]
+        for k in range(n):
+            rhs[3 + k] += stiffness * offset[k]
         for w in range(2 * n):
             row = jac_wheels[w]
             if active[w]:
@@ -320,6 +366,195 @@ def _load(lifted, heights, stiffness, contact_stiffness, jac_wheels, contact_all
 
 
 @njit(cache=True)
+def _nnls(matrix, target, x):
+    """Lawson-Hanson non-negative least squares: ``x >= 0`` (p,) minimising ``|matrix x - target|``.
+
+    ``matrix`` (m, p); solved on the normal equations (p is small).  Returns the residual norm.
+    """
+    p = matrix.shape[1]
+    gram = matrix.T @ matrix
+    for c in range(p):
+        gram[c, c] += 1e-12 * (1.0 + gram[c, c])
+    lhs = matrix.T @ target
+    scale = 1.0
+    for c in range(p):
+        scale = max(scale, abs(lhs[c]))
+    x[:] = 0.0
+    passive = np.zeros(p, dtype=np.bool_)
+    z = np.empty(p)
+    work = np.empty((p, p))
+    index = np.empty(p, dtype=np.int64)
+    for _ in range(3 * p + 3):
+        best, pick = 1e-10 * scale, -1
+        for c in range(p):
+            slope = lhs[c]
+            for d in range(p):
+                slope -= gram[c, d] * x[d]
+            if not passive[c] and slope > best:
+                best, pick = slope, c
+        if pick < 0:
+            break
+        passive[pick] = True
+        for _ in range(3 * p + 3):
+            size = 0
+            for c in range(p):
+                if passive[c]:
+                    index[size] = c
+                    size += 1
+            for a in range(size):
+                z[a] = lhs[index[a]]
+                for b in range(size):
+                    work[a, b] = gram[index[a], index[b]]
+            _solve_spd(work, z, size)
+            lowest = 1.0
+            for a in range(size):
+                lowest = min(lowest, z[a])
+            if lowest > 0.0:
+                x[:] = 0.0
+                for a in range(size):
+                    x[index[a]] = z[a]
+                break
+            step = 1.0
+            for a in range(size):
+                if z[a] <= 0.0:
+                    step = min(step, x[index[a]] / (x[index[a]] - z[a]))
+            for a in range(size):
+                c = index[a]
+                x[c] += step * (z[a] - x[c])
+                if x[c] <= 1e-14 * scale:
+                    x[c] = 0.0
+                    passive[c] = False
+    residual = matrix @ x - target
+    return math.sqrt(residual @ residual)
+
+
+@njit(cache=True)
+def _share(lifted, heights, jac_wheels, gravity_force, min_pair_load, reach, force):
+    """Support forces (2n,) [N] of the sharing (P4): least squared pitch torques, every pair loaded.
+
+    The forces ``lambda`` on the wheels of the grounded pairs within ``reach`` of the floor in
+    the posture are ``lambda = f + nu``: ``f`` the share of ``min_pair_load`` of each such wheel
+    of its pair, ``nu >= 0``.  ``nu`` minimises ``|G_delta - J_delta^T lambda|^2`` (the torques
+    (P5)) with the rigid rows ``J_r^T lambda = G_r`` (the weight and its two moments) as rows
+    of weight ``SHARE_WEIGHT`` (:func:`_nnls`).  Returns False when those rows are not met
+    (to ``SHARE_TOLERANCE`` of the weight): no such forces hold the body.
+    """
+    n = lifted.shape[0]
+    dim = n + 3
+    wheels = np.empty(2 * n, dtype=np.int64)
+    count = 0
+    reserve = np.zeros(2 * n)
+    for k in range(n):
+        on = 0
+        for side in range(2):
+            on += not lifted[k] and heights[2 * k + side] <= reach
+        for side in range(2):
+            w = 2 * k + side
+            if not lifted[k] and heights[w] <= reach:
+                reserve[w] = min_pair_load / on
+                wheels[count] = w
+                count += 1
+    matrix = np.zeros((dim, count))
+    target = np.empty(dim)
+    for i in range(dim):
+        scale = SHARE_WEIGHT if i < 3 else 1.0
+        value = gravity_force[i]
+        for w in range(2 * n):
+            value -= jac_wheels[w, i] * reserve[w]
+        target[i] = scale * value
+        for c in range(count):
+            matrix[i, c] = scale * jac_wheels[wheels[c], i]
+    extra = np.empty(count)
+    _nnls(matrix, target, extra)
+    for w in range(2 * n):
+        force[w] = reserve[w]
+    for c in range(count):
+        force[wheels[c]] += extra[c]
+    worst = 0.0
+    for i in range(3):
+        value = gravity_force[i]
+        for w in range(2 * n):
+            value -= jac_wheels[w, i] * force[w]
+        worst = max(worst, abs(value))
+    return worst <= SHARE_TOLERANCE * max(abs(gravity_force[0]), 1e-12)
+
+
+@njit(cache=True)
+def _settle_shared(
+    lifted,
+    u,
+    exact,
+    base,
+    code,
+    force,
+    stiffness,
+    contact_stiffness,
+    jac_wheels,
+    gravity_force,
+    jac_body,
+    body_flat,
+    pitch_limit,
+    torque_limit,
+    out_pitch,
+    out_height,
+    out_torque,
+    out_sag,
+    out_force,
+):
+    """Figures and checks of the posture ``u`` loaded with the support forces ``force`` (2n,) of (P4).
+
+    The torques are the statics of those forces, ``tau = G_delta - J_delta^T lambda`` (P5),
+    and the command is ``delta + tau / K``: on the floor's contacts the servos then hold the
+    posture with those torques.  The body's small motion is the one that compresses each
+    loaded wheel by ``lambda / k_c`` (least squares), for the sag and the underside.  Fills the
+    ``out_*`` arrays; returns ``(code, lowest underside [m])``.
+    """
+    n = lifted.shape[0]
+    dim = n + 3
+    # dx: least squares of J_w dx = -lambda_w / k_c over the loaded wheels (a faint ridge).
+    gram = np.zeros((dim, dim))
+    rhs = np.zeros(dim)
+    for i in range(dim):
+        gram[i, i] = 1e-9
+    for w in range(2 * n):
+        if force[w] > 0.0:
+            for i in range(dim):
+                rhs[i] -= jac_wheels[w, i] * force[w] / contact_stiffness
+                for j in range(dim):
+                    gram[i, j] += jac_wheels[w, i] * jac_wheels[w, j]
+    _solve_spd(gram, rhs, dim)
+    for i in range(dim):
+        rhs[i] += base[i]
+    move = jac_wheels @ rhs
+    for k in range(n):
+        value = gravity_force[3 + k]
+        for w in range(2 * n):
+            value -= jac_wheels[w, 3 + k] * force[w]
+        out_torque[k] = value
+        out_pitch[k] = u[3 + k] + value / stiffness
+        out_height[k] = min(exact[2 * k], exact[2 * k + 1])
+        loaded = min(exact[2 * k] + move[2 * k], exact[2 * k + 1] + move[2 * k + 1])
+        out_sag[k] = out_height[k] - loaded
+        out_force[k, 0] = force[2 * k]
+        out_force[k, 1] = force[2 * k + 1]
+    # Every grounded pair carries min_pair_load_n by construction: no unloaded-pair check.
+    return _checks(
+        lifted,
+        code,
+        True,
+        out_pitch,
+        out_height,
+        out_torque,
+        out_sag,
+        out_force,
+        body_flat + jac_body @ (u + rhs),
+        pitch_limit,
+        torque_limit,
+        -1.0,
+    )
+
+
+@njit(cache=True)
 def _posture_kernel(
     lifted,
     clearance,
@@ -329,6 +564,7 @@ def _posture_kernel(
     wheel_points,
     origin,
     head_dir,
+    head_lat,
     tail_dir,
     wheel_radius,
     weight,
@@ -343,6 +579,7 @@ def _posture_kernel(
     body_flat,
     torque_limit,
     contact_tolerance,
+    min_pair_load,
     out_pitch,
     out_height,
     out_torque,
@@ -359,7 +596,7 @@ def _posture_kernel(
     to the command (the loaded body is the posture; its load shared as by a rigid body).
     """
     n = lifted.shape[0]
-    rows = 2 * n + 2
+    rows = 2 * n + 3
     dim = n + 3
     exact = np.zeros(rows)
     u = np.zeros(dim)
@@ -368,10 +605,20 @@ def _posture_kernel(
         any_lifted = any_lifted or lifted[k]
     code = FEASIBLE
     if any_lifted:
-        residual = np.zeros(2 * n + 2)
+        residual = np.zeros(2 * n + 3)
         for step in range(CHORD_ITERATIONS + 1):
             _exact_rows(
-                u, axes, axle_points, wheel_points, origin, head_dir, tail_dir, wheel_radius, weight, exact
+                u,
+                axes,
+                axle_points,
+                wheel_points,
+                origin,
+                head_dir,
+                head_lat,
+                tail_dir,
+                wheel_radius,
+                weight,
+                exact,
             )
             if step == CHORD_ITERATIONS:
                 break
@@ -384,6 +631,7 @@ def _posture_kernel(
                 residual[n + k] = -(exact[2 * k] - exact[2 * k + 1])
             residual[2 * n] = -exact[2 * n]
             residual[2 * n + 1] = -exact[2 * n + 1]
+            residual[2 * n + 2] = -exact[2 * n + 2]
             u += solve @ residual
         for k in range(n):
             if lifted[k] and min(exact[2 * k], exact[2 * k + 1]) < clearance * (1.0 - 1e-3):
@@ -391,58 +639,207 @@ def _posture_kernel(
     for k in range(n):
         out_height[k] = min(exact[2 * k], exact[2 * k + 1])
 
-    # The loaded body (P3); with compensation the servos are solved as rigid and their
-    # deflection tau / K goes into the command.
-    # Every pair down: the flat body at the grounded angles, uncompensated (it rests on all its
-    # wheels; only the head's cantilever gives a little).
+    # The loaded body (P3).  Every pair down: the flat body at the grounded angles,
+    # uncompensated (it rests on all its wheels; only the head's cantilever gives a little).
+    # With compensation, the sharing (P4) that keeps every grounded pair loaded, from the rest
+    # pose that the sharing of a body rigid in pitch finds; where (P4) has no feasible posture,
+    # that rigid sharing (the servos' deflection in the command).
     compensate = compensate and any_lifted
-    solve_stiffness = stiffness * RIGID_FACTOR if compensate else stiffness
+    heights = exact[: 2 * n]
+    offset = np.zeros(n)
+    settle = (
+        lifted,
+        u,
+        exact,
+        code,
+        offset,
+        stiffness,
+        contact_stiffness,
+        jac_wheels,
+        contact_all,
+        gravity_force,
+        jac_body,
+        body_flat,
+        pitch_limit,
+        torque_limit,
+        contact_tolerance,
+    )
     dx = np.zeros(dim)
+    if not compensate:
+        result = _settle(*settle, stiffness, False, out_pitch, out_height, out_torque, out_sag, out_force, dx)
+        return result[0], result[1], u[0], u[1], u[2], SHARING_NONE
+    # The sharing of a body rigid in pitch: it also finds how the body comes to rest (the
+    # rigid motion dx that puts it on its wheels), the base of the sharing (P4).
+    pitch = np.empty(n)
+    height = np.empty(n)
+    torque = np.empty(n)
+    sag = np.empty(n)
+    force = np.empty((n, 2))
+    rigid = _settle(*settle, stiffness * RIGID_FACTOR, True, pitch, height, torque, sag, force, dx)
+    if code == FEASIBLE:
+        rest = heights + jac_wheels @ dx
+        shares = np.zeros(2 * n)
+        if _share(lifted, rest, jac_wheels, gravity_force, min_pair_load, contact_tolerance, shares):
+            result = _settle_shared(
+                lifted,
+                u,
+                exact,
+                dx,
+                code,
+                shares,
+                stiffness,
+                contact_stiffness,
+                jac_wheels,
+                gravity_force,
+                jac_body,
+                body_flat,
+                pitch_limit,
+                torque_limit,
+                out_pitch,
+                out_height,
+                out_torque,
+                out_sag,
+                out_force,
+            )
+            if result[0] == FEASIBLE or rigid[0] != FEASIBLE:
+                return result[0], result[1], u[0], u[1], u[2], SHARING_LEAST_TORQUE
+    out_pitch[:] = pitch
+    out_height[:] = height
+    out_torque[:] = torque
+    out_sag[:] = sag
+    out_force[:] = force
+    return rigid[0], rigid[1], u[0], u[1], u[2], SHARING_RIGID
+
+
+@njit(cache=True)
+def _settle(
+    lifted,
+    u,
+    exact,
+    code,
+    offset,
+    stiffness,
+    contact_stiffness,
+    jac_wheels,
+    contact_all,
+    gravity_force,
+    jac_body,
+    body_flat,
+    pitch_limit,
+    torque_limit,
+    contact_tolerance,
+    solve_stiffness,
+    deflect,
+    out_pitch,
+    out_height,
+    out_torque,
+    out_sag,
+    out_force,
+    out_dx,
+):
+    """Load (P3) of the posture ``u`` commanded with ``offset`` (n,), its figures and checks.
+
+    The servos are springs of ``solve_stiffness`` toward ``delta + offset``; with ``deflect``
+    their deflection ``tau / K`` (``K = stiffness``) is added to the command as well (the
+    sharing of a body rigid in pitch, ``solve_stiffness = RIGID_FACTOR K``).  Fills the
+    ``out_*`` arrays; returns ``(code, lowest underside [m])``, ``code`` starting from the
+    posture's own; ``out_dx`` (n + 3,) the body's displacement from the posture.
+    """
+    n = lifted.shape[0]
+    dx = out_dx
+    dx[:] = 0.0
     force = np.zeros(2 * n)
     heights = exact[: 2 * n]
     supported = _load(
-        lifted, heights, solve_stiffness, contact_stiffness, jac_wheels, contact_all, gravity_force, dx, force
+        lifted,
+        heights,
+        solve_stiffness,
+        contact_stiffness,
+        jac_wheels,
+        contact_all,
+        gravity_force,
+        offset,
+        dx,
+        force,
     )
     move = jac_wheels @ dx
     for k in range(n):
-        out_torque[k] = -solve_stiffness * dx[3 + k]
-        out_pitch[k] = u[3 + k] + (out_torque[k] / stiffness if compensate else 0.0)
+        out_height[k] = min(exact[2 * k], exact[2 * k + 1])
+        out_torque[k] = solve_stiffness * (offset[k] - dx[3 + k])
+        out_pitch[k] = u[3 + k] + offset[k] + (out_torque[k] / stiffness if deflect else 0.0)
         loaded = min(exact[2 * k] + move[2 * k], exact[2 * k + 1] + move[2 * k + 1])
         out_sag[k] = out_height[k] - loaded
         out_force[k, 0] = force[2 * k]
         out_force[k, 1] = force[2 * k + 1]
     # The underside in the posture, to first order, then under load.
-    body = body_flat + jac_body @ u + jac_body @ dx
+    return _checks(
+        lifted,
+        code,
+        supported,
+        out_pitch,
+        out_height,
+        out_torque,
+        out_sag,
+        out_force,
+        body_flat + jac_body @ (u + dx),
+        pitch_limit,
+        torque_limit,
+        contact_tolerance,
+    )
+
+
+@njit(cache=True)
+def _checks(
+    lifted,
+    code,
+    supported,
+    pitch,
+    height,
+    torque,
+    sag,
+    force,
+    body,
+    pitch_limit,
+    torque_limit,
+    contact_tolerance,
+):
+    """Run the feasibility checks of the module docstring in order; return ``(code, lowest underside [m])``.
+
+    ``code`` is the posture's own (checked first); ``body`` (C,) the underside points' heights
+    under load.  A ``contact_tolerance`` below zero skips the unloaded-pair check (a sharing
+    that loads every grounded pair by construction).
+    """
+    n = lifted.shape[0]
     lowest_body = np.inf
     for c in range(body.shape[0]):
         lowest_body = min(lowest_body, body[c])
     if code == FEASIBLE:
         for k in range(n):
-            if abs(out_pitch[k]) > pitch_limit:
+            if abs(pitch[k]) > pitch_limit:
                 code = PITCH_LIMIT
     if code == FEASIBLE and not supported:
         code = NO_SUPPORT
     if code == FEASIBLE:
         for k in range(n):
-            if abs(out_torque[k]) > torque_limit:
+            if abs(torque[k]) > torque_limit:
                 code = TORQUE
                 break
-    if code == FEASIBLE:
+    if code == FEASIBLE and contact_tolerance >= 0.0:
         for k in range(n):
             # A pair off the floor by less than the contact tolerance counts as down: the
             # first-order load model is not finer than that, and a tyre gives that much.
-            off = out_height[k] - out_sag[k]
-            if not lifted[k] and out_force[k, 0] + out_force[k, 1] <= 0.0 and off > contact_tolerance:
+            off = height[k] - sag[k]
+            if not lifted[k] and force[k, 0] + force[k, 1] <= 0.0 and off > contact_tolerance:
                 code = WHEEL_UNLOADED
                 break
     if code == FEASIBLE:
         for k in range(n):
-            if lifted[k] and out_sag[k] >= out_height[k]:
+            if lifted[k] and sag[k] >= height[k]:
                 code = SAG
                 break
     if code == FEASIBLE and lowest_body <= 0.0:
         code = BODY_ON_FLOOR
-    return code, lowest_body, u[0], u[1], u[2]
+    return code, lowest_body
 
 
 # ---------------------------------------------------------------------------------- the model
@@ -455,6 +852,7 @@ class _Frame:
     wheel_points: np.ndarray
     origin: np.ndarray
     head_dir: np.ndarray
+    head_lat: np.ndarray
     tail_dir: np.ndarray
     weight: float
     solve: np.ndarray
@@ -526,6 +924,7 @@ class PostureModel:
         wheel_points = np.concatenate([wheels, np.full((n, 2, 1), radius)], axis=-1)
         origin = np.array([centres[0, 0], centres[0, 1], radius])
         head_dir = np.array([e[0, 0], e[0, 1], 0.0])
+        head_lat = np.array([-e[0, 1], e[0, 0], 0.0])
         tail_dir = np.array([-e[n, 0], -e[n, 1], 0.0])
         weight = 2.0 * half
 
@@ -549,12 +948,13 @@ class PostureModel:
         # (P2)'s linear operator in (z, alpha, beta, delta): the n axle centres, the n spreads
         # (left less right wheel), the head's and the tail's slope (times weight), weighted
         # by POSTURE_WEIGHTS (the centres as constraints, the spreads left as they come).
-        linear = np.zeros((2 * n + 2, n + 3))
+        linear = np.zeros((2 * n + 3, n + 3))
         linear[:n] = 0.5 * (jac_wheels[0::2] + jac_wheels[1::2])
         linear[n : 2 * n] = jac_wheels[0::2] - jac_wheels[1::2]
         linear[2 * n, 1:3] = weight * np.array([e[0, 1], -e[0, 0]])
         linear[2 * n + 1, 1:3] = weight * np.array([-e[n, 1], e[n, 0]])
         linear[2 * n + 1, 3:] = weight * np.cos(theta[n] - theta[1:])
+        linear[2 * n + 2, 1:3] = weight * np.array([e[0, 0], e[0, 1]])
         rows_weight = np.concatenate(
             [np.full(n, POSTURE_WEIGHTS[0]), np.full(n, POSTURE_WEIGHTS[1]), POSTURE_WEIGHTS[2:]]
         )
@@ -590,6 +990,7 @@ class PostureModel:
             wheel_points=np.ascontiguousarray(wheel_points),
             origin=origin,
             head_dir=head_dir,
+            head_lat=head_lat,
             tail_dir=tail_dir,
             weight=float(weight),
             solve=np.ascontiguousarray(solve),
@@ -612,6 +1013,7 @@ class PostureModel:
             frame.wheel_points,
             frame.origin,
             frame.head_dir,
+            frame.head_lat,
             frame.tail_dir,
             robot.wheel_radius_m,
             frame.weight,
@@ -626,6 +1028,7 @@ class PostureModel:
             frame.body_flat,
             self.torque_limit_nm,
             robot.wheel_contact_tolerance_m,
+            robot.min_pair_load_n,
         )
 
     def posture(self, lifted, phi) -> Posture:
@@ -663,11 +1066,12 @@ class PostureModel:
                 body_clearance_m=math.nan,
                 feasible=True,
                 reason='',
+                sharing='',
             )
         frame = self.frame(phi)
         pitch, height, torque, sag = (np.empty(n) for _ in range(4))
         force = np.empty((n, 2))
-        code, lowest, rise, alpha, beta = _posture_kernel(
+        code, lowest, rise, alpha, beta, sharing = _posture_kernel(
             lifted, *self._arguments(frame), pitch, height, torque, sag, force
         )
         for array in (pitch, height, torque, sag, force):
@@ -683,6 +1087,7 @@ class PostureModel:
             body_clearance_m=float(lowest),
             feasible=code == FEASIBLE,
             reason=REASONS[code],
+            sharing=SHARINGS[sharing],
         )
 
     def feasible(self, candidates, phi) -> np.ndarray:
@@ -785,7 +1190,7 @@ def _pitch_batch(candidates, *arguments):
     sag = np.empty(n)
     force = np.empty((n, 2))
     for m in range(count):
-        code, _, _, _, _ = _posture_kernel(candidates[m], *arguments, pitch[m], height, torque, sag, force)
+        code = _posture_kernel(candidates[m], *arguments, pitch[m], height, torque, sag, force)[0]
         feasible[m] = code == FEASIBLE
     return pitch, feasible
 
@@ -801,7 +1206,7 @@ def _screen_batch(candidates, *arguments):
     sag = np.empty(n)
     force = np.empty((n, 2))
     for m in range(count):
-        code, _, _, _, _ = _posture_kernel(candidates[m], *arguments, pitch, height, torque, sag, force)
+        code = _posture_kernel(candidates[m], *arguments, pitch, height, torque, sag, force)[0]
         feasible[m] = code == FEASIBLE
     return feasible
 
