@@ -197,11 +197,12 @@ def test_the_local_search_spends_its_whole_budget():
         fast = selector.select(law, candidates, W, phi, W, cam)
         stable = selector.screen(candidates, W, phi) >= GAINS.stability_margin_m
         assert stable.sum() > 50  # more than the budget's 50 coarse candidates: the local search ran
-        # Only the patterns with a feasible posture are predicted.
-        reachable = int((stable & selector.posture_feasible(candidates, phi)).sum())
-        coarse_counts.add(sum(selector.coarse) - min(50, reachable))
+        # Every stable pattern the search meets is predicted; the posture screen runs down the
+        # ranking afterwards, and the choice has a feasible posture.
+        coarse_counts.add(sum(selector.coarse) - min(50, int(stable.sum())))
+        assert selector.posture_feasible(candidates[fast.index][None], phi)[0]
         assert fast.feasible[fast.index]
-    assert coarse_counts == {0}  # budget / coarse steps (or every stable, posed pattern) in every trial
+    assert coarse_counts == {0}  # budget / coarse steps (or every stable pattern) in every trial
 
 
 def _reference_local_search(selector, candidates, survivors, coarse):

@@ -668,6 +668,34 @@ def _posture_kernel(
     if not compensate:
         result = _settle(*settle, stiffness, False, out_pitch, out_height, out_torque, out_sag, out_force, dx)
         return result[0], result[1], u[0], u[1], u[2], SHARING_NONE
+    shares = np.zeros(2 * n)
+    if code == FEASIBLE and _share(
+        lifted, heights, jac_wheels, gravity_force, min_pair_load, contact_tolerance, shares
+    ):
+        # (P4) on the posture itself: where its wheels hold the body, they are where it rests.
+        result = _settle_shared(
+            lifted,
+            u,
+            exact,
+            dx,
+            code,
+            shares,
+            stiffness,
+            contact_stiffness,
+            jac_wheels,
+            gravity_force,
+            jac_body,
+            body_flat,
+            pitch_limit,
+            torque_limit,
+            out_pitch,
+            out_height,
+            out_torque,
+            out_sag,
+            out_force,
+        )
+        if result[0] == FEASIBLE:
+            return result[0], result[1], u[0], u[1], u[2], SHARING_LEAST_TORQUE
     # The sharing of a body rigid in pitch: it also finds how the body comes to rest (the
     # rigid motion dx that puts it on its wheels), the base of the sharing (P4).
     pitch = np.empty(n)
@@ -678,7 +706,6 @@ def _posture_kernel(
     rigid = _settle(*settle, stiffness * RIGID_FACTOR, True, pitch, height, torque, sag, force, dx)
     if code == FEASIBLE:
         rest = heights + jac_wheels @ dx
-        shares = np.zeros(2 * n)
         if _share(lifted, rest, jac_wheels, gravity_force, min_pair_load, contact_tolerance, shares):
             result = _settle_shared(
                 lifted,

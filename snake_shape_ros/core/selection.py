@@ -303,19 +303,36 @@ class ModeSelector:
         ``margin_now`` is every candidate's margin (22) at ``t_k``, the transition's included; a
         prediction's own first step is the same state, so the minimum changes nothing else.
         A row without a feasible posture at ``phi`` is infeasible and is never taken while a
-        row with one is predicted.
+        row with one is predicted.  The posture screen runs down the predicted-feasible rows in
+        the order of their cost, in chunks of ``POSTURE_CHUNK``, and stops at the first chunk
+        with a feasible posture: the cheapest such row is the choice, exactly as if every row
+        were screened.  The rows after it are not screened; ``feasible`` and ``cost`` count them
+        as their prediction says.  Only when no predicted-feasible row has a posture is every
+        row screened, for the least-violating choice.
         """
         margin_now = np.asarray(margin_now, dtype=float)
         prediction = Prediction(
             prediction.cost, np.minimum(prediction.worst_margin, margin_now[rows]), prediction.worst_limit
         )
-        posture_ok = self.posture_feasible(candidates[rows], phi)
-        feasible = self.feasible(prediction) & posture_ok
-        if feasible.any():
-            best = int(np.argmin(np.where(feasible, prediction.cost, np.inf)))
-        else:
+        predicted_ok = self.feasible(prediction)
+        posture_ok = np.ones(rows.size, dtype=bool)
+        screened = np.zeros(rows.size, dtype=bool)
+        order = np.argsort(np.where(predicted_ok, prediction.cost, np.inf), kind='stable')
+        order = order[predicted_ok[order]]
+        best = -1
+        for start in range(0, order.size, POSTURE_CHUNK):
+            chunk = order[start : start + POSTURE_CHUNK]
+            ok = self.posture_feasible(candidates[rows[chunk]], phi)
+            posture_ok[chunk], screened[chunk] = ok, True
+            if ok.any():
+                best = int(chunk[np.argmax(ok)])
+                break
+        if best < 0:
+            rest = ~screened
+            posture_ok[rest] = self.posture_feasible(candidates[rows[rest]], phi)
             violation = np.where(posture_ok, self.violation(prediction), np.inf)
             best = int(np.lexsort((prediction.cost, violation))[0])
+        feasible = predicted_ok & posture_ok
         count = candidates.shape[0]
         cost = np.full(count, np.inf)
         cost[rows] = np.where(feasible, prediction.cost, np.inf)
@@ -528,15 +545,6 @@ class FastModeSelector(ModeSelector):
             _, first = np.unique(rows, return_index=True)
             rows = rows[np.sort(first)]  # each once, in the order given
             rows = rows[~is_scored[rows]]
-            if rows.size and phi is not None:
-                # A pattern without a feasible posture (at ``phi``) is not predicted and ranks
-                # last; the search still goes on through it to its neighbours (the screen is
-                # exact, on the patterns the search meets).
-                ok = self.posture_feasible(candidates[rows], phi)
-                rank_keys.extend([NO_POSTURE] * int((~ok).sum()))
-                scored_rows.extend(rows[~ok].tolist())
-                is_scored[rows[~ok]] = True
-                rows = rows[ok]
             if rows.size:
                 rough = coarse(rows)
                 # Coarse-infeasible ones rank after every coarse-feasible one.
@@ -578,8 +586,9 @@ class FastModeSelector(ModeSelector):
             new_beam = ranking()[: self.keep]
             settled = settled or not neighbours.size or np.array_equal(new_beam, beam)
             beam = new_beam
-        ranked = ranking()
-        return ranked[np.sort(np.asarray(rank_keys))[: ranked.size] < NO_POSTURE]
+        # The posture screen (exact) runs down the ranking only as far as the full prediction
+        # may reach: screening every pattern the search met took a third of an n = 16 selection.
+        return self._first_posed(candidates, ranking(), phi) if phi is not None else ranking()
 
     def _pattern_codes(self, candidates):
         """Each lift pattern of ``candidates`` as an integer (bit i: wheel i + 1), and a sorted copy.
@@ -599,7 +608,7 @@ class FastModeSelector(ModeSelector):
         return codes, order, sorted_codes
 
 
-NO_POSTURE = 2e300  # rank key of a pattern without a feasible posture in the local search
+POSTURE_CHUNK = 8  # rows per posture screen in _choose (the cheapest first)
 
 
 def make_selector(model, gains, robot) -> ModeSelector:
