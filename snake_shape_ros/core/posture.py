@@ -668,11 +668,28 @@ def _posture_kernel(
     if not compensate:
         result = _settle(*settle, stiffness, False, out_pitch, out_height, out_torque, out_sag, out_force, dx)
         return result[0], result[1], u[0], u[1], u[2], SHARING_NONE
+    # (P4) first on the posture itself (where its wheels hold the body, they are where it
+    # rests), then from the rest pose that the sharing of a body rigid in pitch finds (the
+    # rigid motion dx that puts it on its wheels).
     shares = np.zeros(2 * n)
-    if code == FEASIBLE and _share(
-        lifted, heights, jac_wheels, gravity_force, min_pair_load, contact_tolerance, shares
-    ):
-        # (P4) on the posture itself: where its wheels hold the body, they are where it rests.
+    pitch = np.empty(n)
+    height = np.empty(n)
+    torque = np.empty(n)
+    sag = np.empty(n)
+    force = np.empty((n, 2))
+    rigid_code = FEASIBLE
+    rigid_lowest = 0.0
+    for attempt in range(2):
+        rest = heights
+        if attempt == 1:
+            rigid_code, rigid_lowest = _settle(
+                *settle, stiffness * RIGID_FACTOR, True, pitch, height, torque, sag, force, dx
+            )
+            rest = heights + jac_wheels @ dx
+        if code != FEASIBLE or not _share(
+            lifted, rest, jac_wheels, gravity_force, min_pair_load, contact_tolerance, shares
+        ):
+            continue
         result = _settle_shared(
             lifted,
             u,
@@ -694,48 +711,14 @@ def _posture_kernel(
             out_sag,
             out_force,
         )
-        if result[0] == FEASIBLE:
+        if result[0] == FEASIBLE or (attempt == 1 and rigid_code != FEASIBLE):
             return result[0], result[1], u[0], u[1], u[2], SHARING_LEAST_TORQUE
-    # The sharing of a body rigid in pitch: it also finds how the body comes to rest (the
-    # rigid motion dx that puts it on its wheels), the base of the sharing (P4).
-    pitch = np.empty(n)
-    height = np.empty(n)
-    torque = np.empty(n)
-    sag = np.empty(n)
-    force = np.empty((n, 2))
-    rigid = _settle(*settle, stiffness * RIGID_FACTOR, True, pitch, height, torque, sag, force, dx)
-    if code == FEASIBLE:
-        rest = heights + jac_wheels @ dx
-        if _share(lifted, rest, jac_wheels, gravity_force, min_pair_load, contact_tolerance, shares):
-            result = _settle_shared(
-                lifted,
-                u,
-                exact,
-                dx,
-                code,
-                shares,
-                stiffness,
-                contact_stiffness,
-                jac_wheels,
-                gravity_force,
-                jac_body,
-                body_flat,
-                pitch_limit,
-                torque_limit,
-                out_pitch,
-                out_height,
-                out_torque,
-                out_sag,
-                out_force,
-            )
-            if result[0] == FEASIBLE or rigid[0] != FEASIBLE:
-                return result[0], result[1], u[0], u[1], u[2], SHARING_LEAST_TORQUE
     out_pitch[:] = pitch
     out_height[:] = height
     out_torque[:] = torque
     out_sag[:] = sag
     out_force[:] = force
-    return rigid[0], rigid[1], u[0], u[1], u[2], SHARING_RIGID
+    return rigid_code, rigid_lowest, u[0], u[1], u[2], SHARING_RIGID
 
 
 @njit(cache=True)
