@@ -29,8 +29,9 @@ robot:
   # exceed the pair's sag under load (under 1 mm with pitch_load_compensation) and a floor's
   # unevenness.  The paper lifts "slightly": every pitch angle of a posture grows with it, and
   # on a curved body so does the sideways motion of the grounded wheels at each switch (their
-  # axles roll).  pybullet, hardware, one switch at rest on a curled shape: head moved 5.8 mm
-  # at 5 mm clearance, 16 mm at 10 mm, 46 mm at 20 mm (before the spreads were levelled).
+  # axles roll).  pybullet, hardware, one switch at rest on a curled shape, the posture's
+  # spreads free (python -m snake_shape_ros.tools.switch_kick): the head moved 5.2-5.7 mm at
+  # 5 mm clearance, 12.9-14.0 mm at 10 mm, 30.7-40.9 mm at 20 mm.
   lift_clearance_m: 0.01
   # Underside of the link bodies above the floor with every wheel down (wheel radius less half
   # the 40 mm body height): the head and the tail must keep it above zero under load.

@@ -139,12 +139,12 @@ from snake_shape_ros.core.joint_input import _solve_spd
 GRAVITY_M_S2 = 9.80665
 CHORD_ITERATIONS = 12  # chord steps of (P2)
 # Weights of (P2)'s rows: axle centres, axle spreads, head slope along, tail slope, head slope
-# across.  The centres are constraints.  The spreads are a grounded axle's roll, and a wheel whose
-# axle rolls moves its hub sideways by about its radius times the roll: in pybullet
-# (tools: a switch at rest on a curled Fig. 5 shape, hardware, clearance 1 cm) weight 0 moved the
-# head 16 mm per switch, 1 moved it 5 mm, 10 moved it 3 mm but left a mode of that switch
-# without a feasible posture.  The kinematic benchmark (100 trials): 99 accepted with 0, 100
-# with 1.
+# across.  The centres are constraints.  The spreads are the grounded axles' rolls, and a wheel
+# whose axle rolls moves its hub sideways by about its radius times the roll: with the spreads
+# free, the switch that moved the head most in a pybullet run of Fig. 5 slides the body 13-14 mm
+# at rest (tools/switch_kick, hardware, 1 cm clearance); with weight 1 one of its two postures
+# no longer holds its lifted axle up, so that switch is never made.  The kinematic benchmark
+# (first 100 trials): 99 accepted with weight 0, 100 with 1; weight 10 moved Fig. 5's head more.
 POSTURE_WEIGHTS = np.array([1000.0, 1.0, 1.0, 1.0, 1.0])
 CONTACT_TOLERANCE_M = 1e-6  # a wheel this close to the floor in the posture starts on it
 RIGID_FACTOR = 1e4  # servo stiffness multiple for the load of a compensated posture (shape held)
