@@ -50,11 +50,18 @@ robot:
   # Wheel-floor contact stiffness of the load model: it shares the load among more than three
   # wheels (tyre and floor compliance; estimate for small rubber wheels).
   wheel_contact_stiffness_n_per_m: 20000.0
-  # With load compensation the commands also choose how the weight is shared (more than three
-  # wheels: the servos' torques decide it): the sharing with the least squared pitch torques
-  # that keeps at least this force on every grounded pair, so that each holds its no-slip
-  # constraint.  The screen's pass line is a positive force; this is the margin above it
-  # (about half a link's weight, 4.4 N).
+  # With load compensation the commands also choose how the weight is shared on more than three
+  # wheels (the servos' torques decide it).  rigid: as by a body rigid in pitch.  least_torque:
+  # the least squared pitch torques that keep min_pair_load_n on every grounded pair (the rigid
+  # sharing where none does).  Measured on Fig. 5 (core controller on the pybullet plant,
+  # hardware): least_torque left pair 1 off the floor and pair 5 on it in 4 % of the periods,
+  # head 13.0 mm / 0.025 rad, final 0.155 rad; rigid none of that, 9.4 mm / 0.019 rad, 0.028 rad.
+  # The kinematic benchmark (first 100 trials) prefers least_torque: 100 accepted, median
+  # 73.5 s, against 99 and 81 s (it has more feasible modes).
+  load_sharing: rigid
+  # least_torque: the least force on a grounded pair; the screen's pass line is a positive
+  # force, this the margin above it, well above the ~0.3 N that one count of an MX-106 shifts
+  # over a link.
   min_pair_load_n: 1.0
   # A grounded pair that the load model leaves this close above the floor counts as down: the
   # model is first order in the pitch angles (~0.2 rad: mm over a link), and a tyre gives that

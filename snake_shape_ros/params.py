@@ -194,10 +194,16 @@ class RobotParams:
     wheel_contact_stiffness_n_per_m: float = _field(
         2e4, 'wheel-floor contact stiffness of the load model [N/m]', 10.0, 1e8
     )
+    load_sharing: str = _field(
+        'rigid',
+        'pitch_at_axle with load compensation: how the commands share the weight among more than three '
+        'wheels: rigid (as a body rigid in pitch), least_torque (the least squared pitch torques that '
+        'keep min_pair_load_n on every grounded pair, the rigid sharing where that fails)',
+        choices=('rigid', 'least_torque'),
+    )
     min_pair_load_n: float = _field(
         2.0,
-        'pitch_at_axle with load compensation: support force that the chosen load sharing keeps on '
-        'every grounded wheel pair [N]',
+        'load_sharing least_torque: support force that the sharing keeps on every grounded pair [N]',
         0.0,
         100.0,
     )

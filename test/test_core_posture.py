@@ -96,6 +96,7 @@ def test_two_adjacent_pairs_lift_one_level_segment_between_them():
 def test_compensation_adds_each_servos_deflection_to_the_same_geometry():
     plain = model(pitch_load_compensation=False).posture(mask(4), STRAIGHT)
     compensated = model(pitch_load_compensation=True).posture(mask(4), STRAIGHT)
+    assert compensated.sharing == 'rigid'
     k = ROBOT.pitch_servo_stiffness_nm_per_rad
     np.testing.assert_allclose(compensated.pitch_rad - compensated.torques_nm / k, plain.pitch_rad, atol=1e-9)
     # The loaded body keeps the posture: the lifted axle drops only as far as its neighbours'
@@ -208,7 +209,8 @@ def wheel_points(robot, phi) -> np.ndarray:
 
 def test_the_sharing_keeps_every_grounded_pair_loaded_and_balances_the_weight():
     lifted = mask(8)
-    shared = model().posture(lifted, COILED)
+    shared = model(load_sharing='least_torque').posture(lifted, COILED)
+    assert shared.sharing == 'least_torque'
     assert shared.feasible, shared.reason
     pairs = shared.support_force_n.sum(axis=1)
     assert pairs[~lifted].min() >= ROBOT.min_pair_load_n * (1 - 1e-6)
@@ -237,7 +239,7 @@ def test_the_sharing_keeps_every_grounded_pair_loaded_and_balances_the_weight():
 def test_the_sharing_has_the_least_squared_torques_of_an_independent_solver():
     from scipy.optimize import minimize
 
-    posture_model = model()
+    posture_model = model(load_sharing='least_torque')
     lifted = mask(1)
     posture = posture_model.posture(lifted, COILED)
     assert posture.feasible, posture.reason
@@ -297,3 +299,16 @@ def test_the_spread_rows_keep_the_grounded_axles_level_on_a_curved_body():
         levelled, free = spreads(COILED, lifted), spreads(COILED, lifted, spread_weight=0.0)
         assert np.sum(levelled**2) < 0.8 * np.sum(free**2)
         assert levelled.max() < C
+
+
+def test_the_default_sharing_is_the_rigid_one_and_least_torque_adds_feasible_modes():
+    rigid, least = model(), model(load_sharing='least_torque')
+    rng = np.random.default_rng(5)
+    candidates = rng.random((60, N)) < 0.35
+    candidates[:, 0] |= ~candidates.any(axis=1)
+    for phi in (COILED, STRAIGHT):
+        ok_rigid, ok_least = rigid.feasible(candidates, phi), least.feasible(candidates, phi)
+        # least_torque falls back on the rigid sharing: everything feasible stays feasible.
+        assert np.all(ok_least[ok_rigid])
+        for row in np.flatnonzero(ok_rigid):
+            assert rigid.posture(candidates[row], phi).sharing == 'rigid'

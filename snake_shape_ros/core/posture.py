@@ -580,6 +580,7 @@ def _posture_kernel(
     torque_limit,
     contact_tolerance,
     min_pair_load,
+    least_torque,
     out_pitch,
     out_height,
     out_torque,
@@ -668,9 +669,10 @@ def _posture_kernel(
     if not compensate:
         result = _settle(*settle, stiffness, False, out_pitch, out_height, out_torque, out_sag, out_force, dx)
         return result[0], result[1], u[0], u[1], u[2], SHARING_NONE
-    # (P4) first on the posture itself (where its wheels hold the body, they are where it
-    # rests), then from the rest pose that the sharing of a body rigid in pitch finds (the
-    # rigid motion dx that puts it on its wheels).
+    # With least_torque, (P4) first on the posture itself (where its wheels hold the body, they
+    # are where it rests), then from the rest pose that the sharing of a body rigid in pitch
+    # finds (the rigid motion dx that puts it on its wheels); else, and where (P4) fails, the
+    # sharing of a body rigid in pitch.
     shares = np.zeros(2 * n)
     pitch = np.empty(n)
     height = np.empty(n)
@@ -686,9 +688,9 @@ def _posture_kernel(
                 *settle, stiffness * RIGID_FACTOR, True, pitch, height, torque, sag, force, dx
             )
             rest = heights + jac_wheels @ dx
-        if code != FEASIBLE or not _share(
-            lifted, rest, jac_wheels, gravity_force, min_pair_load, contact_tolerance, shares
-        ):
+        if not least_torque or code != FEASIBLE:
+            continue
+        if not _share(lifted, rest, jac_wheels, gravity_force, min_pair_load, contact_tolerance, shares):
             continue
         result = _settle_shared(
             lifted,
@@ -1039,6 +1041,7 @@ class PostureModel:
             self.torque_limit_nm,
             robot.wheel_contact_tolerance_m,
             robot.min_pair_load_n,
+            robot.load_sharing == 'least_torque',
         )
 
     def posture(self, lifted, phi) -> Posture:

@@ -614,6 +614,37 @@ def render_shape_transitions(section: Section) -> tuple[list[str], str]:
     return lines, f'{data.get("successes")}/{data.get("runs")} SUCCESS'
 
 
+def render_switch_kick(section: Section) -> tuple[list[str], str]:
+    """One switch at rest on the plant (``tools/switch_kick``): one row per clearance and spread weight."""
+    data = section.artifacts[0].data
+    body = []
+    for r in data.get('rows', []):
+        switches = r.get('switches', [])
+        ran = bool(switches)
+        body.append(
+            [
+                num(r.get('clearance_m'), 'g', 1e3),
+                num(r.get('spread_weight'), 'g'),
+                'yes' if ran else 'no: ' + '; '.join(x for x in r.get('reasons', []) if x),
+                num(r.get('pitch_move_rad'), '.3f'),
+                _range([s.get('head_m') for s in switches], '.1f', 1e3) if ran else MISSING,
+                _range([abs(s.get('head_yaw_rad', math.nan)) for s in switches], '.3f') if ran else MISSING,
+            ]
+        )
+    header = [
+        'clearance [mm]',
+        'spread weight',
+        'both postures feasible',
+        'largest pitch move [rad]',
+        'head per switch [mm]',
+        'head turn per switch [rad]',
+    ]
+    modes = ' ↔ '.join(f'`{m}`' for m in data.get('modes', []))
+    settings = len(data.get('rows', []))
+    lines = [f'{modes}, `{data.get("realism")}` realism, {settings} settings.', '', *table(header, body)]
+    return lines, ''
+
+
 def render_selection_agreement(section: Section) -> tuple[list[str], str]:
     """Render the profile's selector against the exhaustive one on phase-1 states (``selection_agreement``).
 
@@ -667,6 +698,7 @@ RENDERERS = {
     'host_noise': render_host_noise,
     'jitter': render_jitter,
     'shape_transitions': render_shape_transitions,
+    'switch_kick': render_switch_kick,
 }
 
 
