@@ -383,8 +383,8 @@ class ShapeControlParams:
     )
     infeasible_policy: str = _field(
         'least_violating',
-        'no candidate meets (22)-(23): apply the least-violating mode (held instead when it would '
-        'pass a joint limit), or hold (u ramped to 0 within the input step bound, then every wheel down)',
+        'no candidate meets (22)-(23): apply the least-violating mode, or hold (u ramped to 0 '
+        'within the input step bound, then every wheel down)',
         choices=INFEASIBLE_POLICIES,
     )
     head_deadband_m: float = _field(

@@ -581,9 +581,6 @@ class ShapeController:
         # No predicted candidate has a feasible posture: hold too (never an infeasible posture,
         # core/posture.py); the hold ramps u to rest before every wheel comes down.
         goal.holding = goal.holding or not selection.posture_ok
-        # Nor is a joint ever driven past its limit: least_violating tolerates a stability
-        # deficit (as the paper's selection would), never a predicted limit violation.
-        goal.holding = goal.holding or not selection.limits_ok
         if goal.holding and goal.lifted is not None and phases.input_too_fast_to_drop(goal, self.gains):
             return  # the mode in force stays while the step ramps u to rest (step)
         goal.mode_index = selection.index

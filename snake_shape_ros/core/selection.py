@@ -109,9 +109,6 @@ class Selection:
         Evaluations of the input law (9) the selection made, candidates x states over every
         prediction it ran: its work, free of the machine's speed (``benchmark`` reports its
         spread beside the time's).
-    limits_ok : bool
-        The chosen mode's prediction keeps every joint within its limit (23).  False only for a
-        least-violating choice.
     posture_ok : bool
         The chosen mode has a feasible posture.  False only when no predicted candidate has
         one; the controller then keeps every wheel down.
@@ -127,7 +124,6 @@ class Selection:
     predicted: np.ndarray | None = None
     work: int = 0
     posture_ok: bool = True
-    limits_ok: bool = True
 
     @property
     def any_feasible(self) -> bool:
@@ -358,7 +354,6 @@ class ModeSelector:
             predicted=predicted,
             work=self.work,
             posture_ok=bool(posture_ok[best]),
-            limits_ok=bool(prediction.worst_limit[best] <= self.phi_limit),
         )
 
     def select(self, joint_input, candidates, w, phi, w_d, cam, current_lifted=None) -> Selection:
