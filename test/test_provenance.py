@@ -93,7 +93,7 @@ def test_the_block_from_history_names_the_commit_that_added_the_file(tmp_path):
             ['--initial', 'fig5_initial', '--target', 'fig5_target', '--quiet'],
         ),
         ('snake_shape_ros.tools.host_noise', ['--repeats', '3']),
-        ('snake_shape_ros.apps.benchmark', ['--trials', '1', '--jobs', '1']),
+        ('snake_shape_ros.apps.benchmark', ['--only', '3', '--jobs', '1']),  # an accepted trial: exit 0
     ],
 )
 def test_a_tool_writes_its_command_and_this_checkout_into_its_artifact(tmp_path, module, args):

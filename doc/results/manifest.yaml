@@ -3,7 +3,7 @@
 #
 # One entry per section, in page order:
 #   title:     the heading; its anchor (doc/results.md#...) is the GitHub / MyST slug of it
-#   renderer:  benchmark | run | robustness | demo | bag | selection_scaling | selection_agreement |
+#   renderer:  benchmark | run | robustness | demo | bag | selection_scaling | selection_agreement | switch_kick |
 #              host_noise |
 #              jitter | shape_transitions (snake_shape_ros/tools/report.py, RENDERERS)
 #   artifacts: JSON files of this folder; every figure of the section is read from them.  A file
@@ -45,10 +45,14 @@ sections:
       The paper's Section V benchmark: 500 random pairs of initial and target shapes (seed 0, every
       joint uniform within its limits, no two links closer than 0.18 m), each run on the kinematic
       simulator with the `simulation` profile and the goal preview the controller node runs. The
-      file is the summary of `--out` (the same JSON without `per_trial`, also printed). The plot
+      file is the summary of `--out` (the same JSON without `per_trial`, also printed). The
+      second column is the same benchmark with `load_sharing: least_torque` (a copy of
+      `config/robot.yaml` with that line changed, given with `--robot`). The plot
       shows per trial the largest joint angle, the smallest self-distance, the time to finish, the
       head error and the time spent per phase.
-    artifacts: [benchmark_seed0_summary.json]
+    artifacts:
+      - {file: benchmark_seed0_summary.json, label: "`load_sharing: rigid` (default)"}
+      - {file: benchmark_seed0_least_torque_summary.json, label: "`load_sharing: least_torque`"}
     plots: [benchmark_seed0.png]
 
   - title: The paper's method as written
@@ -153,6 +157,7 @@ sections:
       one process: wall time, with the selecting thread's CPU time in brackets, and how often the
       fast choice was the exhaustive one (or within 1 % of its cost).
     artifacts: [selection_scaling.json]
+    files: [selection_scaling.csv]
 
   - title: The demo through pybullet
     renderer: demo
@@ -170,19 +175,29 @@ sections:
     headline: "Robustness on the paper's body (pybullet, `hardware` realism)"
     text: >
       The matrix on the paper's body (pitch joints at the wheel axles, the posture of every pitch
-      joint per mode from `core/posture.py`, the `experiment` profile with its 5 mm / 0.01 rad
-      head dead zone), `hardware` in lockstep and in real time, `--jobs 1` on a machine with load
-      average 7-12 on 2 cores. Every run reports the mode fidelity (the share of the control
-      periods outside a lift's transition whose wheels on the floor match the mode, from
-      pybullet's contacts) and the pitch torque peaks.
+      joint per mode from `core/posture.py` with its load sharing, 1 cm lift clearance, the
+      `experiment` profile with its 5 mm / 0.01 rad head dead zone), `hardware` in lockstep and in
+      real time, two lockstep runs at a time (the real-time runs alone), load sharing `rigid`.
+      Every run reports the mode
+      fidelity (the share of the control periods outside a lift's transition whose wheels on the
+      floor match the mode, from pybullet's contacts) and the pitch torque peaks. The targets
+      column uses the matrix's lines (head 2 cm / 0.05 rad, final joint error 0.02 rad); the
+      accepted column the profile's (head 1 cm / 0.02 rad, final joint error 0.01 rad).
     artifacts:
-      - {file: robustness_paper_body_fig5.json, label: "Fig. 5 five times, lockstep and real time"}
-      - {file: robustness_paper_body_short.json, label: "short twice, lockstep and real time"}
-      - {file: robustness_paper_body_sec5_0.json, label: "sec5_0 twice, lockstep and real time"}
-      - {file: robustness_paper_body_sec5_1.json, label: "sec5_1 twice, lockstep and real time"}
-      - {file: robustness_paper_body_sec5_2.json, label: "sec5_2 twice, lockstep and real time"}
-      - {file: robustness_paper_body_sec5_3.json, label: "sec5_3 twice, lockstep and real time"}
-    plots: [robustness_paper_body_fig5.png, robustness_paper_body_short.png, robustness_paper_body_sec5_0.png, robustness_paper_body_sec5_1.png, robustness_paper_body_sec5_2.png, robustness_paper_body_sec5_3.png]
+      - {file: robustness_paper_body_fig5_short.json, label: "Fig. 5 and short, twice each, lockstep and real time"}
+      - {file: robustness_paper_body_sec5.json, label: "Section V trials 0-4, once each, lockstep"}
+    plots: [robustness_paper_body_fig5_short.png, robustness_paper_body_sec5.png]
+
+  - title: One switch at rest
+    renderer: switch_kick
+    text: >
+      Why the head moves on the paper's body when the kinematic model says it cannot: the yaw
+      joints hold a curled shape at rest and the pitch joints switch back and forth between the
+      postures of two modes (the switch that moved the head most in a pybullet run of the Fig. 5
+      goal). The grounded axles roll with each posture, and their wheels' hubs move sideways. Per
+      lift clearance and weight of the posture's spread rows; a setting in which a posture is not
+      feasible is not run, since the controller never commands it.
+    artifacts: [switch_kick.json]
 
   - title: A recorded run read back
     renderer: bag
