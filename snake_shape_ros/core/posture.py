@@ -93,7 +93,10 @@ With compensation the servos' static deflection ``tau / K`` is added to the comm
 that lifts a pair, so the loaded body takes the posture itself (with every pair down the command
 is the flat posture, every angle 0).  On more than three wheels the commands then also choose how
 the weight is shared: where the floor holds the body, a servo's torque is ``K`` times its offset,
-whatever the sub-millimetre compression of the wheels.  The module takes the sharing
+whatever the sub-millimetre compression of the wheels.  ``load_sharing: rigid`` (the default)
+shares it as a body rigid in pitch does: the solve (P3) with ``10^4 K``, the deflection added
+to the command, and the sag that of the contact springs only.  ``load_sharing: least_torque``
+takes the sharing
 
     min |tau|^2  over  lambda = f + nu,  nu >= 0,   J_r^T lambda = G_r                  (P4)
     tau = G_delta - J_delta^T lambda                                                    (P5)
@@ -105,9 +108,10 @@ wheels' Jacobian: (P5) is the statics of the joints, the rigid rows the weight a
 moments.  It is solved as non-negative least squares (Lawson-Hanson) with the rigid rows weighted
 ``SHARE_WEIGHT``.  The command is the posture plus ``tau / K``; the sag is the motion that
 compresses each loaded wheel by ``lambda / k_c``.  Where (P4) has no solution (a grounded pair
-that no sharing can keep at ``min_pair_load_n``) or its posture fails a check below, the sharing
-of a body rigid in pitch is taken instead: the solve (P3) with ``10^4 K``, the deflection added to
-the command, and the sag that of the contact springs only.
+that no sharing can keep at ``min_pair_load_n``) or its posture fails a check below, the rigid
+sharing is taken instead.  It is not the default: on the pybullet body its postures left wheel
+pairs on or off the floor against the mode in 4 % of a Fig. 5 run's periods, where the rigid
+sharing's did not (``config/robot.yaml``).
 
 Feasibility, in this order: every ``|delta_k| <= pitch_limit_rad``; the grounded wheels hold the
 body (the stiffness of the solve is definite); every ``|tau_k| <= pitch_torque_fraction
