@@ -53,11 +53,12 @@ robot:
   # With load compensation the commands also choose how the weight is shared on more than three
   # wheels (the servos' torques decide it).  rigid: as by a body rigid in pitch.  least_torque:
   # the least squared pitch torques that keep min_pair_load_n on every grounded pair (the rigid
-  # sharing where none does).  Measured on Fig. 5 (core controller on the pybullet plant,
-  # hardware): least_torque left pair 1 off the floor and pair 5 on it in 4 % of the periods,
-  # head 13.0 mm / 0.025 rad, final 0.155 rad; rigid none of that, 9.4 mm / 0.019 rad, 0.028 rad.
-  # The kinematic benchmark (first 100 trials) prefers least_torque: 100 accepted, median
-  # 73.5 s, against 99 and 81 s (it has more feasible modes).
+  # sharing where none does).  Fig. 5 on the pybullet plant, hardware (python -m
+  # snake_shape_ros.tools.plant_run --pair fig5 [--robot this file with least_torque]): rigid
+  # head 9.0 mm / 0.020 rad, final joint error 0.066 rad; least_torque 9.4 mm / 0.026 rad,
+  # 0.147 rad, its postures putting wheel pairs on or off the floor against the mode.  make
+  # benchmark prefers least_torque (it admits more modes): 499/500 accepted, median 70 s,
+  # against 492/500 and 77 s.
   load_sharing: rigid
   # least_torque: the least force on a grounded pair; the screen's pass line is a positive
   # force, this the margin above it, well above the ~0.3 N that one count of an MX-106 shifts

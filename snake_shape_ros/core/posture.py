@@ -109,9 +109,9 @@ moments.  It is solved as non-negative least squares (Lawson-Hanson) with the ri
 ``SHARE_WEIGHT``.  The command is the posture plus ``tau / K``; the sag is the motion that
 compresses each loaded wheel by ``lambda / k_c``.  Where (P4) has no solution (a grounded pair
 that no sharing can keep at ``min_pair_load_n``) or its posture fails a check below, the rigid
-sharing is taken instead.  It is not the default: on the pybullet body its postures left wheel
-pairs on or off the floor against the mode in 4 % of a Fig. 5 run's periods, where the rigid
-sharing's did not (``config/robot.yaml``).
+sharing is taken instead.  It is not the default: on the pybullet body Fig. 5 ended with a
+larger head error and final joint error with it, its postures putting wheel pairs on or off the
+floor against the mode (``config/robot.yaml``).
 
 Feasibility, in this order: every ``|delta_k| <= pitch_limit_rad``; the grounded wheels hold the
 body (the stiffness of the solve is definite); every ``|tau_k| <= pitch_torque_fraction

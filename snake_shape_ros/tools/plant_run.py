@@ -3,7 +3,8 @@
 Usage::
 
     python -m snake_shape_ros.tools.plant_run [--realism hardware] [--overrides field=value,...]
-        [--gains field=value,...] [--pair fig5] [--seed 0] [--stop-phase K] [--out FILE.json]
+        [--gains field=value,...] [--pair fig5] [--seed 0] [--stop-phase K] [--robot FILE]
+        [--out FILE.json]
 
 A diagnostic, not the matrix: :class:`~snake_shape_ros.core.controller.ShapeController` steps
 every sampling period on :class:`~sim_bridge.plant.PybulletPlant` (the realism profile's servo,
@@ -58,6 +59,7 @@ def run(
     seed: int = 0,
     stop_phase: int = 0,
     profile: str = 'experiment',
+    robot_file: str | None = None,
 ) -> dict:
     """Run one shape change; return the summary and the per-phase table (see the module docstring)."""
     from sim_bridge.mocap import MocapEmulator, MocapSettings
@@ -68,7 +70,7 @@ def run(
     from snake_shape_ros.core.controller import ShapeController
     from snake_shape_ros.core.posture import PostureModel
 
-    robot = params.load_robot()
+    robot = params.load_robot(robot_file)
     settings = load_realism(realism, None, overrides)
     gains = _replace_gains(params.load_profile(profile), gains_text)
     initial, target = (np.asarray(v, dtype=float) for v in shape_pairs(robot)[pair])
@@ -213,6 +215,7 @@ def build_parser() -> cli.ArgumentParser:
     parser.add_argument('--gains', default='', help='controller profile fields, "field=value,..."')
     parser.add_argument('--profile', default='experiment', choices=params.PROFILES)
     parser.add_argument('--seed', type=int, default=0, help='mocap noise seed')
+    parser.add_argument('--robot', default=None, help='robot file (default: config/robot.yaml)')
     parser.add_argument(
         '--stop-phase', type=int, default=0, help='stop when this main phase starts (0: the end)'
     )
@@ -232,6 +235,7 @@ def main(args=None) -> int:
             options.seed,
             options.stop_phase,
             options.profile,
+            options.robot,
         )
     except (ValueError, KeyError) as exc:
         print(f'plant_run: {exc}', file=sys.stderr)
