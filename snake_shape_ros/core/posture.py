@@ -299,16 +299,13 @@ def _exact_rows(
 
 
 @njit(cache=True)
-def _load(
-    lifted, heights, stiffness, contact_stiffness, jac_wheels, contact_all, gravity_force, offset, dx, force
-):
+def _load(lifted, heights, stiffness, contact_stiffness, jac_wheels, contact_all, gravity_force, dx, force):
     """Solve the loaded body (P3) on unilateral supports: ``dx`` (n + 3,), wheel forces (2n,).
 
     Active set: the wheels of the grounded pairs that the posture puts on the floor start on
     it; those with a negative force leave it and the grounded wheels that the body presses into
     the floor join it, and the body is solved again, until no wheel changes (a primal-dual
-    active set; at most ``4 n`` rounds).  ``offset`` (n,) is added to the servos' commands
-    (their springs pull toward ``delta + offset``).
+    active set; at most ``4 n`` rounds).
     ``contact_all`` (n + 3, n + 3) is ``k_c J^T J`` over every wheel.
     Returns False when the wheels on the floor leave the body free to move (no support).
     """
@@ -330,8 +327,6 @@ def _load(
             a[i, i] += FAINT_SUPPORT * contact_stiffness
         for i in range(dim):
             rhs[i] = -gravity_force[i]
-        for k in range(n):
-            rhs[3 + k] += stiffness * offset[k]
         for w in range(2 * n):
             row = jac_wheels[w]
             if active[w]:
@@ -651,13 +646,11 @@ def _posture_kernel(
     # that rigid sharing (the servos' deflection in the command).
     compensate = compensate and any_lifted
     heights = exact[: 2 * n]
-    offset = np.zeros(n)
     settle = (
         lifted,
         u,
         exact,
         code,
-        offset,
         stiffness,
         contact_stiffness,
         jac_wheels,
@@ -733,7 +726,6 @@ def _settle(
     u,
     exact,
     code,
-    offset,
     stiffness,
     contact_stiffness,
     jac_wheels,
@@ -753,9 +745,9 @@ def _settle(
     out_force,
     out_dx,
 ):
-    """Load (P3) of the posture ``u`` commanded with ``offset`` (n,), its figures and checks.
+    """Load (P3) of the posture ``u``, its figures and checks.
 
-    The servos are springs of ``solve_stiffness`` toward ``delta + offset``; with ``deflect``
+    The servos are springs of ``solve_stiffness`` toward ``delta``; with ``deflect``
     their deflection ``tau / K`` (``K = stiffness``) is added to the command as well (the
     sharing of a body rigid in pitch, ``solve_stiffness = RIGID_FACTOR K``).  Fills the
     ``out_*`` arrays; returns ``(code, lowest underside [m])``, ``code`` starting from the
@@ -774,15 +766,14 @@ def _settle(
         jac_wheels,
         contact_all,
         gravity_force,
-        offset,
         dx,
         force,
     )
     move = jac_wheels @ dx
     for k in range(n):
         out_height[k] = min(exact[2 * k], exact[2 * k + 1])
-        out_torque[k] = solve_stiffness * (offset[k] - dx[3 + k])
-        out_pitch[k] = u[3 + k] + offset[k] + (out_torque[k] / stiffness if deflect else 0.0)
+        out_torque[k] = -solve_stiffness * dx[3 + k]
+        out_pitch[k] = u[3 + k] + (out_torque[k] / stiffness if deflect else 0.0)
         loaded = min(exact[2 * k] + move[2 * k], exact[2 * k + 1] + move[2 * k + 1])
         out_sag[k] = out_height[k] - loaded
         out_force[k, 0] = force[2 * k]
