@@ -107,6 +107,39 @@ def test_client_ctrl_c_cancels_the_goal(harness, processes, tmp_path):
     assert np.all(np.array(h.standin.yaw_log[-1][1]) == 0.0)
 
 
+def test_client_ctrl_c_while_waiting_for_the_server_exits_130(ros_domain, processes, tmp_path):
+    client = processes.start(
+        [*CLIENT, '--target', 'fig5_target', '--server-wait', '60', '--ros-args', '-r', '__ns:=/nobody_here'],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(3.0)  # past start-up: the client waits for the server
+    started = time.monotonic()
+    os.killpg(client.pid, signal.SIGINT)
+    out, err = client.communicate(timeout=10)
+    assert client.returncode == 130, (out, err)
+    assert time.monotonic() - started < 2.0, 'the stop request is seen within a wait'
+    assert 'Traceback' not in err, err
+
+
+def test_sigterm_mid_goal_publishes_the_safe_state_and_exits_0(harness, processes, tmp_path):
+    log = tmp_path / 'node.log'
+    node = _start_node(processes, harness.namespace, log)
+    h = harness.start(controller=False)
+    assert h.spin(5.0, h.sensors_fresh)
+    h.send(FIG5_TARGET)
+    assert h.spin(5.0, lambda: any(np.any(np.array(v) != 0.0) for _, v in h.standin.yaw_log))
+    started = time.monotonic()
+    os.killpg(node.pid, signal.SIGTERM)
+    assert node.wait(timeout=10) == 0, log.read_text()
+    assert time.monotonic() - started < 5.0, log.read_text()
+    h.spin(0.5)
+    assert np.all(np.array(h.standin.yaw_log[-1][1]) == 0.0), 'the last command before exit is zero'
+    assert np.all(np.array(h.standin.pitch_log[-1]) == ROBOT.pitch_grounded_rad), 'and every wheel down'
+    assert 'Traceback' not in log.read_text()
+
+
 def _core_reference():
     """The core's own kinematic simulation of Fig. 5 at the node's sampling time.
 

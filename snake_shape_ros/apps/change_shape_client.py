@@ -21,13 +21,12 @@ DEADLOCK, TIMEOUT, SENSOR_TIMEOUT, CANCELED by another client, PREEMPTED, HARDWA
 broken guarantee (HEAD_NOT_HELD, FINAL_SHAPE_MISSED, JOINT_LIMIT_PASSED, SELF_DISTANCE_BROKEN),
 or an ABORTED status that carries a default result (code 0 and no message); 2 bad arguments;
 3 no action server, the goal was rejected or no result arrived; 130 interrupted (the goal was
-canceled).
+canceled).  SIGTERM cancels as Ctrl-C does.
 """
 
 from __future__ import annotations
 
 import math
-import signal
 import sys
 import time
 
@@ -43,6 +42,7 @@ from snake_shape_ros import shapes
 from snake_shape_ros.apps import cli
 from snake_shape_ros.core.status import code_name
 from snake_shape_ros.params import ParameterError
+from snake_shape_ros.ros.stop_signal import StopRequest
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_NO_SERVER, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 STATUS_NAMES = {
@@ -155,17 +155,59 @@ def exit_status(status: int, result) -> int:
     return EXIT_FAILED
 
 
-def _spin_until_done(node, future, timeout_s=None):
+# Granularity of the waits [s]: a stop request is seen within one of them.
+_WAIT_S = 0.1
+# How long a stopped client waits for the goal's acceptance, its cancel and its result [s].
+_CANCEL_WAIT_S = 5.0
+
+
+def _spin_until_done(node, future, stop=None, timeout_s=None) -> bool:
+    """Spin until ``future`` is done (True), ``stop`` is set or ``timeout_s`` passed (False)."""
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
     while not future.done():
-        rclpy.spin_once(node, timeout_sec=0.1)
-        if deadline is not None and time.monotonic() > deadline:
+        if _stopped(stop):
             return False
+        rclpy.spin_once(node, timeout_sec=_WAIT_S)
+        if deadline is not None and time.monotonic() > deadline:
+            return future.done()
     return True
 
 
-def run(argv: list[str]) -> int:
-    """Parse ``argv`` (ROS arguments removed), send the goal and return the exit status."""
+def _stopped(stop) -> bool:
+    return stop is not None and stop.is_set()
+
+
+def _wait_for_server(client, timeout_s: float, stop=None) -> bool:
+    """Wait up to ``timeout_s`` for the action server; False on timeout or a stop request."""
+    deadline = time.monotonic() + timeout_s
+    while not client.server_is_ready():
+        if _stopped(stop) or time.monotonic() > deadline:
+            return False
+        time.sleep(_WAIT_S)
+    return True
+
+
+def _cancel(node, send, progress) -> int:
+    """Cancel the goal of ``send`` (once accepted) and print the result it ends with."""
+    progress.end_line()
+    if not _spin_until_done(node, send, timeout_s=_CANCEL_WAIT_S) or not send.result().accepted:
+        return EXIT_INTERRUPTED
+    handle = send.result()
+    print('change_shape: canceling the goal', file=sys.stderr)
+    _spin_until_done(node, handle.cancel_goal_async(), timeout_s=_CANCEL_WAIT_S)
+    result_future = handle.get_result_async()
+    if _spin_until_done(node, result_future, timeout_s=_CANCEL_WAIT_S):
+        print(format_result(result_future.result().result))
+    else:
+        print('change_shape: no result after the cancel request', file=sys.stderr)
+    return EXIT_INTERRUPTED
+
+
+def run(argv: list[str], stop: StopRequest | None = None) -> int:
+    """Parse ``argv`` (ROS arguments removed), send the goal and return the exit status.
+
+    ``stop``: the stop request that cancels the goal (None: nothing stops it but its end).
+    """
     args = build_parser().parse_args(argv)
     if args.list:
         try:
@@ -182,9 +224,10 @@ def run(argv: list[str]) -> int:
     node = Node('change_shape_client')
     client = ActionClient(node, ChangeShape, args.action)
     progress = _Progress(sys.stdout)
-    handle = None
     try:
-        if not client.wait_for_server(timeout_sec=args.server_wait):
+        if not _wait_for_server(client, args.server_wait, stop):
+            if _stopped(stop):
+                return EXIT_INTERRUPTED
             print(
                 f'change_shape: no action server {node.resolve_topic_name(args.action)} '
                 f'after {args.server_wait} s',
@@ -192,30 +235,19 @@ def run(argv: list[str]) -> int:
             )
             return EXIT_NO_SERVER
         send = client.send_goal_async(goal, feedback_callback=progress)
-        _spin_until_done(node, send)
+        if not _spin_until_done(node, send, stop):
+            return _cancel(node, send, progress)
         handle = send.result()
         if not handle.accepted:
             print('change_shape: the controller rejected the goal (shutting down?)', file=sys.stderr)
             return EXIT_NO_SERVER
         result_future = handle.get_result_async()
-        _spin_until_done(node, result_future)
+        if not _spin_until_done(node, result_future, stop):
+            return _cancel(node, send, progress)
         progress.end_line()
         response = result_future.result()
         print(format_result(response.result))
         return exit_status(response.status, response.result)
-    except KeyboardInterrupt:
-        progress.end_line()
-        if handle is None or not handle.accepted:
-            return EXIT_INTERRUPTED
-        print('change_shape: canceling the goal', file=sys.stderr)
-        cancel = handle.cancel_goal_async()
-        _spin_until_done(node, cancel, 5.0)
-        result_future = handle.get_result_async()
-        if _spin_until_done(node, result_future, 5.0):
-            print(format_result(result_future.result().result))
-        else:
-            print('change_shape: no result after the cancel request', file=sys.stderr)
-        return EXIT_INTERRUPTED
     finally:
         client.destroy()
         node.destroy_node()
@@ -224,13 +256,13 @@ def run(argv: list[str]) -> int:
 def main(args=None):
     """Console entry point ``change_shape``."""
     argv = sys.argv if args is None else args
-    # Ctrl-C must reach us as KeyboardInterrupt while the context still works, to cancel.
+    # Ctrl-C must be seen while the context still works, to cancel: a stop request, not
+    # rclpy's handler (which shuts the context down) nor an exception raised inside rclpy.
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # also when started with SIGINT ignored
+    stop = StopRequest()
+    stop.arm()
     try:
-        code = run(remove_ros_args(argv)[1:])
-    except KeyboardInterrupt:
-        code = EXIT_INTERRUPTED
+        code = run(remove_ros_args(argv)[1:], stop)
     finally:
         rclpy.try_shutdown()
     sys.exit(code)

@@ -10,7 +10,6 @@ reference page (``doc/reference.md``).
 
 from __future__ import annotations
 
-import signal
 import sys
 
 import rclpy
@@ -20,23 +19,23 @@ from rclpy.signals import SignalHandlerOptions
 from snake_shape_ros.core.precompile import load_kernels
 from snake_shape_ros.nodes.controller.node import ShapeControllerNode
 from snake_shape_ros.nodes.controller.selection import GIL_SWITCH_INTERVAL_S
+from snake_shape_ros.ros.stop_signal import StopRequest
 
 __all__ = ['GIL_SWITCH_INTERVAL_S', 'ShapeControllerNode', 'main']
 
 
-def _raise_keyboard_interrupt(signum, frame):
-    raise KeyboardInterrupt
+# Bound on the callbacks still running after the safe state [s]: the goal's execute callback
+# returns once the goal has ended, and no other callback waits on anything.
+CALLBACK_DRAIN_TIMEOUT_S = 2.0
 
 
 def main(args=None):
     """Run the ``controller`` node with a multi-threaded executor until Ctrl-C or SIGTERM."""
     # rclpy's own SIGINT handler would shut the context down before we can publish the safe
-    # state, so SIGINT and SIGTERM raise KeyboardInterrupt here and the node cleans up first.
-    # A shell's background job starts with SIGINT ignored: install the handler explicitly.
+    # state; a signal sets a stop request instead (see StopRequest) and the loop cleans up.
     sys.setswitchinterval(min(sys.getswitchinterval(), GIL_SWITCH_INTERVAL_S))
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _raise_keyboard_interrupt)
-    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    stop = StopRequest()
     node = None
     executor = MultiThreadedExecutor(num_threads=5)
     try:
@@ -46,16 +45,25 @@ def main(args=None):
         load_kernels(lambda line: logger.info(line))  # one call site, one severity
         node = ShapeControllerNode()
         executor.add_node(node)
-        # Short waits, not spin(): with a paused /clock nothing would wake the wait, and
-        # Python only handles Ctrl-C between waits.
-        while rclpy.ok():
+        stop.arm()
+        # Short waits, not spin(): with a paused /clock nothing would wake the wait, and the
+        # stop request is checked between waits.
+        while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
+            # Safe state first (ends the goal, zero rates, wheels down), then let the callbacks
+            # in flight return before their node and context go away under them.
+            node.safe_stop()
+            if not executor.shutdown(timeout_sec=CALLBACK_DRAIN_TIMEOUT_S):
+                node.get_logger().warning(
+                    f'callbacks still running {CALLBACK_DRAIN_TIMEOUT_S} s after the safe state'
+                )
             node.destroy_node()
-        executor.shutdown(timeout_sec=1.0)
+        else:
+            executor.shutdown(timeout_sec=0.0)
         rclpy.try_shutdown()
 
 
