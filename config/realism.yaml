@@ -10,8 +10,8 @@ profiles:
   hardware:
     # --- yaw servos (MX-106 2.0 in velocity mode, driven by the Dynamixel driver) ---------
     # Goal/Present Velocity unit 0.229 rpm = 0.023981 rad/s (ROBOTIS e-manual MX-106 2.0,
-    # control table addr 104 and 128).
-    velocity_unit_rad_s: 0.0239808239
+    # control table addr 104 and 128); `mx106` takes the driver's own constant.
+    velocity_unit_rad_s: mx106
     # The Dynamixel driver adds the rounding remainder to the next write (`carry`,
     # snake_shape_ros/dynamixel/quantization.py) and re-sends the held rate every read cycle (100 Hz),
     # so the goal alternates between the two units around the asked rate within a few
@@ -20,8 +20,9 @@ profiles:
     # carry per command 0.009 rad, wheel slip 0.21 m; carry re-sent at 100 Hz 0.002 rad, 0.09 m.
     velocity_rounding: carry
     velocity_rewrite_hz: 100.0
-    # Present Position: 4096 counts per turn = 1.534 mrad (e-manual, addr 132).
-    position_unit_rad: 0.0015339808
+    # Present Position: 4096 counts per turn = 1.534 mrad (e-manual, addr 132); `mx106` takes
+    # the driver's own constant, so 1024 counts read pi/2 exactly, as on the robot.
+    position_unit_rad: mx106
     # Velocity loop: the e-manual gives a PI loop (Velocity P 100, I 1920, addr 78/76) and no
     # time constant; 30 ms is an estimate of the loaded response (first-order lag).
     velocity_time_constant_s: 0.03

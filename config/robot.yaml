@@ -31,8 +31,12 @@ robot:
   # on a curved body so does the sideways motion of the grounded wheels at each switch (their
   # axles roll).  pybullet, hardware, one switch at rest on a curled shape, the posture's
   # spreads free (python -m snake_shape_ros.tools.switch_kick): the head moved 5.2-5.7 mm at
-  # 5 mm clearance, 12.9-14.0 mm at 10 mm, 30.7-40.9 mm at 20 mm.
-  lift_clearance_m: 0.01
+  # 5 mm clearance, 12.9-14.0 mm at 10 mm, 30.7-40.9 mm at 20 mm.  7.5 mm, from the measured
+  # trade-off (the core controller on the plant, hardware, Fig. 5, mocap seeds 0-2: head max
+  # 6.8-8.1 mm / 0.018-0.019 rad and final error 0.019-0.022 rad at 7.5 mm, 8.9-9.4 mm /
+  # 0.020-0.021 rad and 0.023-0.052 rad at 10 mm; 5 mm: 10.2 mm, 0.163 rad, since fewer
+  # postures pass the sag check), and make benchmark: 498/500 at 7.5 mm, 492/500 at 10 mm.
+  lift_clearance_m: 0.0075
   # Underside of the link bodies above the floor with every wheel down (wheel radius less half
   # the 40 mm body height): the head and the tail must keep it above zero under load.
   body_ground_clearance_m: 0.015

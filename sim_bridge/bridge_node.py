@@ -196,6 +196,10 @@ class SimBridgeNode(Node):
         self.joint_pub = self.create_publisher(JointState, 'joint_states', qos_profile_sensor_data)
         self.pose_pub = self.create_publisher(PoseStamped, 'head_pose', qos_profile_sensor_data)
         self.truth_pub = self.create_publisher(PoseStamped, 'sim/head_pose_truth', QoSProfile(depth=50))
+        # The plant's true joint angles and rates (no encoder counts, no latency), with the head's.
+        self.joint_truth_pub = self.create_publisher(
+            JointState, 'sim/joint_states_truth', QoSProfile(depth=50)
+        )
         self.clock_pub = self.create_publisher(Clock, '/clock', QoSProfile(depth=10))
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', QoSProfile(depth=10))
         self.slip_pub = self.create_publisher(Float64MultiArray, 'sim/wheel_slip', QoSProfile(depth=10))
@@ -423,6 +427,7 @@ class SimBridgeNode(Node):
             self._publish_pose(self.pose_pub, frame.stamp_ns, frame.position, frame.quaternion)
         if self._truth_grid.due(now_ns):
             self._publish_pose(self.truth_pub, now_ns, *self.plant.head_pose_3d())
+            self._publish_joint_state(now_ns, self.plant.read_state(), self.joint_truth_pub)
         if publish_clock_with_states and published:
             self._publish_clock(now_ns)
         if self.plant.step_count % self.rate_hz == 0:
@@ -436,6 +441,7 @@ class SimBridgeNode(Node):
         for frame in self.mocap.due(now_ns, self.plant.head_pose_3d):
             self._publish_pose(self.pose_pub, frame.stamp_ns, frame.position, frame.quaternion)
         self._publish_pose(self.truth_pub, now_ns, *self.plant.head_pose_3d())
+        self._publish_joint_state(now_ns, self.plant.read_state(), self.joint_truth_pub)
         self._publish_clock(now_ns)
 
     def _run_lockstep(self) -> None:
@@ -511,9 +517,9 @@ class SimBridgeNode(Node):
                 )
 
     # ------------------------------------------------------------------ messages
-    def _publish_joint_state(self, stamp_ns: int, state) -> None:
+    def _publish_joint_state(self, stamp_ns: int, state, publisher=None) -> None:
         # Stamped when published, as the Dynamixel driver does; the data are older by the
-        # joint-state latency of the realism profile.
+        # joint-state latency of the realism profile (the truth's are not).
         yaw_effort, pitch_effort = self.plant.joint_efforts()
         msg = JointState()
         msg.header.stamp = _stamp(stamp_ns)
@@ -521,7 +527,7 @@ class SimBridgeNode(Node):
         msg.position = np.concatenate([state.yaw_position, state.pitch_position]).tolist()
         msg.velocity = np.concatenate([state.yaw_velocity, state.pitch_velocity]).tolist()
         msg.effort = np.concatenate([yaw_effort, pitch_effort]).tolist()
-        self.joint_pub.publish(msg)
+        (publisher or self.joint_pub).publish(msg)
 
     def _publish_pose(self, publisher, stamp_ns: int, position, quaternion) -> None:
         msg = PoseStamped()

@@ -23,9 +23,16 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from snake_shape_ros.dynamixel import control_table as ct
 from snake_shape_ros.params import ParameterError, _field, _read_yaml, config_dir, from_mapping
 
 ROUNDING = ('nearest', 'carry')
+# Quanta a profile names instead of typing a rounded copy: the Dynamixel driver's own units, so
+# that a simulated count converts to the angle the driver would report (1024 counts: pi/2).
+NAMED_QUANTA = {
+    'velocity_unit_rad_s': {'mx106': ct.VELOCITY_UNIT_RAD_S},
+    'position_unit_rad': {'mx106': ct.POSITION_UNIT_RAD},
+}
 BODIES = ('paper', 'carrier_arm')
 # The body of each robot.yaml lift_mechanism.
 BODY_OF_MECHANISM = {'pitch_at_axle': 'paper', 'carrier_arm': 'carrier_arm'}
@@ -157,9 +164,24 @@ def load_realism(
         raise ParameterError(
             f'{data["path"]}: no realism profile {name!r} (have {", ".join(data["profiles"])})'
         )
-    settings = from_mapping(RealismSettings, data['profiles'][name] or {}, f'{data["path"]}: {name}')
+    where = f'{data["path"]}: {name}'
+    settings = from_mapping(RealismSettings, _named_quanta(data['profiles'][name] or {}, where), where)
     extra = parse_overrides(overrides) if isinstance(overrides, str) else dict(overrides)
     return settings.with_overrides(extra) if extra else settings
+
+
+def _named_quanta(profile: dict, where: str) -> dict:
+    """Replace the quanta given by name (:data:`NAMED_QUANTA`) with their values."""
+    out = dict(profile)
+    for field, names in NAMED_QUANTA.items():
+        value = out.get(field)
+        if isinstance(value, str):
+            if value not in names:
+                raise ParameterError(
+                    f'{where}: {field}: {value!r} is neither a number nor one of {", ".join(names)}'
+                )
+            out[field] = names[value]
+    return out
 
 
 def scaled_overrides(settings: RealismSettings, factor_fields: dict) -> dict:

@@ -39,3 +39,39 @@ def test_head_steps_are_grouped_by_the_longest_lifted_run():
         '1': {'samples': 1, 'max_mm': 1.0, 'median_mm': 1.0},
         '2': {'samples': 2, 'max_mm': 5.0, 'median_mm': 4.0},
     }
+
+
+def test_head_tradeoff_runs_each_setting_on_the_plant_and_judges_it(tmp_path):
+    from snake_shape_ros.tools import head_tradeoff
+
+    out = tmp_path / 'tradeoff.json'
+    args = ['--pair', 'short', '--clearances', '0.0075', '--dead-zones', '1:1', '--seeds', '0', '--jobs', '1']
+    assert head_tradeoff.main([*args, '--out', str(out)]) == 0
+    data = json.loads(out.read_text())
+    (row,) = data['rows']
+    assert (row['clearance_m'], row['dead_zone_m'], row['dead_zone_rad']) == (0.0075, 1.0, 1.0)
+    # The same run through plant_run directly: the grid only passes the settings on.
+    direct = plant_run.run(
+        pair='short',
+        gains_text='head_deadband_m=1.0,head_deadband_rad=1.0',
+        robot_fields={'lift_clearance_m': 0.0075},
+    )
+    assert row['final_joint_err_max_rad'] == direct['final_joint_err_max_rad']
+    targets = data['targets']
+    assert row['meets_targets'] == (
+        row['result'] == 'SUCCESS'
+        and row['head_pos_err_max_m'] <= targets['head_m']
+        and row['head_yaw_err_max_rad'] <= targets['yaw_rad']
+        and row['final_joint_err_max_rad'] <= targets['final_joint_rad']
+        and row['joint_limit_margin_min_rad'] > 0.0
+    )
+    assert data['provenance']['recorded'] and data['command'].startswith(
+        'python -m snake_shape_ros.tools.head_tradeoff'
+    )
+
+
+def test_head_tradeoff_refuses_a_dead_zone_without_its_angle(capsys):
+    from snake_shape_ros.tools import head_tradeoff
+
+    assert head_tradeoff.main(['--dead-zones', '0.005']) == 2
+    assert 'metres:radians' in capsys.readouterr().out

@@ -55,6 +55,7 @@ class StandInController:
         self.executor.add_node(self.node)
         best_effort = QoSProfile(depth=2000, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.joints, self.poses, self.truth, self.clocks = {}, {}, {}, []
+        self.joint_truth = {}
         self.fresh_at_clock = []
         self.newest_joint = -1.0
         # Like a controller: keep only the newest state.  Created first, so that with both
@@ -65,6 +66,9 @@ class StandInController:
         self.node.create_subscription(PoseStamped, 'head_pose', self._on_pose, best_effort)
         self.node.create_subscription(
             PoseStamped, 'sim/head_pose_truth', self._on_truth, QoSProfile(depth=2000)
+        )
+        self.node.create_subscription(
+            JointState, 'sim/joint_states_truth', self._on_joint_truth, QoSProfile(depth=2000)
         )
         self.node.create_subscription(Clock, '/clock', self._on_clock, QoSProfile(depth=10))
         self.yaw_pub = self.node.create_publisher(Float64MultiArray, 'yaw_velocity_controller/commands', 10)
@@ -88,6 +92,9 @@ class StandInController:
 
     def _on_truth(self, msg):
         self.truth[round(stamp_s(msg.header.stamp), 6)] = msg
+
+    def _on_joint_truth(self, msg):
+        self.joint_truth[round(stamp_s(msg.header.stamp), 6)] = msg
 
     def _on_clock(self, msg):
         t = round(stamp_s(msg.clock), 6)

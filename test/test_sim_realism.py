@@ -48,11 +48,21 @@ def report(*args):
 
 
 # ------------------------------------------------------------------------ profiles
+def test_a_quantum_by_an_unknown_name_is_refused(tmp_path):
+    path = tmp_path / 'realism.yaml'
+    path.write_text('profiles:\n  ideal: {}\n  odd:\n    position_unit_rad: ax12\n')
+    refused = "position_unit_rad: 'ax12' is neither a number nor one of mx106"
+    with pytest.raises(ParameterError, match=refused):
+        load_realism('odd', path)
+
+
 def test_the_profiles_load_and_every_hardware_figure_is_set():
     assert load_realism('ideal') == RealismSettings()
     hw = HARDWARE
-    assert hw.velocity_unit_rad_s == pytest.approx(ct.VELOCITY_UNIT_RAD_S, rel=1e-5)
-    assert hw.position_unit_rad == pytest.approx(2 * math.pi / 4096, rel=1e-5)
+    # The driver's own units, not rounded copies: 1024 counts read pi/2, as the driver reports.
+    assert hw.velocity_unit_rad_s == ct.VELOCITY_UNIT_RAD_S
+    assert hw.position_unit_rad == ct.POSITION_UNIT_RAD == 2 * math.pi / 4096
+    assert 1024 * hw.position_unit_rad == math.pi / 2
     assert 0.01 <= hw.mocap_latency_s and hw.mocap_latency_s + hw.mocap_latency_jitter_s <= 0.02
     assert hw.mocap_rate_hz == 120.0 and hw.joint_state_rate_hz == 100.0
     assert 0.5 <= hw.wheel_friction <= 1.0 and 0.01 <= hw.wheel_rolling_resistance <= 0.03

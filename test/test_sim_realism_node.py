@@ -56,6 +56,19 @@ def test_hardware_joint_states_are_encoder_counts_and_head_pose_is_noisy(control
             errors.append([a[0] - b[0], a[1] - b[1], math.remainder(a[2] - b[2], 2 * math.pi)])
     errors = np.array(errors)
     assert len(errors) > 200
+    # sim/joint_states_truth: the plant's angles with each true head pose, not encoder counts;
+    # the counts the controller reads lag them by the latency and round them to a count.
+    truth = {t: m for t, m in controller.joint_truth.items() if reset_time + 0.6 <= t <= end}
+    assert set(truth) == {t for t in controller.truth if reset_time + 0.6 <= t <= end}
+    true_positions = np.array([m.position[:N] for _, m in sorted(truth.items())])
+    true_counts = true_positions / HARDWARE.position_unit_rad
+    assert not np.allclose(true_counts, np.round(true_counts), atol=1e-3)
+    latest = sorted(truth)[-1]
+    read = max(t for t in controller.joints if t <= latest - HARDWARE.joint_state_latency_s)
+    drift = np.abs(np.array(controller.joints[read].velocity[:N])).max() * 0.03
+    assert np.abs(np.array(controller.joints[read].position[:N]) - true_positions[-1]).max() <= (
+        0.5 * HARDWARE.position_unit_rad + drift
+    )
     assert errors[:, :2].std() == pytest.approx(HARDWARE.mocap_position_noise_m, rel=0.25)
     assert errors[:, 2].std() == pytest.approx(HARDWARE.mocap_yaw_noise_rad, rel=0.25)
     assert stop(proc) == 0

@@ -175,7 +175,7 @@ sections:
     headline: "Robustness on the paper's body (pybullet, `hardware` realism)"
     text: >
       The matrix on the paper's body (pitch joints at the wheel axles, the posture of every pitch
-      joint per mode from `core/posture.py` with its load sharing, 1 cm lift clearance, the
+      joint per mode from `core/posture.py` with its load sharing, 7.5 mm lift clearance, the
       `experiment` profile with its 5 mm / 0.01 rad head dead zone), `hardware` in lockstep and in
       real time, two lockstep runs at a time (the real-time runs alone), load sharing `rigid`.
       Every run reports the mode

@@ -15,11 +15,12 @@ each run to ``<plots>/<method>.mcap`` (rosbag2 format; ``--no-record`` leaves it
 success, failure or Ctrl-C.
 
 Each run is judged from the bridge's truth (:func:`snake_shape_ros.core.acceptance.judge` with
-the profile's pass lines): the head from ``sim/head_pose_truth``, the joints from the bridge's
-``joint_states`` (the plant's angles through the realism profile's servo model), the phases from
-the node's result code.  ``success`` is the verdict (for ``naive``, which does not hold the head
-by design, every guarantee but the head's); ``result`` the code it gives, ``node_result`` the
-node's own, ``broken`` the guarantees that broke.
+the profile's pass lines): the head from ``sim/head_pose_truth``, the joints (limits,
+self-distance, final shape) from ``sim/joint_states_truth`` (the plant's angles, not the encoder
+counts the controller reads), the phases from the node's result code.  ``success`` is the
+verdict (for ``naive``, which does not hold the head by design, every guarantee but the head's);
+``result`` the code it gives, ``node_result`` the node's own, ``broken`` the guarantees that
+broke.
 
 Exit status: 0 when every run was accepted, 1 otherwise (a failed goal, a node that died, a
 time limit), 2 for bad angles, 130 on Ctrl-C.
@@ -250,7 +251,9 @@ def summarise(method: str, result, monitor, robot, target, wall_s: float, limits
     from snake_shape_interfaces.action import ChangeShape
 
     truth = np.array(monitor.truth_samples) if monitor.truth_samples else np.zeros((0, 3))
-    phis = np.array(monitor.phi_samples) if monitor.phi_samples else np.zeros((0, robot.n_joints))
+    # The plant's true angles; the joint_states the controller read when no truth arrived.
+    samples = monitor.phi_true_samples or monitor.phi_samples
+    phis = np.array(samples) if samples else np.zeros((0, robot.n_joints))
     w_d = monitor.log.w_d
     model = SnakeModel.from_params(robot)
     pos = np.hypot(truth[:, 0] - w_d[0], truth[:, 1] - w_d[1]) if len(truth) else np.array([np.nan])
@@ -262,7 +265,8 @@ def summarise(method: str, result, monitor, robot, target, wall_s: float, limits
         else [np.nan]
     )
     codes = {v: k for k, v in vars(ChangeShape.Result).items() if k.isupper() and isinstance(v, int)}
-    final = monitor.phi if monitor.phi is not None else np.full(robot.n_joints, np.nan)
+    last = monitor.phi_true if monitor.phi_true_samples else monitor.phi
+    final = last if last is not None else np.full(robot.n_joints, np.nan)
     if limits is None:
         limits = acceptance.AcceptanceLimits.from_params(robot, params.load_profile('experiment'))
     summary = {

@@ -58,6 +58,9 @@ class DemoMonitor(Node):
         self.recording = False
         self.phi_samples: list[np.ndarray] = []
         self.truth_samples: list[np.ndarray] = []
+        # The plant's true yaw angles (sim/joint_states_truth): the guarantees are judged on them.
+        self.phi_true: np.ndarray | None = None
+        self.phi_true_samples: list[np.ndarray] = []
         self._stamps = {'truth': 0.0, 'phi': 0.0}
         self._stamped: dict[str, list] = {}
         self.client = ActionClient(self, ChangeShape, 'change_shape')
@@ -69,6 +72,9 @@ class DemoMonitor(Node):
             'joint_states',
             self._on_joints,
             QoSProfile(depth=SAMPLE_QUEUE, reliability=qos_profile_sensor_data.reliability),
+        )
+        self.create_subscription(
+            JointState, 'sim/joint_states_truth', self._on_joint_truth, QoSProfile(depth=SAMPLE_QUEUE)
         )
         self.create_subscription(Float64MultiArray, 'yaw_velocity_controller/commands', self._on_yaw, 10)
         self.wheel_slip: list[float] | None = None  # sim/wheel_slip of the goal: [now, peak, distance]
@@ -101,16 +107,30 @@ class DemoMonitor(Node):
                 self.truth_samples.append(pose)
                 self._stamped['truth'].append((self._stamps['truth'], pose))
 
-    def _on_joints(self, msg: JointState) -> None:
+    def _yaw_angles(self, msg: JointState) -> np.ndarray | None:
         try:
-            phi = joint_positions(msg, self.robot.yaw_joint_names)
+            return joint_positions(msg, self.robot.yaw_joint_names)
         except BadMessageError:
+            return None
+
+    def _on_joints(self, msg: JointState) -> None:
+        phi = self._yaw_angles(msg)
+        if phi is None:
             return
         with self.lock:
             self.phi, self._stamps['phi'] = phi, _stamp_s(msg.header)
             if self.recording:
                 self.phi_samples.append(phi)
                 self._stamped['phi'].append((self._stamps['phi'], phi))
+
+    def _on_joint_truth(self, msg: JointState) -> None:
+        phi = self._yaw_angles(msg)
+        if phi is None:
+            return
+        with self.lock:
+            self.phi_true = phi
+            if self.recording:
+                self.phi_true_samples.append(phi)
 
     def _on_yaw(self, msg: Float64MultiArray, info) -> None:
         with self.lock:
@@ -191,7 +211,7 @@ class DemoMonitor(Node):
         """Begin a fresh log for the goal about to be sent."""
         with self.lock:
             self.log = RunLog(target=np.asarray(target, dtype=float), w_d=self.truth.copy())
-            self.phi_samples, self.truth_samples = [], []
+            self.phi_samples, self.truth_samples, self.phi_true_samples = [], [], []
             self._stamped = {
                 'truth': [(self._stamps['truth'], self.truth)],
                 'phi': [(self._stamps['phi'], self.phi)],

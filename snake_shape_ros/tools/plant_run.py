@@ -60,8 +60,12 @@ def run(
     stop_phase: int = 0,
     profile: str = 'experiment',
     robot_file: str | None = None,
+    robot_fields: dict | None = None,
 ) -> dict:
-    """Run one shape change; return the summary and the per-phase table (see the module docstring)."""
+    """Run one shape change; return the summary and the per-phase table (see the module docstring).
+
+    ``robot_fields`` replaces fields of the robot file's parameters (e.g. ``lift_clearance_m``).
+    """
     from sim_bridge.mocap import MocapEmulator, MocapSettings
     from sim_bridge.plant import PybulletPlant, yaw_from_quaternion
     from sim_bridge.realism import load_realism
@@ -71,6 +75,8 @@ def run(
     from snake_shape_ros.core.posture import PostureModel
 
     robot = params.load_robot(robot_file)
+    if robot_fields:
+        robot = dataclasses.replace(robot, **robot_fields)
     settings = load_realism(realism, None, overrides)
     gains = _replace_gains(params.load_profile(profile), gains_text)
     initial, target = (np.asarray(v, dtype=float) for v in shape_pairs(robot)[pair])
@@ -88,11 +94,15 @@ def run(
     )
     channel = JointStateChannel(settings, 100.0)
     w, phi = np.array(HEAD_POSE), initial.copy()
+    limit_margin = [math.inf]  # the smallest phi_limit - |phi_i| of the truth, every physics step
 
     def advance(steps: int):
         nonlocal w, phi
         for _ in range(steps):
             plant.step_once()
+            limit_margin[0] = min(
+                limit_margin[0], float(robot.phi_limit_rad - np.abs(plant.read_state().yaw_position).max())
+            )
             for frame in mocap.due(plant.time_ns, plant.head_pose_3d):
                 w = np.array([frame.position[0], frame.position[1], yaw_from_quaternion(frame.quaternion)])
             for state in channel.due(plant.time_ns, plant.read_state):
@@ -168,6 +178,7 @@ def run(
         'head_yaw_err_max_rad': float(np.abs(geometry.wrap_angle(truth[:, 2] - HEAD_POSE[2])).max()),
         'final_joint_err_rad': (final_phi - target).tolist(),
         'final_joint_err_max_rad': float(np.abs(final_phi - target).max()),
+        'joint_limit_margin_min_rad': limit_margin[0],
         'shape_guard_on_s': float(guard[0] * dt) if guard else None,
         'phases': table,
         'slip_yaw_at_lift_changes_mrad': float(1e3 * turn[still & changed].sum()) if len(turn) else 0.0,
