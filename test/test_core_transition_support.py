@@ -115,3 +115,71 @@ def test_fig5_experiment_profile_never_switches_through_an_unstable_support():
     # measured one.
     worst = min(scipy_margin(phi, ~(previous | lifted)) for previous, lifted, phi in switches)
     assert worst >= gains.stability_margin_m - 1e-9
+
+
+def _switch_samples(transition_constraints: bool):
+    """Fig. 5 on the kinematic plant (experiment profile); the samples of every switch's pitch move.
+
+    Returns (w, phi, u, either) per sample from a change of the applied lift pattern within a
+    phase whose SCP both modes lift, to the end of its pitch move (the driver's profile time of
+    the largest pitch change plus the actuation delay); ``either`` is the wheels grounded in the
+    old or the new mode.  Also how many of these samples the controller ran the interim law in.
+    """
+    # Without the hold compensation, so that the input is exact at the sample (with it, at the
+    # state half a sample on, which the log does not hold).
+    gains = dataclasses.replace(
+        params.load_profile('experiment'),
+        transition_constraints=transition_constraints,
+        hold_compensation=False,
+    )
+    controller = ShapeController(ROBOT, gains)
+    postures = controller.selector.postures
+    steps = []
+
+    def note(t, out):
+        goal = controller._goal
+        interim = goal is not None and goal.interim_lifted is not None and t < goal.interim_until
+        steps.append((t, out.phase, out.lifted.copy(), interim))
+
+    result = simulate(controller, FIG5_PHI0, FIG5_TARGET, progress=note)
+    arrays = result.log.arrays()
+    samples, in_interim = [], 0
+    until, grounded = -math.inf, None
+    for k in range(1, len(steps)):
+        t, phase, lifted, interim = steps[k]
+        _, phase_before, lifted_before, _ = steps[k - 1]
+        phi = arrays['phi'][k]
+        if (
+            phase == phase_before
+            and not np.array_equal(lifted, lifted_before)
+            and (lifted & lifted_before)[phase - 1]
+        ):
+            move = np.abs(
+                postures.posture(lifted, phi).pitch_rad - postures.posture(lifted_before, phi).pitch_rad
+            )
+            until, grounded = (
+                t + ROBOT.move_time_s(float(move.max())) + gains.actuation_delay_s,
+                ~(lifted & lifted_before),
+            )
+        if t < until - 1e-9:
+            samples.append((arrays['w'][k], phi, arrays['u'][k], grounded))
+            in_interim += interim
+    return samples, in_interim
+
+
+def test_transition_constraints_keep_every_wheel_of_either_mode_from_slipping():
+    # While a switch's pitch joints move, a wheel lifted in only one of the two modes may be on
+    # the floor.  With transition_constraints the input keeps the no-slip constraint (2) of every
+    # wheel down in either mode: the rows of those wheels are consistent.  Without, the new
+    # mode's input drags the wheels that are still coming up (or already coming down) sideways.
+    def worst_slip(samples):
+        worst = 0.0
+        for w, phi, u, either in samples:
+            w_dot = MODEL.head_velocity(w, phi, u, either)
+            worst = max(worst, float(np.abs(MODEL.lateral_slip(w, phi, w_dot, u)[either]).max()))
+        return worst
+
+    (with_constraints, in_interim), (without, in_interim_off) = _switch_samples(True), _switch_samples(False)
+    assert len(with_constraints) >= 5 and in_interim == len(with_constraints) and in_interim_off == 0
+    assert worst_slip(with_constraints) < 1e-9
+    assert len(without) >= 5 and worst_slip(without) > 1e-3

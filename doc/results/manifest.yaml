@@ -188,6 +188,19 @@ sections:
       - {file: robustness_paper_body_sec5.json, label: "Section V trials 0-4, once each, lockstep"}
     plots: [robustness_paper_body_fig5_short.png, robustness_paper_body_sec5.png]
 
+  - title: The head against the final shape
+    renderer: head_tradeoff
+    text: >
+      Why the lift clearance is 7.5 mm and the `experiment` profile's head dead zone 5 mm /
+      0.01 rad: the core controller on the pybullet plant (`hardware` realism, the paper's body,
+      `tools/plant_run`), Fig. 5, for every lift clearance, head dead zone and mocap noise seed.
+      Each switch slides the body; the head feedback that pulls the head back also moves the joints
+      that earlier phases finished. Without it the final shape is reached and the head turns
+      away; with no dead zone the head is held and the finished joints go astray. A low clearance
+      slides less but leaves fewer feasible postures. Not the node (it selects one sample ahead
+      in a worker): the matrix above runs the node.
+    artifacts: [head_tradeoff_fig5.json]
+
   - title: One switch at rest
     renderer: switch_kick
     text: >

@@ -645,6 +645,51 @@ def render_switch_kick(section: Section) -> tuple[list[str], str]:
     return lines, ''
 
 
+def render_head_tradeoff(section: Section) -> tuple[list[str], str]:
+    """Head against final shape on the plant (``tools/head_tradeoff``): a row per clearance and dead zone."""
+    data = section.artifacts[0].data
+    groups = {}
+    for r in data.get('rows', []):
+        key = (r.get('clearance_m'), r.get('dead_zone_m'), r.get('dead_zone_rad'))
+        groups.setdefault(key, []).append(r)
+    body = []
+    for (clearance, zone_m, zone_rad), mine in groups.items():
+        off = _finite(zone_m) and zone_m >= 1.0
+        body.append(
+            [
+                num(clearance, 'g', 1e3),
+                'no head feedback' if off else f'{num(zone_m, "g", 1e3)} mm / {num(zone_rad, "g")} rad',
+                f'{sum(bool(r.get("meets_targets")) for r in mine)}/{len(mine)}',
+                ', '.join(sorted({str(r.get('result')) for r in mine})),
+                _range([r.get('head_pos_err_max_m') for r in mine], '.1f', 1e3),
+                _range([r.get('head_yaw_err_max_rad') for r in mine], '.3f'),
+                _range([r.get('final_joint_err_max_rad') for r in mine], '.3f'),
+                _range([r.get('elapsed_s') for r in mine], '.0f'),
+            ]
+        )
+    header = [
+        'clearance [mm]',
+        'head dead zone',
+        'runs within the targets',
+        'result',
+        'head [mm]',
+        'yaw [rad]',
+        'final joint error [rad]',
+        'elapsed [s]',
+    ]
+    targets = data.get('targets', {})
+    seeds = sorted({r.get('seed') for r in data.get('rows', [])})
+    head = f'{num(targets.get("head_m"), "g", 1e3)} mm / {num(targets.get("yaw_rad"), "g")} rad'
+    final = num(targets.get('final_joint_rad'), 'g')
+    lines = [
+        f'`{data.get("pair")}`, `{data.get("realism")}` realism, `{data.get("profile")}` profile, mocap '
+        f'seeds {", ".join(str(v) for v in seeds)}; targets: head {head}, final joint error {final} rad.',
+        '',
+        *table(header, body),
+    ]
+    return lines, ''
+
+
 def render_selection_agreement(section: Section) -> tuple[list[str], str]:
     """Render the profile's selector against the exhaustive one on phase-1 states (``selection_agreement``).
 
@@ -699,6 +744,7 @@ RENDERERS = {
     'jitter': render_jitter,
     'shape_transitions': render_shape_transitions,
     'switch_kick': render_switch_kick,
+    'head_tradeoff': render_head_tradeoff,
 }
 
 
