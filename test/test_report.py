@@ -133,7 +133,7 @@ def _add_section(root: Path, entry: dict, artifact: str, data: dict) -> None:
 
 def test_a_manifest_entry_adds_a_section_with_its_optional_fields(tmp_path):
     root = _copy_tree(tmp_path)
-    matrix = json.loads((RESULTS / 'robustness_paper_body_fig5_short.json').read_text(encoding='utf-8'))
+    matrix = json.loads((RESULTS / 'robustness_paper_body_fig5.json').read_text(encoding='utf-8'))
     matrix['rows'] = [dict(matrix['rows'][0], meets_targets=True)]  # one run within the targets: 1/1
     for k, row in enumerate(matrix['rows']):
         row.update(mode_fidelity=0.5 + 0.01 * k, pitch_torque_peak_nm=2.0 + k, accepted=k != 0)

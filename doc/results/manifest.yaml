@@ -178,15 +178,17 @@ sections:
       joint per mode from `core/posture.py` with its load sharing, 7.5 mm lift clearance, the
       `experiment` profile with its 5 mm / 0.01 rad head dead zone), `hardware` in lockstep and in
       real time, two lockstep runs at a time (the real-time runs alone), load sharing `rigid`.
+      Every guarantee is judged on the bridge's truth: the head on `sim/head_pose_truth`, the
+      joint limits, the self-distance and the final shape on `sim/joint_states_truth`.
       Every run reports the mode
       fidelity (the share of the control periods outside a lift's transition whose wheels on the
       floor match the mode, from pybullet's contacts) and the pitch torque peaks. The targets
       column uses the matrix's lines (head 2 cm / 0.05 rad, final joint error 0.02 rad); the
       accepted column the profile's (head 1 cm / 0.02 rad, final joint error 0.01 rad).
     artifacts:
-      - {file: robustness_paper_body_fig5_short.json, label: "Fig. 5 and short, twice each, lockstep and real time"}
-      - {file: robustness_paper_body_sec5.json, label: "Section V trials 0-4, once each, lockstep"}
-    plots: [robustness_paper_body_fig5_short.png, robustness_paper_body_sec5.png]
+      - {file: robustness_paper_body_fig5.json, label: "Fig. 5, five times in lockstep and five in real time"}
+      - {file: robustness_paper_body_short_sec5.json, label: "short and the Section V trials 0-4, twice each, lockstep and real time"}
+    plots: [robustness_paper_body_fig5.png, robustness_paper_body_short_sec5.png]
 
   - title: The head against the final shape
     renderer: head_tradeoff
