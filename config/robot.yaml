@@ -57,12 +57,13 @@ robot:
   # With load compensation the commands also choose how the weight is shared on more than three
   # wheels (the servos' torques decide it).  rigid: as by a body rigid in pitch.  least_torque:
   # the least squared pitch torques that keep min_pair_load_n on every grounded pair (the rigid
-  # sharing where none does).  Fig. 5 on the pybullet plant, hardware (python -m
-  # snake_shape_ros.tools.plant_run --pair fig5 [--robot this file with least_torque]): rigid
-  # head 9.0 mm / 0.020 rad, final joint error 0.066 rad; least_torque 9.4 mm / 0.026 rad,
-  # 0.147 rad, its postures putting wheel pairs on or off the floor against the mode.  make
-  # benchmark prefers least_torque (it admits more modes): 499/500 accepted, median 70 s,
-  # against 492/500 and 77 s.
+  # sharing where none does).  Fig. 5 on the pybullet plant, hardware, 7.5 mm clearance, mocap
+  # seeds 0-2 (python -m snake_shape_ros.tools.plant_run --pair fig5 --seed S [--robot this
+  # file with least_torque]): rigid head 6.8-8.1 mm / 0.018-0.019 rad, final joint error
+  # 0.019-0.022 rad; least_torque 8.7-9.1 mm / 0.022-0.023 rad, 0.127-0.133 rad, its postures
+  # putting wheel pairs on or off the floor against the mode.  make benchmark prefers
+  # least_torque (it admits more modes): 499/500 accepted, median 71 s, against 498/500 and
+  # 75 s.
   load_sharing: rigid
   # least_torque: the least force on a grounded pair; the screen's pass line is a positive
   # force, this the margin above it, well above the ~0.3 N that one count of an MX-106 shifts

@@ -54,6 +54,8 @@ def main(args=None):
         pass
     finally:
         if node is not None:
+            if stop.is_set():
+                node.get_logger().info(f'{stop.signal_name}: safe state, then stopping')
             # Safe state first (ends the goal, zero rates, wheels down), then let the callbacks
             # in flight return before their node and context go away under them.
             node.safe_stop()
