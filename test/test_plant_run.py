@@ -74,4 +74,4 @@ def test_head_tradeoff_refuses_a_dead_zone_without_its_angle(capsys):
     from snake_shape_ros.tools import head_tradeoff
 
     assert head_tradeoff.main(['--dead-zones', '0.005']) == 2
-    assert 'metres:radians' in capsys.readouterr().out
+    assert 'metres:radians' in capsys.readouterr().err

@@ -24,6 +24,7 @@ import concurrent.futures
 import json
 import os
 import signal
+import sys
 from pathlib import Path
 
 from snake_shape_ros.apps import cli
@@ -105,7 +106,7 @@ def main(args=None) -> int:
             for s in _floats(options.seeds)
         ]
     except ValueError as exc:
-        print(f'head_tradeoff: {exc}')
+        print(f'head_tradeoff: {exc}', file=sys.stderr)
         return 2
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     rows = []
