@@ -94,15 +94,14 @@ def run(
     )
     channel = JointStateChannel(settings, 100.0)
     w, phi = np.array(HEAD_POSE), initial.copy()
-    limit_margin = [math.inf]  # the smallest phi_limit - |phi_i| of the truth, every physics step
+    limit_margin = math.inf  # the smallest phi_limit - |phi_i| of the truth, every physics step
 
     def advance(steps: int):
-        nonlocal w, phi
+        nonlocal w, phi, limit_margin
         for _ in range(steps):
             plant.step_once()
-            limit_margin[0] = min(
-                limit_margin[0], float(robot.phi_limit_rad - np.abs(plant.read_state().yaw_position).max())
-            )
+            margin = robot.phi_limit_rad - np.abs(plant.read_state().yaw_position).max()
+            limit_margin = min(limit_margin, float(margin))
             for frame in mocap.due(plant.time_ns, plant.head_pose_3d):
                 w = np.array([frame.position[0], frame.position[1], yaw_from_quaternion(frame.quaternion)])
             for state in channel.due(plant.time_ns, plant.read_state):
@@ -178,7 +177,7 @@ def run(
         'head_yaw_err_max_rad': float(np.abs(geometry.wrap_angle(truth[:, 2] - HEAD_POSE[2])).max()),
         'final_joint_err_rad': (final_phi - target).tolist(),
         'final_joint_err_max_rad': float(np.abs(final_phi - target).max()),
-        'joint_limit_margin_min_rad': limit_margin[0],
+        'joint_limit_margin_min_rad': limit_margin,
         'shape_guard_on_s': float(guard[0] * dt) if guard else None,
         'phases': table,
         'slip_yaw_at_lift_changes_mrad': float(1e3 * turn[still & changed].sum()) if len(turn) else 0.0,
