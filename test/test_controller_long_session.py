@@ -54,6 +54,7 @@ FAST_GAINS = {
 }
 FINAL_TOLERANCE_RAD = FAST_GAINS['experiment.final_tolerance_rad']
 ACCEPT_HEAD_M = P.load_profile('experiment').accept_head_position_m
+U_LIMIT_RAD_S = P.load_profile('experiment').u_limit_rad_s  # no applied rate is faster
 BASE_SHAPE = [0.3, -0.3, 0.4, -0.4, 0.3, -0.3, 0.2, -0.2]
 # goal kind -> how many; a PREEMPT is a pair: the preempted goal and the small goal that wins
 PLAN = {
@@ -183,7 +184,13 @@ class Session:
             assert abs(res.elapsed_s - feedback[-1].elapsed_s) <= PERIOD_S + 1e-6, kind
             measured = np.asarray(feedback[-1].joint_angles)  # the node's last reading
             off = float(np.max(np.abs(measured - target)))
-            assert res.final_joint_error_max == pytest.approx(off, abs=1e-9), kind
+            if kind in ('cancel', 'preempt'):
+                # Ended between two ticks: the node measures the newest joint state, which may
+                # have arrived after the last feedback, with the body moving at most u_limit for
+                # at most one period since (seen once: 0.445 rad against 0.400 of the feedback).
+                assert abs(res.final_joint_error_max - off) <= U_LIMIT_RAD_S * PERIOD_S + 1e-9, kind
+            else:
+                assert res.final_joint_error_max == pytest.approx(off, abs=1e-9), kind
             if kind in ('success', 'deadlock', 'timeout'):  # ended in a tick: the body stands there
                 assert np.allclose(self.s.phi, measured, atol=1e-9), kind
         else:  # refused before it started
