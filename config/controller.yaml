@@ -47,6 +47,7 @@ controller:
       max_lifted_run: 0   # 0: no limit, as the paper
       transition_support: false   # lifts are instantaneous in the kinematic model
       transition_constraints: false   # so are the switches
+      slide_compensation: false   # the kinematic plant does not slide
       mode_table: all              # all | paper_table_ii
       selection: fast              # fast | exhaustive (the reference): see core/selection.py
       selection_keep: 16           # fast: candidates predicted over the full horizon per round
@@ -120,6 +121,15 @@ controller:
       # every wheel down in either mode, so neither the wheels still going up nor those coming down
       # skid (not in the paper).
       transition_constraints: true
+      # A mode's posture slides the curled body a few mm on the floor and turns it a few mrad, and
+      # undoes it when the pairs come down, without a joint turning (core/slide.py): the head
+      # feedback takes that slide as part of its reference instead of turning finished joints
+      # against it (not in the paper).  Core controller on the plant, hardware, Fig. 5, mocap
+      # seeds 0-4 (python -m snake_shape_ros.tools.plant_run --pair fig5 --seed S [--gains
+      # slide_compensation=false]): head 5.9-6.8 mm / 0.012-0.020 rad, final joint error
+      # 0.013-0.023 rad, 4 of 5 within every target; without it 6.8-8.7 mm / 0.018-0.019 rad,
+      # 0.019-0.033 rad, 2 of 5.
+      slide_compensation: true
       mode_table: all
       selection: fast
       selection_keep: 16
@@ -201,6 +211,7 @@ controller:
       max_lifted_run: 0   # 0: no limit (not in the paper)
       transition_support: false   # not in the paper
       transition_constraints: false   # not in the paper
+      slide_compensation: false   # not in the paper
       mode_table: all
       selection: exhaustive        # the paper compares J over every candidate (21)
       selection_keep: 16           # unused with exhaustive; every profile holds every field

@@ -352,6 +352,11 @@ class ShapeControlParams:
         '(22) holds at t_k also on the wheels grounded in both the present and the candidate mode, '
         'the support while the lifts move (not in the paper)',
     )
+    slide_compensation: bool = _field(
+        False,
+        "the head feedback's reference moves with the head slide of the mode's posture (core/slide.py), "
+        'which the posture makes and undoes without a joint turning (not in the paper)',
+    )
     transition_constraints: bool = _field(
         False,
         "while a switch's pitch joints move (their profile's time plus actuation_delay_s), u keeps the "

@@ -29,13 +29,14 @@ def mask(*pairs) -> np.ndarray:
     return lifted
 
 
-def chain_wheel_bottoms(robot, phi, pitch, rise=0.0, tilt=(0.0, 0.0)) -> np.ndarray:
+def chain_wheel_bottoms(robot, phi, pitch, rise=0.0, tilt=(0.0, 0.0), points=False) -> np.ndarray:
     """Wheel bottom heights (n, 2) [m] by walking the links in their own frames, head first.
 
     Independent of the module's products of exponentials: a frame per link half, the yaw joint
     turning about the link's own up axis and the pitch joint about its own lateral axis.  The
     head's centre is ``rise`` above the wheel radius, its frame turned by the rotation vector
-    ``(tilt[0], tilt[1], 0)``.
+    ``(tilt[0], tilt[1], 0)``.  ``points``: the bottom points themselves, (n, 2, 3) [m], the
+    head's centre above the origin and the head pointing along +x.
     """
 
     def rot_z(a):
@@ -54,19 +55,20 @@ def chain_wheel_bottoms(robot, phi, pitch, rise=0.0, tilt=(0.0, 0.0)) -> np.ndar
         k = np.array([[0.0, 0.0, tilt[1]], [0.0, 0.0, -tilt[0]], [-tilt[1], tilt[0], 0.0]]) / angle
         rot = np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * k @ k
     pos = np.array([0.0, 0.0, robot.wheel_radius_m + rise])
-    bottoms = np.zeros((robot.n_joints, 2))
+    bottoms = np.zeros((robot.n_joints, 2, 3))
     pos = pos + rot @ np.array([-half, 0.0, 0.0])  # yaw joint 1, at the head's rear end
     for k in range(robot.n_joints):
         rot = rot @ rot_z(phi[k])
         pos = pos + rot @ np.array([-half, 0.0, 0.0])  # the axle of pair k + 1
         axle = rot @ np.array([0.0, 1.0, 0.0])
-        drop = robot.wheel_radius_m * math.sqrt(max(0.0, 1.0 - axle[2] ** 2))
+        down = np.array([0.0, 0.0, 1.0]) - axle[2] * axle  # the disc's lowest point is along -down
+        down /= np.linalg.norm(down)
         for side, sign in enumerate((1.0, -1.0)):
             centre = pos + sign * 0.5 * robot.track_m * axle
-            bottoms[k, side] = centre[2] - drop
+            bottoms[k, side] = centre - robot.wheel_radius_m * down
         rot = rot @ rot_y(pitch[k])
         pos = pos + rot @ np.array([-half, 0.0, 0.0])  # the next yaw joint
-    return bottoms
+    return bottoms if points else bottoms[..., 2]
 
 
 def test_one_pair_lifted_on_a_straight_body_turns_three_joints_by_b_minus_2b_b():

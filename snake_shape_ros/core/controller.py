@@ -73,8 +73,10 @@ from snake_shape_ros.core.input_step import speed_cap
 from snake_shape_ros.core.joint_input import JointInput, input_step_scale, null_space_gain
 from snake_shape_ros.core.model import SnakeModel
 from snake_shape_ros.core.phases import GoalState, PendingSelection
+from snake_shape_ros.core.posture import PostureModel
 from snake_shape_ros.core.preview import preview_goal
 from snake_shape_ros.core.selection import Selection, make_selector
+from snake_shape_ros.core.slide import head_slide
 from snake_shape_ros.core.status import GoalError, ResultCode
 
 
@@ -226,6 +228,8 @@ class ShapeController:
         self.n = robot.n_joints
         self.model = SnakeModel.from_params(robot)
         self.selector = make_selector(self.model, gains, robot)
+        # Its own posture cache: the selector's is the selection worker's.
+        self._slide_postures = PostureModel(robot)
         if mode_table is None and gains.mode_table == 'paper_table_ii':
             from snake_shape_ros.params import load_mode_table
 
@@ -340,6 +344,17 @@ class ShapeController:
     def stop(self) -> None:
         """Drop the goal; the next steps return zero input with every wheel down."""
         self._goal = None
+
+    def _slide_in_world(self, lifted, phi, heading: float) -> np.ndarray:
+        """Return the head slide (S2) of the posture of ``lifted`` at ``phi`` in the world frame.
+
+        ``heading`` [rad] turns it from the head's frame: ``(dx, dy, dtheta)`` [m, m, rad].  The
+        head feedback takes it as part of the reference (``slide_compensation``): the posture moves
+        the head there, and back when every pair comes down, without a joint turning.
+        """
+        d_x, d_y, turn = head_slide(self._slide_postures, lifted, phi)
+        c, s = math.cos(heading), math.sin(heading)
+        return np.array([c * d_x - s * d_y, s * d_x + c * d_y, turn])
 
     def preview(self, w, phi, phi_target, w_desired=None, time_limit_s: float = 0.0, should_stop=None):
         """Run a goal on the kinematic model before it starts (:func:`preview.preview_goal`).
@@ -458,8 +473,17 @@ class ShapeController:
         law_lifted = goal.lifted
         if goal.interim_lifted is not None and t_s < goal.interim_until:
             law_lifted = goal.interim_lifted  # the switch's pitch move is still on
+        w_reference = goal.w_d
+        if g.slide_compensation:
+            w_reference = goal.w_d + self._slide_in_world(goal.lifted, phi, goal.w_d[2])
         terms = self._law(self.scp)(
-            w_eval[None], phi_eval[None], law_lifted[None], goal.w_d, float(scp_ref), float(scp_rate), k_eta
+            w_eval[None],
+            phi_eval[None],
+            law_lifted[None],
+            w_reference,
+            float(scp_ref),
+            float(scp_rate),
+            k_eta,
         )
         u, head_rate = terms.u[0], terms.head_rate[0]
         speed = float(cam_speed(terms, g)[0])
