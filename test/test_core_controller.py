@@ -332,3 +332,39 @@ def test_the_step_bounds_look_ahead_starts_where_the_delay_moves_the_next_evalua
     shift = delay * (u - last_u)
     np.testing.assert_allclose(law.phi[1][0], evaluated + dt * u + shift, rtol=0, atol=1e-12)
     np.testing.assert_allclose(law.phi[1][1], evaluated + 2 * dt * u + shift, rtol=0, atol=1e-12)
+
+
+def test_a_worker_selection_without_a_posture_at_the_measured_angles_gives_way_to_its_next_row():
+    """The worker screens postures one sample ahead; at the measured angles the mode must have one."""
+    from snake_shape_ros.core.selection import Selection
+
+    robot = params.load_robot()
+    controller = ShapeController(robot, params.load_profile('experiment'))
+    controller.start(0.0, np.zeros(3), np.array(FIG5_PHI0), np.array(FIG5_TARGET))
+    phi = np.array([0.285, 0.17, -0.847, 1.36, -0.984, -0.725, -0.981, 0.07])
+    table = controller.candidates[controller.scp]
+    posed = controller.selector.posture_feasible(table, phi)
+    assert posed.any() and not posed.all()
+    unposed = int(np.flatnonzero(~posed)[-1])
+
+    def selection(feasible_rows):
+        feasible = np.zeros(table.shape[0], dtype=bool)
+        feasible[feasible_rows] = True
+        cost = np.where(feasible, np.arange(table.shape[0], 0, -1, dtype=float), np.inf)
+        cost[unposed] = -1.0  # the cheapest: the worker's choice
+        return Selection(unposed, table[unposed].copy(), cost, feasible, np.zeros(table.shape[0]), 0.0)
+
+    # Every row feasible by the prediction: the cheapest one with a posture at phi is taken.
+    every = np.arange(table.shape[0])
+    chosen = controller._posed_at(selection(every), phi)
+    expected = int(np.flatnonzero(posed)[-1])  # cost falls with the row index
+    assert chosen.index == expected and chosen.posture_ok
+    np.testing.assert_array_equal(chosen.lifted, table[expected])
+    # No other feasible row has a posture at phi: the selection says so, and the controller holds.
+    lonely = controller._posed_at(selection(np.flatnonzero(~posed)), phi)
+    assert not lonely.posture_ok
+    assert controller._goal.reposed_selections == 2
+    # A mode with a posture at phi is kept as chosen.
+    kept = selection(every)
+    kept.index, kept.lifted = expected, table[expected].copy()
+    assert controller._posed_at(kept, phi) is kept

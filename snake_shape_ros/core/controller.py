@@ -62,6 +62,7 @@ Here, in the step:
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -170,6 +171,9 @@ class ControlOutput:
         The running phase is a relief phase (deadlock recovery), not a main phase.
     infeasible_selections, relief_phases : int
         Selections without a feasible candidate, and relief phases pushed, in this goal.
+    reposed_selections : int
+        Selections of the worker whose mode had no feasible posture at the measured joint angles
+        and gave way to their next cheapest row with one (or to a hold), in this goal.
     shape_guard : bool
         The shape guard is on (the head feedback has the guard's dead zones).
     """
@@ -195,6 +199,7 @@ class ControlOutput:
     relief: bool = False
     infeasible_selections: int = 0
     relief_phases: int = 0
+    reposed_selections: int = 0
     shape_guard: bool = False
 
     @property
@@ -431,7 +436,7 @@ class ShapeController:
             goal.scp_at_switch = float(phi[self.scp - 1])
             selection = self._switch_mode(w, phi)
         elif goal.pending is not None:
-            selection = self._collect_selection()
+            selection = self._collect_selection(phi)
 
         phases.watch_progress(goal, t_s, phi)
         deadlock_at = goal.last_progress_t + g.deadlock_timeout_s
@@ -549,21 +554,17 @@ class ShapeController:
         """Select the mode of the period starting now (``t_k``); see :attr:`selection_worker`."""
         goal = self._goal
         if self.selection_worker is None:
-            selection = self.selector.select(
-                self._law(self.scp), self.candidates[self.scp], w, phi, goal.w_d, goal.cam, goal.lifted
-            )
-            self._apply_selection(selection)
-            return selection
+            return self._select_now(w, phi)
         ahead, goal.ahead = goal.ahead, None
         if ahead is not None and ahead.scp == self.scp and ahead.cam is goal.cam:
             goal.pending = ahead
-            return self._collect_selection()
+            return self._collect_selection(phi)
         # A phase shift or relief at t_k that the selection ahead could not know: select now,
         # from the measured state.  A mode in force that lifts the new SCP's wheel stays on
         # until the selection is done.
         if goal.lifted is not None and goal.lifted[self.scp - 1]:
             goal.pending = self._submit_selection(w, phi, copy.copy(goal.cam))
-            return self._collect_selection()
+            return self._collect_selection(phi)
         # Otherwise, until it is done, only the new SCP's wheel is lifted: every other wheel
         # holds its constraint, so u (the tracking input, u_ker = 0) moves nothing sideways.
         # When that switch would tip the body (transition_support), every wheel is down and
@@ -582,8 +583,22 @@ class ShapeController:
         goal.pending = self._submit_selection(w, phi, copy.copy(goal.cam))
         return None
 
-    def _collect_selection(self) -> Selection | None:
-        """Apply the worker's selection once it is done; None while it runs (or when stale)."""
+    def _select_now(self, w, phi) -> Selection:
+        """Select the mode of the period starting now from the measured state, in this thread."""
+        goal = self._goal
+        selection = self.selector.select(
+            self._law(self.scp), self.candidates[self.scp], w, phi, goal.w_d, goal.cam, goal.lifted
+        )
+        self._apply_selection(selection)
+        return selection
+
+    def _collect_selection(self, phi) -> Selection | None:
+        """Apply the worker's selection once it is done; None while it runs (or when stale).
+
+        The worker screened the postures at the joint angles it was given, predicted one sample
+        ahead; ``phi`` is the measured state now.  The chosen mode is applied only if its posture
+        is feasible at ``phi`` too (:meth:`_posed_at`).
+        """
         goal = self._goal
         pending = goal.pending
         if pending is None or not pending.future.done():
@@ -592,8 +607,34 @@ class ShapeController:
         selection = pending.future.result()
         if pending.scp != self.scp or pending.cam is not goal.cam:
             return None  # the phase changed while it ran
+        selection = self._posed_at(selection, phi)
         self._apply_selection(selection)
         return selection
+
+    def _posed_at(self, selection: Selection, phi) -> Selection:
+        """Return ``selection``, or its cheapest feasible row whose posture is feasible at ``phi``.
+
+        Near the edge of feasibility (a grounded pair's load crossing zero) a posture feasible at
+        the predicted angles can be infeasible at the measured ones, and the pitch joints would
+        then keep the previous mode's posture under the new mode's input.  The rows the selection
+        found feasible are tried in the order of their cost (J (24)); when none has a posture at
+        ``phi``, the selection says so (``posture_ok`` False) and the controller holds.
+        """
+        lifted = selection.lifted
+        if not selection.posture_ok or not lifted.any():
+            return selection
+        if self.selector.posture_feasible(lifted[None], phi)[0]:
+            return selection
+        table = self.candidates[self.scp]
+        rows = np.flatnonzero(selection.feasible)
+        rows = rows[np.argsort(selection.cost[rows], kind='stable')]
+        rows = rows[rows != selection.index]
+        posed = self.selector.posture_feasible(table[rows], phi) if rows.size else np.zeros(0, dtype=bool)
+        self._goal.reposed_selections += 1
+        if not posed.any():
+            return dataclasses.replace(selection, posture_ok=False)
+        index = int(rows[np.argmax(posed)])
+        return dataclasses.replace(selection, index=index, lifted=table[index].copy())
 
     def _apply_selection(self, selection: Selection) -> None:
         """Take the selected mode, or hold when none is feasible and the policy says so."""
@@ -655,5 +696,6 @@ class ShapeController:
             relief=bool(goal.reliefs),
             infeasible_selections=goal.infeasible_selections,
             relief_phases=goal.relief_phases,
+            reposed_selections=goal.reposed_selections,
             shape_guard=goal.guarded,
         )

@@ -111,6 +111,7 @@ class GoalState:
     braking: bool = False
     infeasible_selections: int = 0
     relief_phases: int = 0
+    reposed_selections: int = 0  # worker selections without a posture at the measured angles
     # The shape guard is on: the head feedback takes the guard's dead zones.
     guarded: bool = False
     # a_g of the target attraction V_g in this goal [1/rad^2] (0: off, the paper).

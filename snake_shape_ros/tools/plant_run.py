@@ -4,14 +4,14 @@ Usage::
 
     python -m snake_shape_ros.tools.plant_run [--realism hardware] [--overrides field=value,...]
         [--gains field=value,...] [--pair fig5] [--seed 0] [--stop-phase K] [--robot FILE]
-        [--out FILE.json]
+        [--selection-worker] [--out FILE.json]
 
 A diagnostic, not the matrix: :class:`~snake_shape_ros.core.controller.ShapeController` steps
 every sampling period on :class:`~sim_bridge.plant.PybulletPlant` (the realism profile's servo,
 bus and floor models), with the head pose from the profile's mocap emulator and the joint
 angles from its joint-state channel, as the nodes would see them; the mode selection runs inside
-the step (the node runs it one sample ahead in a worker), so a run is repeatable but not the
-node's run.  ``--gains`` replaces fields of the controller profile (e.g.
+the step (the node runs it one sample ahead in a worker; ``--selection-worker`` does so too), so
+a run is repeatable but not the node's run.  ``--gains`` replaces fields of the controller profile (e.g.
 ``head_deadband_rad=1.0`` turns the head yaw feedback off), ``--overrides`` fields of the
 realism profile.
 
@@ -28,6 +28,7 @@ import dataclasses
 import json
 import math
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -61,10 +62,13 @@ def run(
     profile: str = 'experiment',
     robot_file: str | None = None,
     robot_fields: dict | None = None,
+    selection_worker: bool = False,
 ) -> dict:
     """Run one shape change; return the summary and the per-phase table (see the module docstring).
 
     ``robot_fields`` replaces fields of the robot file's parameters (e.g. ``lift_clearance_m``).
+    ``selection_worker``: select in a worker thread one sample ahead, from the predicted state,
+    as the controller node does.
     """
     from sim_bridge.mocap import MocapEmulator, MocapSettings
     from sim_bridge.plant import PybulletPlant, yaw_from_quaternion
@@ -107,9 +111,12 @@ def run(
             for state in channel.due(plant.time_ns, plant.read_state):
                 phi = state.yaw_position
 
+    controller = None
     try:
         advance(round(0.2 * plant.physics.rate_hz))  # the first mocap frames and joint states
         controller = ShapeController(robot, gains)
+        if selection_worker:
+            controller.selection_worker = ThreadPoolExecutor(max_workers=1)
         postures = PostureModel(robot)
         controller.start(plant.time_s, w, phi, target, w_desired=np.array(HEAD_POSE))
         steps = round(gains.sampling_time_s * plant.physics.rate_hz)
@@ -131,6 +138,8 @@ def run(
         final_phi = plant.read_state().yaw_position
     finally:
         plant.close()
+        if controller is not None and controller.selection_worker is not None:
+            controller.selection_worker.shutdown(wait=True)
     truth = np.array([r[1] for r in rows])
     yaw = np.unwrap(truth[:, 2])
     true_phi = np.array([r[2] for r in rows])
@@ -171,6 +180,8 @@ def run(
         'overrides': overrides,
         'gains': gains_text,
         'seed': seed,
+        'selection_worker': selection_worker,
+        'reposed_selections': int(last.reposed_selections),
         'result': last.result.name if last.result is not None else 'STOPPED',
         'elapsed_s': float(last.elapsed_s),
         'head_pos_err_max_m': float(np.hypot(truth[:, 0] - HEAD_POSE[0], truth[:, 1] - HEAD_POSE[1]).max()),
@@ -229,6 +240,11 @@ def build_parser() -> cli.ArgumentParser:
     parser.add_argument(
         '--stop-phase', type=int, default=0, help='stop when this main phase starts (0: the end)'
     )
+    parser.add_argument(
+        '--selection-worker',
+        action='store_true',
+        help='select one sample ahead in a worker thread, as the controller node does',
+    )
     parser.add_argument('--out', default='', help='JSON file of the summary and the per-phase table')
     return parser
 
@@ -246,6 +262,7 @@ def main(args=None) -> int:
             options.stop_phase,
             options.profile,
             options.robot,
+            selection_worker=options.selection_worker,
         )
     except (ValueError, KeyError) as exc:
         print(f'plant_run: {exc}', file=sys.stderr)
