@@ -365,12 +365,15 @@ class ShapeController:
         """Run a goal on the kinematic model before it starts (:func:`preview.preview_goal`).
 
         The runs use a twin of this controller (same robot and gains, built on the first call,
-        selection in the step), so a goal this controller runs meanwhile is not touched.  Not
+        selection in the step; without ``slide_compensation``, since the kinematic model does not
+        slide), so a goal this controller runs meanwhile is not touched.  Not
         thread-safe: one preview at a time.  Returns the :class:`preview.PreviewOutcome`, whose
         ``a_g`` goes to :meth:`start` as ``target_attraction``.
         """
         if self._preview_twin is None:
-            self._preview_twin = ShapeController(self.robot, self.gains, self._mode_table)
+            # The kinematic model does not slide: a reference moved by the slide would move its head.
+            gains = dataclasses.replace(self.gains, slide_compensation=False)
+            self._preview_twin = ShapeController(self.robot, gains, self._mode_table)
         return preview_goal(
             self._preview_twin,
             phi,
