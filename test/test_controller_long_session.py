@@ -184,10 +184,11 @@ class Session:
             assert abs(res.elapsed_s - feedback[-1].elapsed_s) <= PERIOD_S + 1e-6, kind
             measured = np.asarray(feedback[-1].joint_angles)  # the node's last reading
             off = float(np.max(np.abs(measured - target)))
-            if kind in ('cancel', 'preempt'):
-                # Ended between two ticks: the node measures the newest joint state, which may
-                # have arrived after the last feedback, with the body moving at most u_limit for
-                # at most one period since (seen once: 0.445 rad against 0.400 of the feedback).
+            if kind in ('cancel', 'preempt', 'head_pushed'):
+                # Ended between two ticks (a cancel, a successor, a pushed head pose): the node
+                # measures the newest joint state, which may have arrived after the last feedback,
+                # with the body moving at most u_limit for at most one period since (seen: 0.445
+                # rad against 0.400 of the feedback for a cancel, 0.124 against 0.103 for a push).
                 assert abs(res.final_joint_error_max - off) <= U_LIMIT_RAD_S * PERIOD_S + 1e-9, kind
             else:
                 assert res.final_joint_error_max == pytest.approx(off, abs=1e-9), kind
