@@ -71,12 +71,21 @@ def _list_arg(values) -> str:
 
 
 def run_method(
-    method: str, initial, target, robot, options, domain_id: int, lockstep: bool = True, bridge_params=()
+    method: str,
+    initial,
+    target,
+    robot,
+    options,
+    domain_id: int,
+    lockstep: bool = True,
+    bridge_params=(),
+    controller_params=(),
 ) -> tuple[dict, object]:
     """Run one shape change in a fresh bridge and controller; returns its summary and RunLog.
 
     ``lockstep`` False runs the bridge in real time; ``bridge_params`` are more ``name:=value``
-    parameters of the bridge (the robustness matrix's conditions).
+    parameters of the bridge (the robustness matrix's conditions), ``controller_params`` of the
+    controller.
     """
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -103,7 +112,12 @@ def run_method(
             f'realism:={options.realism}',
             *bridge_params,
         ]
-        controller_args = ['use_sim_time:=true', f'method:={method}', f'profile:={options.profile}']
+        controller_args = [
+            'use_sim_time:=true',
+            f'method:={method}',
+            f'profile:={options.profile}',
+            *controller_params,
+        ]
         recorder = _recorder_command(method, initial, target, options)
         if recorder is not None:
             processes.start(recorder, log_path=logs / f'{method}_bag_recorder.log', env=env)

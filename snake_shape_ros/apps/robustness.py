@@ -228,6 +228,7 @@ def run_one(job: dict) -> dict:
             _slot.get('domain', job['domain']),
             lockstep=job['lockstep'],
             bridge_params=bridge_params,
+            controller_params=job.get('controller_params', ()),
         )
         row.update(summary)
     except KeyboardInterrupt:
@@ -422,6 +423,12 @@ def build_parser() -> cli.ArgumentParser:
         '--realism-config', default='', help='realism profiles file (default: the package one)'
     )
     parser.add_argument(
+        '--controller-params',
+        default='',
+        help='more parameters of every run\'s controller node, "name:=value,..." '
+        '(e.g. selection_worker:=false)',
+    )
+    parser.add_argument(
         '--domain-id',
         type=int,
         default=int(os.environ.get('ROS_DOMAIN_ID', 30)),
@@ -472,6 +479,7 @@ def main(args=None) -> int:
                     'time_limit': options.time_limit,
                     'wall_limit': options.wall_limit,
                     'domain': options.domain_id,
+                    'controller_params': [v for v in options.controller_params.split(',') if v],
                 }
             )
     from snake_shape_ros.core.precompile import precompile
