@@ -196,11 +196,12 @@ sections:
       Why the lift clearance is 7.5 mm and the `experiment` profile's head dead zone 5 mm /
       0.01 rad: the core controller on the pybullet plant (`hardware` realism, the paper's body,
       `tools/plant_run`), Fig. 5, for every lift clearance, head dead zone and mocap noise seed.
-      Each switch slides the body; the head feedback that pulls the head back also moves the joints
-      that earlier phases finished. Without it the final shape is reached and the head turns
-      away; with no dead zone the head is held and the finished joints go astray. A low clearance
-      slides less but leaves fewer feasible postures. Not the node (it selects one sample ahead
-      in a worker): the matrix above runs the node.
+      The profile's head feedback takes the slide of each mode's posture as part of its
+      reference (`slide_compensation`); it still pulls the head back from the real slip, and that
+      moves the joints that earlier phases finished. Without it the final shape is reached and
+      the head turns away; with no dead zone the head is held and the finished joints go astray.
+      A low clearance slides less but leaves fewer feasible postures. Not the node (it selects
+      one sample ahead in a worker): the matrix above runs the node.
     artifacts: [head_tradeoff_fig5.json]
 
   - title: One switch at rest

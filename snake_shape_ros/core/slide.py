@@ -13,7 +13,7 @@ this model predicts 8.9 mm and 15 mrad for it (with the spreads free, as that ru
 The model
 ---------
 ``c_w(x)`` [m] is the bottom point of wheel w (the lowest point of its disc) in the head's
-frame, for the posture ``x = (z, alpha, beta, delta)`` of the module :mod:`posture`, on the
+frame, for the posture ``x = (z, alpha, beta, delta)`` of :mod:`~snake_shape_ros.core.posture`, on the
 exact forward kinematics (products of exponentials about the flat posture's axes, the wheels of
 pair k with ``S_{k-1}``, the loaded angles ``delta - tau / K`` when the load is compensated):
 
