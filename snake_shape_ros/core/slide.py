@@ -7,8 +7,9 @@ pairs roll about their own axis and the segments' projections on the floor chang
 the bottom point of a wheel moves in the head's frame.  The wheels keep their no-slip
 constraint (1), so the body as a whole has to move on the floor to let them: that motion is the
 slide, and it takes the head with it.  On the pybullet body (``tools/switch_kick``, the pair that
-moved the head most in a Fig. 5 run) a switch slid the head 8 mm and turned it 19 mrad at rest;
-this model predicts 8.9 mm and 15 mrad for it (with the spreads free, as that run).
+moved the head most in a Fig. 5 run, the pitch servos moved slowly) a switch slid the head 9.9 mm
+and turned it 18.8 mrad at rest, and back; this model predicts 8.9 mm and 15.3 mrad for it (with
+the spreads free, as that run).
 
 The model
 ---------
