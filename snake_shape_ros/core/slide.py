@@ -42,18 +42,22 @@ import math
 import numpy as np
 
 from snake_shape_ros.core import geometry
+from snake_shape_ros.core import posture as posture_module
 
 _UP = np.array([0.0, 0.0, 1.0])
 
 
 def _rotation(axis, angle: float) -> np.ndarray:
-    """Rodrigues rotation matrix (3, 3) about ``axis`` (3,) by ``angle`` [rad]; identity for a zero axis."""
+    """Rotation matrix (3, 3) about ``axis`` (3,), any length, by ``angle`` [rad]; identity for a zero axis.
+
+    The posture's own Rodrigues kernel (:func:`~snake_shape_ros.core.posture._rotation`).
+    """
+    out = np.eye(3)
+    axis = np.asarray(axis, dtype=float)
     size = float(np.linalg.norm(axis))
-    if size == 0.0 or angle == 0.0:
-        return np.eye(3)
-    a = np.asarray(axis, dtype=float) / size
-    cross = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * cross + (1.0 - math.cos(angle)) * cross @ cross
+    if size > 0.0 and angle != 0.0:
+        posture_module._rotation(axis / size, float(angle), out)
+    return out
 
 
 def wheel_bottoms(frame, posture, robot) -> np.ndarray:
