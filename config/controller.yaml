@@ -47,6 +47,8 @@ controller:
       max_lifted_run: 0   # 0: no limit, as the paper
       transition_support: false   # lifts are instantaneous in the kinematic model
       transition_constraints: false   # so are the switches
+      posture_horizon: false      # the kinematic plant stays on the mode's wheels, posture or not
+      posture_reselection: false
       slide_compensation: false   # the kinematic plant does not slide
       mode_table: all              # all | paper_table_ii
       selection: fast              # fast | exhaustive (the reference): see core/selection.py
@@ -130,6 +132,13 @@ controller:
       # 0.013-0.023 rad, 4 of 5 within every target; without it 6.8-8.7 mm / 0.018-0.019 rad,
       # 0.019-0.033 rad, 2 of 5.
       slide_compensation: true
+      # A grounded pair's load changes with the shape: a posture feasible at t_k can fail within
+      # Delta T, and the body then runs on other wheels than the mode's (pybullet, Section V pair
+      # 2: 24 mm of head skid per sample).  The selection prefers a mode whose posture lasts the
+      # predicted period, and a mode whose posture fails within its period is selected again at
+      # once (not in the paper).
+      posture_horizon: true
+      posture_reselection: true
       mode_table: all
       selection: fast
       selection_keep: 16
@@ -211,6 +220,8 @@ controller:
       max_lifted_run: 0   # 0: no limit (not in the paper)
       transition_support: false   # not in the paper
       transition_constraints: false   # not in the paper
+      posture_horizon: false      # not in the paper
+      posture_reselection: false  # not in the paper
       slide_compensation: false   # not in the paper
       mode_table: all
       selection: exhaustive        # the paper compares J over every candidate (21)

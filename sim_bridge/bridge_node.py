@@ -7,9 +7,12 @@ so the node stays responsive and every pybullet call happens on one thread.
 Lockstep (``lockstep: true``): the physics advances one ``lockstep_period_s`` chunk, publishes
 the states of the chunk at their rates in sim time, then ``/clock`` (the chunk's end, after the
 states), and waits for the controller's next yaw command (or ``lockstep_wait_s`` of wall time)
-before the next chunk.  Commands are applied at chunk starts only, so equal commands give equal
-states run after run.  ``/clock`` is published once per chunk: a controller with use_sim_time
-then only ever sees chunk boundaries, so its timer is aligned to them wherever it started.
+before the next chunk; once the controller has sent a pitch command with its yaw command in a
+turn, later turns wait for both (DDS does not order messages across topics: a pitch command
+taken after the yaw command would reach the body one chunk late).  Commands are applied at
+chunk starts only, so equal commands give equal states run after run.  ``/clock`` is published
+once per chunk: a controller with use_sim_time then only ever sees chunk boundaries, so its
+timer is aligned to them wherever it started.
 """
 
 from __future__ import annotations
@@ -225,11 +228,15 @@ class SimBridgeNode(Node):
         self._pending_yaw = None
         self._pending_pitch = None
         self._yaw_arrived = False
+        # Lockstep: a pitch command arrived in this turn, and the last turn had one (a stream).
+        self._pitch_arrived = False
+        self._pitch_streaming = False
         self._reset_request = None
         self._stop = False
         self.stats = {
             'rejected': 0,
             'lockstep_timeouts': 0,
+            'pitch_after_yaw': 0,  # lockstep turns whose pitch command came after the yaw command
             'retimings': 0,
             'chunks': 0,
             'rtf': 0.0,
@@ -333,6 +340,8 @@ class SimBridgeNode(Node):
                 self._pending_yaw = values
             # A refused command still ends the controller's turn in lockstep.
             self._yaw_arrived = True
+            if self.lockstep and self._pitch_streaming and not self._pitch_arrived:
+                self.stats['pitch_after_yaw'] += 1
             self._cond.notify_all()
 
     def _on_pitch(self, msg: Float64MultiArray) -> None:
@@ -345,6 +354,8 @@ class SimBridgeNode(Node):
             return
         with self._cond:
             self._pending_pitch = values
+            self._pitch_arrived = True
+            self._cond.notify_all()
 
     def _on_reset(self, request, response):
         settings = {
@@ -379,6 +390,12 @@ class SimBridgeNode(Node):
             self.failed = True
             self.get_logger().fatal(f'physics thread stopped: {exc!r}')
             rclpy.try_shutdown(context=self.context)
+
+    def _turn_ended(self) -> bool:
+        """Under self._cond: the controller's lockstep turn is over (or a reset or stop is due)."""
+        if self._reset_request is not None or self._stop:
+            return True
+        return self._yaw_arrived and (self._pitch_arrived or not self._pitch_streaming)
 
     def _take_commands(self):
         """Under self._cond: return and clear the pending (yaw, pitch, reset)."""
@@ -451,9 +468,7 @@ class SimBridgeNode(Node):
         wall0, sim0 = time.monotonic(), self.plant.time_s
         while True:
             with self._cond:
-                arrived = self._cond.wait_for(
-                    lambda: self._yaw_arrived or self._reset_request is not None or self._stop, timeout=wait_s
-                )
+                arrived = self._cond.wait_for(self._turn_ended, timeout=wait_s)
                 if self._stop:
                     return
                 if not arrived:
@@ -468,7 +483,8 @@ class SimBridgeNode(Node):
                 self._step_and_publish(publish_clock_with_states=False)
             with self._cond:
                 # Only a command sent after this chunk's /clock releases the next chunk.
-                self._yaw_arrived = False
+                self._pitch_streaming = self._pitch_arrived and arrived
+                self._yaw_arrived = self._pitch_arrived = False
                 self.stats['chunks'] += 1
             # DDS does not order messages across topics, and an rclpy executor takes one
             # message per subscription per round: give the chunk's states a head start so that
@@ -555,6 +571,7 @@ class SimBridgeNode(Node):
             KeyValue(key='wheel_contacts', value=stats['contacts']),
             KeyValue(key='refused_commands', value=str(stats['rejected'])),
             KeyValue(key='lockstep_timeouts', value=str(stats['lockstep_timeouts'])),
+            KeyValue(key='lockstep_pitch_after_yaw', value=str(stats['pitch_after_yaw'])),
             KeyValue(key='real_time_retimings', value=str(stats['retimings'])),
             KeyValue(key='realism', value=self.get_parameter('realism').value),
         ]

@@ -352,6 +352,16 @@ class ShapeControlParams:
         '(22) holds at t_k also on the wheels grounded in both the present and the candidate mode, '
         'the support while the lifts move (not in the paper)',
     )
+    posture_horizon: bool = _field(
+        False,
+        'the mode selection prefers the cheapest mode whose posture stays feasible at every '
+        'predicted state of Delta T, not only at t_k (not in the paper)',
+    )
+    posture_reselection: bool = _field(
+        False,
+        'a mode whose posture turns infeasible within its period (at the measured angles, or one '
+        'sample and actuation_delay_s ahead) is selected again at once (not in the paper)',
+    )
     slide_compensation: bool = _field(
         False,
         "the head feedback's reference moves with the head slide of the mode's posture (core/slide.py), "

@@ -25,6 +25,11 @@ def controller():
     return ShapeController(ROBOT, GAINS)
 
 
+# A state of Fig. 5's phase 1 at which some of the phase's modes have a feasible posture and
+# some have none (the load of a grounded pair is below min_pair_load_n).
+SPLIT_PHI = np.array([0.285, 0.17, -0.847, 1.36, -0.984, -0.725, -0.981, 0.07])
+
+
 def refused(controller, target):
     with pytest.raises(GoalError) as info:
         controller.validate_goal(target)
@@ -341,7 +346,7 @@ def test_a_worker_selection_without_a_posture_at_the_measured_angles_gives_way_t
     robot = params.load_robot()
     controller = ShapeController(robot, params.load_profile('experiment'))
     controller.start(0.0, np.zeros(3), np.array(FIG5_PHI0), np.array(FIG5_TARGET))
-    phi = np.array([0.285, 0.17, -0.847, 1.36, -0.984, -0.725, -0.981, 0.07])
+    phi = SPLIT_PHI
     table = controller.candidates[controller.scp]
     posed = controller.selector.posture_feasible(table, phi)
     assert posed.any() and not posed.all()
@@ -368,3 +373,57 @@ def test_a_worker_selection_without_a_posture_at_the_measured_angles_gives_way_t
     kept = selection(every)
     kept.index, kept.lifted = expected, table[expected].copy()
     assert controller._posed_at(kept, phi) is kept
+
+
+def _started_with_an_unposed_mode(worker: bool, **gains):
+    from concurrent.futures import ThreadPoolExecutor
+
+    robot = params.load_robot()
+    controller = ShapeController(robot, dataclasses.replace(params.load_profile('experiment'), **gains))
+    if worker:
+        controller.selection_worker = ThreadPoolExecutor(max_workers=1)
+    controller.start(0.0, np.zeros(3), np.array(FIG5_PHI0), np.array(FIG5_TARGET))
+    table = controller.candidates[controller.scp]
+    posed = controller.selector.posture_feasible(table, SPLIT_PHI)
+    unposed = int(np.flatnonzero(~posed)[0])
+    goal = controller._goal
+    goal.period, goal.lifted, goal.mode_index = 0, table[unposed].copy(), unposed
+    goal.applied_lifted = goal.lifted.copy()
+    goal.last_u, goal.last_head_rate = np.zeros(robot.n_joints), np.zeros(3)
+    return controller, table, posed, unposed
+
+
+def test_a_mode_whose_posture_fails_within_its_period_is_selected_again_at_once():
+    controller, table, posed, unposed = _started_with_an_unposed_mode(worker=False)
+    out = controller.step(0.2, np.zeros(3), SPLIT_PHI)  # within period 0
+    assert out.posture_reselections == 1
+    assert out.selection is not None and out.selection.posture_ok
+    assert controller.selector.posture_feasible(out.lifted[None], SPLIT_PHI)[0]
+    assert out.mode_index != unposed
+    # The new mode has its posture: the next step keeps it.
+    again = controller.step(0.4, np.zeros(3), SPLIT_PHI)
+    assert again.posture_reselections == 1 and again.selection is None
+    np.testing.assert_array_equal(again.lifted, out.lifted)
+    # Without posture_reselection the mode stays for its period.
+    plain, *_ = _started_with_an_unposed_mode(worker=False, posture_reselection=False)
+    kept = plain.step(0.2, np.zeros(3), SPLIT_PHI)
+    assert kept.posture_reselections == 0 and kept.mode_index == unposed
+
+
+def test_with_a_worker_the_replacement_is_selected_ahead_and_applied_at_the_next_step():
+    controller, table, posed, unposed = _started_with_an_unposed_mode(worker=True)
+    try:
+        assert controller._replace_unposed_mode(np.zeros(3), SPLIT_PHI) is None
+        goal = controller._goal
+        assert goal.posture_reselections == 1 and goal.pending is not None
+        goal.pending.future.result(timeout=30)
+        selection = controller._collect_selection(SPLIT_PHI)
+        assert selection is not None and selection.posture_ok
+        assert controller.selector.posture_feasible(goal.lifted[None], SPLIT_PHI)[0]
+        # A selection under way: no second one.
+        goal.lifted = table[unposed].copy()
+        goal.pending = controller._submit_selection(np.zeros(3), SPLIT_PHI, goal.cam)
+        assert controller._replace_unposed_mode(np.zeros(3), SPLIT_PHI) is None
+        assert goal.posture_reselections == 1
+    finally:
+        controller.selection_worker.shutdown(wait=True)

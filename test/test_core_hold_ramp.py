@@ -127,7 +127,7 @@ def test_a_hold_of_a_fast_body_ramps_u_down_within_the_bound():
 
 
 # Seeded trials whose runs hold and wait on the paper's body (its posture screen decides which).
-@pytest.mark.parametrize('trial', [16, 33])
+@pytest.mark.parametrize('trial', [16, 17])
 def test_experiment_profile_holds_and_waits_keep_the_bound(trial):
     # The experiment profile (hold policy) with a selection worker that takes four samples, as
     # on the robot: its holds begin within a period, where k_eta (16) has moved u away from zero,

@@ -384,3 +384,76 @@ def test_the_support_check_covers_the_pitch_move_from_posture_to_posture():
     # Off, or with the present pattern unknown: (22) at the sampled states only.
     assert ModeSelector(MODEL, GAINS, ROBOT).moving_support(candidates, FIG5_PHI0, current) is None
     assert selector.moving_support(candidates, FIG5_PHI0, None) is None
+
+
+def test_the_predicted_path_is_the_euler_integration_of_the_input():
+    # phi_path holds phi^ after each Euler step of the prediction: the first is phi + h u(t_k).
+    candidates, law, cam = _phase1(FIG5_PHI0)
+    candidates = candidates[:5]
+    selector = ModeSelector(MODEL, GAINS, ROBOT)
+    prediction = selector.predict(law, candidates, W, FIG5_PHI0, W, cam)
+    steps = selector.steps
+    assert prediction.phi_path.shape == (5, steps, ROBOT.n_joints)
+    h = GAINS.switching_period_s / steps
+    scp_ref, scp_rate = cam.reference(np.full(5, cam.progress))
+    tile = np.tile(FIG5_PHI0, (5, 1))
+    first = law(np.tile(W, (5, 1)), tile, candidates, W, scp_ref, scp_rate, 0.0)
+    np.testing.assert_allclose(prediction.phi_path[:, 0], tile + h * first.u, rtol=0, atol=1e-12)
+    assert np.abs(prediction.phi_path[:, -1] - prediction.phi_path[:, 0]).max() > 1e-3  # it moves
+
+
+class _PostureFailsAway:
+    """A posture screen: the real one at ``phi0``; elsewhere every row but ``refused`` is feasible."""
+
+    def __init__(self, real, phi0, refused):
+        self.real, self.phi0, self.refused = real, np.asarray(phi0, dtype=float), set(refused)
+        self.calls = 0
+
+    def __call__(self, candidates, phi):
+        self.calls += 1
+        if np.array_equal(np.asarray(phi, dtype=float), self.phi0):
+            return self.real(candidates, phi)
+        return np.array([row.tobytes() not in self.refused for row in np.asarray(candidates, dtype=bool)])
+
+
+def test_posture_lasts_counts_the_states_up_to_the_first_without_a_posture():
+    selector = ModeSelector(MODEL, GAINS, ROBOT)
+    lifted = np.zeros(ROBOT.n_joints, dtype=bool)
+    lifted[0] = True
+    path = np.array([FIG5_PHI0 + 0.01 * k for k in range(1, 6)])
+    bad = path[3].copy()
+    selector.postures.feasible = lambda c, phi: np.array([not np.array_equal(phi, bad)] * len(c))
+    assert selector.posture_lasts(lifted, path) == 3
+    assert selector.posture_lasts(lifted, path[:3]) == 3  # the whole horizon
+    selector.postures.feasible = lambda c, phi: np.zeros(len(c), dtype=bool)
+    assert selector.posture_lasts(lifted, path) == 0
+
+
+@pytest.mark.parametrize('selection', ['exhaustive', 'fast'])
+def test_a_mode_whose_posture_fails_within_the_horizon_gives_way_to_the_cheapest_that_lasts(selection):
+    # posture_horizon: the cheapest mode's posture is feasible at t_k but not at the predicted
+    # states; the next cheapest with a posture that lasts is taken, and the refused one counts
+    # as infeasible.  Without the option the cheapest is taken.
+    from snake_shape_ros.core.selection import make_selector
+
+    candidates, law, cam = _phase1(FIG5_PHI0)
+    off = make_selector(MODEL, dataclasses.replace(GAINS, posture_horizon=False, selection=selection), ROBOT)
+    plain = off.select(law, candidates, W, FIG5_PHI0, W, cam)
+    on = make_selector(MODEL, dataclasses.replace(GAINS, posture_horizon=True, selection=selection), ROBOT)
+    posed_now = on.posture_feasible(candidates, FIG5_PHI0)
+    ranked = np.flatnonzero(np.isfinite(plain.cost))
+    ranked = ranked[np.argsort(plain.cost[ranked], kind='stable')]
+    assert ranked[0] == plain.index and posed_now[ranked[:2]].all()
+    on.postures.feasible = _PostureFailsAway(
+        on.postures.feasible, FIG5_PHI0, [candidates[plain.index].tobytes()]
+    )
+    chosen = on.select(law, candidates, W, FIG5_PHI0, W, cam)
+    assert chosen.index == ranked[1] and chosen.posture_ok
+    assert not chosen.feasible[plain.index]
+    assert chosen.cost[chosen.index] == np.min(chosen.cost[chosen.feasible])
+    # No posture lasts a step: the cheapest posed at t_k, as without the option.
+    on.postures.feasible = _PostureFailsAway(
+        on.postures.feasible.real, FIG5_PHI0, [row.tobytes() for row in candidates]
+    )
+    fallback = on.select(law, candidates, W, FIG5_PHI0, W, cam)
+    assert fallback.index == plain.index and fallback.posture_ok

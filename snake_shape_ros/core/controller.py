@@ -57,6 +57,14 @@ Here, in the step:
   so the selection also asks (22) at ``t_k`` of the wheels grounded in both the present mode
   and the candidate (:meth:`~snake_shape_ros.core.selection.ModeSelector.transition_margins`).
   Not in the paper.
+- **A mode whose posture fails is replaced at once** (``posture_reselection``).  A grounded
+  pair's load changes with the shape, so a mode's posture (:mod:`~snake_shape_ros.core.posture`)
+  feasible at ``t_k`` can fail within its period; the pitch joints then keep the last feasible
+  posture and the body runs on other wheels than the mode's.  When the posture of the mode in
+  force is infeasible at the measured angles, or at those one sample and ``actuation_delay_s``
+  ahead at the present input, the mode is selected again at once (from the measured state;
+  with a selection worker, from the state one sample ahead, applied at the next step), for the
+  rest of the period (``posture_reselections`` per goal).  Not in the paper.
 """
 
 from __future__ import annotations
@@ -174,6 +182,9 @@ class ControlOutput:
     reposed_selections : int
         Selections of the worker whose mode had no feasible posture at the measured joint angles
         and gave way to their next cheapest row with one (or to a hold), in this goal.
+    posture_reselections : int
+        Selections made within a period because the posture of the mode in force failed, in
+        this goal.
     shape_guard : bool
         The shape guard is on (the head feedback has the guard's dead zones).
     """
@@ -200,6 +211,7 @@ class ControlOutput:
     infeasible_selections: int = 0
     relief_phases: int = 0
     reposed_selections: int = 0
+    posture_reselections: int = 0
     shape_guard: bool = False
 
     @property
@@ -456,6 +468,8 @@ class ShapeController:
         timeout = self._time_limit_output(t_s, w, phi, elapsed)
         if timeout is not None:
             return timeout
+        if selection is None:
+            selection = self._replace_unposed_mode(w, phi)
         self._track_switch(t_s, phi)
         # Holding ramps u to rest within the step bound, with the mode in force, before every wheel
         # comes down; waiting_down follows a phase shift or a relief phase, which wait until
@@ -586,6 +600,36 @@ class ShapeController:
         goal.pending = self._submit_selection(w, phi, copy.copy(goal.cam))
         return None
 
+    def _replace_unposed_mode(self, w, phi) -> Selection | None:
+        """Select again when the posture of the mode in force fails (module docstring); else None.
+
+        Checked at the measured angles ``phi`` and at those one sample and ``actuation_delay_s``
+        ahead at the present input.  Not while a selection is under way or due at the next step,
+        nor while the body holds or waits with every wheel down.
+        """
+        goal = self._goal
+        if not self.gains.posture_reselection:
+            return None
+        if goal.lifted is None or not goal.lifted.any() or goal.holding or goal.waiting_down:
+            return None
+        if goal.pending is not None or goal.ahead is not None:
+            return None
+        g = self.gains
+        rate = goal.last_u if goal.last_u is not None else np.zeros(self.n)
+        ahead = phi + (g.sampling_time_s + g.actuation_delay_s) * rate
+        lifted = goal.lifted[None]
+        posed = self.selector.posture_feasible
+        if posed(lifted, phi)[0] and posed(lifted, ahead)[0]:
+            return None
+        goal.posture_reselections += 1
+        if self.selection_worker is None:
+            return self._select_now(w, phi)
+        head_rate = goal.last_head_rate if goal.last_head_rate is not None else np.zeros(3)
+        w_next = w + g.sampling_time_s * head_rate
+        phi_next = phi + g.sampling_time_s * rate
+        goal.pending = self._submit_selection(w_next, phi_next, copy.copy(goal.cam))
+        return None
+
     def _select_now(self, w, phi) -> Selection:
         """Select the mode of the period starting now from the measured state, in this thread."""
         goal = self._goal
@@ -700,5 +744,6 @@ class ShapeController:
             infeasible_selections=goal.infeasible_selections,
             relief_phases=goal.relief_phases,
             reposed_selections=goal.reposed_selections,
+            posture_reselections=goal.posture_reselections,
             shape_guard=goal.guarded,
         )

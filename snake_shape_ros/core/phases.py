@@ -112,6 +112,7 @@ class GoalState:
     infeasible_selections: int = 0
     relief_phases: int = 0
     reposed_selections: int = 0  # worker selections without a posture at the measured angles
+    posture_reselections: int = 0  # selections within a period: the mode's posture failed
     # The shape guard is on: the head feedback takes the guard's dead zones.
     guarded: bool = False
     # a_g of the target attraction V_g in this goal [1/rad^2] (0: off, the paper).

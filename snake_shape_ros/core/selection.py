@@ -22,6 +22,14 @@ A candidate must also have a feasible vertical posture at ``t_k``
 lift its pairs, with static torques within the servos' share and every grounded pair loaded.
 That screen is exact, per candidate, never a table: a candidate without a feasible posture is
 infeasible, and it is never selected, not even as the least-violating one (``posture_ok``).
+With ``posture_horizon`` (not in the paper) the posture must also stay feasible at every
+predicted state of the horizon: a grounded pair's load changes with the shape, and a posture
+that fails within the period leaves the body on other wheels than the mode's (pybullet, Section
+V pair 2: the head skidded 24 mm per sample until the next switching time).  The check runs on
+the cheapest rows with a posture at ``t_k`` only, at most ``POSTURE_HORIZON_ROWS`` (16) of them, in the
+order of their cost (J (24)); the first whose posture lasts the horizon is taken, else the one
+whose posture lasts longest (the controller then replaces it when its posture fails,
+:class:`~snake_shape_ros.core.controller.ShapeController`).
 With ``transition_support`` the wheels grounded in both modes must carry the body (22) over the
 whole move of the pitch joints from one posture to the next (the driver's profile,
 :meth:`~snake_shape_ros.params.RobotParams.move_time_s`), not only at ``t_k``.
@@ -143,11 +151,14 @@ class Prediction:
         Smallest stability margin (22) over the horizon [m].
     worst_limit : numpy.ndarray, shape (M,)
         Largest ``|phi_i|`` over the horizon [rad].
+    phi_path : numpy.ndarray, shape (M, S, n), optional
+        Predicted joint angles after each Euler step, ``t_k + h .. t_k + Delta T`` [rad].
     """
 
     cost: np.ndarray
     worst_margin: np.ndarray
     worst_limit: np.ndarray
+    phi_path: np.ndarray | None = None
 
 
 class ModeSelector:
@@ -250,6 +261,7 @@ class ModeSelector:
         self.work += count * (steps + 1)
 
         integral = np.zeros(count)
+        path = []
         worst_margin = np.full(count, np.inf)
         worst_limit = np.abs(phi_hat).max(axis=-1)
         previous_value = None
@@ -278,12 +290,13 @@ class ModeSelector:
             if step == steps:
                 break
             phi_hat = phi_hat + h * terms.u
+            path.append(phi_hat)
             w_hat = w_hat + h * terms.head_rate
             progress = np.minimum(1.0, progress + cam_speed(terms, gains) * h / cam.duration)
 
         rotation = np.abs(phi_hat[:, scp] - scp_start)
         cost = gains.a_scp / np.maximum(rotation, 1e-9) + integral
-        return Prediction(cost, worst_margin, worst_limit)
+        return Prediction(cost, worst_margin, worst_limit, np.stack(path, axis=1))
 
     def feasible(self, prediction: Prediction) -> np.ndarray:
         """(22) and (23) over the horizon, shape (M,)."""
@@ -295,6 +308,18 @@ class ModeSelector:
         """How far (22) and (23) are missed, [m] + [rad], shape (M,) (0 when feasible)."""
         violation = np.maximum(self.gains.stability_margin_m - prediction.worst_margin, 0.0)
         return violation + np.maximum(prediction.worst_limit - self.phi_limit, 0.0)
+
+    def posture_lasts(self, lifted, phi_path) -> int:
+        """How many predicted states of ``phi_path`` (S, n) [rad], from the first, have a feasible posture.
+
+        ``lifted`` (n bools) is one candidate; the count stops at the first state without one
+        (S when the posture lasts the whole horizon).
+        """
+        lifted = np.asarray(lifted, dtype=bool)[None]
+        for step, phi in enumerate(phi_path):
+            if not self.postures.feasible(lifted, phi)[0]:
+                return step
+        return len(phi_path)
 
     def _choose(self, candidates, rows, prediction: Prediction, margin_now, started, phi) -> Selection:
         # ``started`` is (perf_counter, thread_time) at the start of the selection.
@@ -312,7 +337,10 @@ class ModeSelector:
         """
         margin_now = np.asarray(margin_now, dtype=float)
         prediction = Prediction(
-            prediction.cost, np.minimum(prediction.worst_margin, margin_now[rows]), prediction.worst_limit
+            prediction.cost,
+            np.minimum(prediction.worst_margin, margin_now[rows]),
+            prediction.worst_limit,
+            prediction.phi_path,
         )
         predicted_ok = self.feasible(prediction)
         posture_ok = np.ones(rows.size, dtype=bool)
@@ -327,6 +355,9 @@ class ModeSelector:
             if ok.any():
                 best = int(chunk[np.argmax(ok)])
                 break
+        if best >= 0 and self.gains.posture_horizon and prediction.phi_path is not None:
+            path = prediction.phi_path
+            best = self._lasting(candidates, rows, order, posture_ok, screened, path, phi, best)
         if best < 0:
             rest = ~screened
             posture_ok[rest] = self.posture_feasible(candidates[rows[rest]], phi)
@@ -355,6 +386,40 @@ class ModeSelector:
             work=self.work,
             posture_ok=bool(posture_ok[best]),
         )
+
+    def _lasting(self, candidates, rows, order, posture_ok, screened, phi_path, phi, best) -> int:
+        """``posture_horizon``: the cheapest of the first rows posed at ``t_k`` whose posture lasts.
+
+        ``order`` is the predicted-feasible rows by cost, ``best`` the first with a posture at
+        ``t_k``.  Up to ``POSTURE_HORIZON_ROWS`` rows posed at ``t_k``, from ``best`` on, are
+        checked over the horizon (:meth:`posture_lasts`); the first whose posture lasts it is
+        returned, else the one that lasts longest (the cheapest of equals).  The rows screened at
+        ``t_k`` on the way are marked in ``screened`` and ``posture_ok``; the rows cheaper than
+        the choice lose ``posture_ok``, so that the choice is the cheapest feasible row, as
+        without the check.
+        """
+        tail = order[int(np.flatnonzero(order == best)[0]) :]
+        posed = []
+        for start in range(0, tail.size, POSTURE_CHUNK):
+            chunk = tail[start : start + POSTURE_CHUNK]
+            todo = chunk[~screened[chunk]]
+            if todo.size:
+                posture_ok[todo] = self.posture_feasible(candidates[rows[todo]], phi)
+                screened[todo] = True
+            posed.extend(chunk[posture_ok[chunk]].tolist())
+            if len(posed) >= POSTURE_HORIZON_ROWS:
+                break
+        steps = phi_path.shape[1]
+        longest, choice = -1, best
+        for row in posed[:POSTURE_HORIZON_ROWS]:
+            lasts = self.posture_lasts(candidates[rows[row]], phi_path[row])
+            if lasts > longest:
+                longest, choice = lasts, row
+            if lasts == steps:
+                break
+        cheaper = tail[: int(np.flatnonzero(tail == choice)[0])]
+        posture_ok[cheaper] = False
+        return choice
 
     def select(self, joint_input, candidates, w, phi, w_d, cam, current_lifted=None) -> Selection:
         """Choose the mode for the next switching period.
@@ -609,6 +674,7 @@ class FastModeSelector(ModeSelector):
 
 
 POSTURE_CHUNK = 8  # rows per posture screen in _choose (the cheapest first)
+POSTURE_HORIZON_ROWS = 16  # rows posed at t_k that posture_horizon checks over the horizon
 
 
 def make_selector(model, gains, robot) -> ModeSelector:
@@ -637,4 +703,5 @@ def _join(a: Prediction, b: Prediction) -> Prediction:
         np.concatenate([a.cost, b.cost]),
         np.concatenate([a.worst_margin, b.worst_margin]),
         np.concatenate([a.worst_limit, b.worst_limit]),
+        np.concatenate([a.phi_path, b.phi_path]),
     )

@@ -182,6 +182,7 @@ def run(
         'seed': seed,
         'selection_worker': selection_worker,
         'reposed_selections': int(last.reposed_selections),
+        'posture_reselections': int(last.posture_reselections),
         'result': last.result.name if last.result is not None else 'STOPPED',
         'elapsed_s': float(last.elapsed_s),
         'head_pos_err_max_m': float(np.hypot(truth[:, 0] - HEAD_POSE[0], truth[:, 1] - HEAD_POSE[1]).max()),
