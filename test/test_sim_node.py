@@ -275,6 +275,60 @@ def test_lockstep_bridge_publishes_at_its_rates_refuses_bad_commands_and_repeats
     print(f'\nlockstep real-time factor over {span:.1f} s of sim time: {span / wall:.2f}')
 
 
+class YawFirstController(StandInController):
+    """Answers every /clock with a yaw command and then, 50 ms later, a pitch command.
+
+    The pitch command lifts pair 1 from turn ``LIFT_TURN`` on (per-pair angles, carrier-arm
+    body); ``lifted_at`` is the sim time of the clock that turn answers.
+    """
+
+    LIFT_TURN = 6
+
+    def __init__(self, context):
+        super().__init__(context)
+        self.turns = 0
+        self.lifted_at = None
+
+    def _reply(self):
+        while self.pending:
+            t = self.pending.pop(0)
+            lift = np.zeros(N, dtype=bool)
+            lift[0] = self.turns >= self.LIFT_TURN
+            self.yaw_pub.publish(Float64MultiArray(data=[0.0] * N))
+            time.sleep(0.05)  # the pitch command second, as DDS may deliver it
+            self.pitch_pub.publish(Float64MultiArray(data=ROBOT.pitch_commands(lift)))
+            if lift[0] and self.lifted_at is None:
+                self.lifted_at = t
+            self.turns += 1
+
+
+def test_lockstep_waits_for_the_pitch_command_that_comes_after_the_yaw_command(ros_domain, processes):
+    # The controller sends a pitch command with every yaw command; a lift sent in turn k moves
+    # the pitch joint within the chunk that turn releases, not one chunk later.
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    stand_in = YawFirstController(context)
+    try:
+        processes.start([*BRIDGE, '-p', 'lockstep:=true', '-p', 'realism_overrides:=body=carrier_arm'])
+        assert stand_in.spin_until(lambda: stand_in.lifted_at is not None, 30.0)
+        start, chunk_end = stand_in.lifted_at, round(stand_in.lifted_at + PERIOD, 6)
+        assert stand_in.spin_until(lambda: max(stand_in.joints, default=0.0) >= chunk_end, 20.0)
+
+        def pitch_1_at(t):  # the newest joint state up to t (best effort: one may be lost)
+            stamp = max(s for s in stand_in.joints if s <= t + 1e-9)
+            assert stamp >= t - 0.021
+            return np.array(stand_in.joints[stamp].position)[N]
+
+        before, after = pitch_1_at(start), pitch_1_at(chunk_end)
+        lift = ROBOT.pitch_lifted_rad - ROBOT.pitch_grounded_rad
+        # A lift takes lift_time_s (> one chunk) in the servo profile: well under way after one.
+        assert abs(before - ROBOT.pitch_grounded_rad) < 0.05 * abs(lift)
+        assert (after - before) / lift > 0.3, f'pitch joint 1 moved {after - before:.3f} rad in the chunk'
+    finally:
+        stand_in.close()
+        rclpy.try_shutdown(context=context)
+
+
 def test_the_yaml_file_holds_the_node_defaults():
     values = yaml.safe_load(CONFIG.read_text())['sim_bridge']['ros__parameters']
     assert set(values) == set(PARAMETERS) | {'initial_head_pose'}
