@@ -199,7 +199,8 @@ sections:
       The profile's head feedback takes the slide of each mode's posture as part of its
       reference (`slide_compensation`); it still pulls the head back from the real slip, and that
       moves the joints that earlier phases finished. Without it the final shape is reached and
-      the head turns away; with no dead zone the head is held and the finished joints go astray.
+      the head is left to the slip; with no dead zone the head is held and the finished joints
+      go astray.
       A low clearance slides less but leaves fewer feasible postures. Not the node (it selects
       one sample ahead in a worker): the matrix above runs the node.
     artifacts: [head_tradeoff_fig5.json]
