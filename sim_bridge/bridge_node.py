@@ -349,11 +349,13 @@ class SimBridgeNode(Node):
             values = check_command(msg.data, self.robot.n_joints, 'pitch position command')
         except CommandRejected as exc:
             self.get_logger().warning(f'refused: {exc}; the wheels keep their last command')
-            with self._cond:
-                self.stats['rejected'] += 1
-            return
+            values = None
         with self._cond:
-            self._pending_pitch = values
+            if values is None:
+                self.stats['rejected'] += 1
+            else:
+                self._pending_pitch = values
+            # A refused command still ends the pitch part of the controller's turn in lockstep.
             self._pitch_arrived = True
             self._cond.notify_all()
 

@@ -283,6 +283,7 @@ class YawFirstController(StandInController):
     """
 
     LIFT_TURN = 6
+    REFUSED_TURNS = (3, 4)  # a non-finite pitch command: refused, and it ends the turn
 
     def __init__(self, context):
         super().__init__(context)
@@ -296,7 +297,10 @@ class YawFirstController(StandInController):
             lift[0] = self.turns >= self.LIFT_TURN
             self.yaw_pub.publish(Float64MultiArray(data=[0.0] * N))
             time.sleep(0.05)  # the pitch command second, as DDS may deliver it
-            self.pitch_pub.publish(Float64MultiArray(data=ROBOT.pitch_commands(lift)))
+            pitch = ROBOT.pitch_commands(lift)
+            if self.turns in self.REFUSED_TURNS:
+                pitch = [math.nan] * N
+            self.pitch_pub.publish(Float64MultiArray(data=pitch))
             if lift[0] and self.lifted_at is None:
                 self.lifted_at = t
             self.turns += 1
@@ -320,6 +324,9 @@ def test_lockstep_waits_for_the_pitch_command_that_comes_after_the_yaw_command(r
             return np.array(stand_in.joints[stamp].position)[N]
 
         before, after = pitch_1_at(start), pitch_1_at(chunk_end)
+        # No turn waited for lockstep_wait_s (2 s): the refused pitch commands ended theirs too.
+        walls = np.array([wall for _, wall in stand_in.clocks])
+        assert np.diff(walls).max() < 1.0
         lift = ROBOT.pitch_lifted_rad - ROBOT.pitch_grounded_rad
         # A lift takes lift_time_s (> one chunk) in the servo profile: well under way after one.
         assert abs(before - ROBOT.pitch_grounded_rad) < 0.05 * abs(lift)
