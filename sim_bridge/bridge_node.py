@@ -9,7 +9,8 @@ the states of the chunk at their rates in sim time, then ``/clock`` (the chunk's
 states), and waits for the controller's next yaw command (or ``lockstep_wait_s`` of wall time)
 before the next chunk; once the controller has sent a pitch command with its yaw command in a
 turn, later turns wait for both (DDS does not order messages across topics: a pitch command
-taken after the yaw command would reach the body one chunk late).  Commands are applied at
+taken after the yaw command would reach the body one chunk late; one that comes after the
+chunk's physics has ended counts for the next turn).  Commands are applied at
 chunk starts only, so equal commands give equal states run after run.  ``/clock`` is published
 once per chunk: a controller with use_sim_time then only ever sees chunk boundaries, so its
 timer is aligned to them wherever it started.

@@ -276,61 +276,70 @@ def test_lockstep_bridge_publishes_at_its_rates_refuses_bad_commands_and_repeats
 
 
 class YawFirstController(StandInController):
-    """Answers every /clock with a yaw command and then, 50 ms later, a pitch command.
+    """Answers every /clock with a yaw command and then, 5 ms later, a pitch command.
 
-    The pitch command lifts pair 1 from turn ``LIFT_TURN`` on (per-pair angles, carrier-arm
-    body); ``lifted_at`` is the sim time of the clock that turn answers.
+    From turn ``LIFT_TURN`` on, the yaw command turns joint 4 at ``RATE`` and the pitch command
+    lifts pair 1 (per-pair angles, carrier-arm body): both sent in one turn, so both must take
+    effect in one chunk, whichever chunk the bridge gives that turn.
     """
 
     LIFT_TURN = 6
     REFUSED_TURNS = (3, 4)  # a non-finite pitch command: refused, and it ends the turn
+    RATE = 0.1  # [rad/s]
 
     def __init__(self, context):
         super().__init__(context)
         self.turns = 0
-        self.lifted_at = None
 
     def _reply(self):
         while self.pending:
-            t = self.pending.pop(0)
+            self.pending.pop(0)
+            go = self.turns >= self.LIFT_TURN
+            u = [0.0] * N
+            u[3] = self.RATE if go else 0.0
             lift = np.zeros(N, dtype=bool)
-            lift[0] = self.turns >= self.LIFT_TURN
-            self.yaw_pub.publish(Float64MultiArray(data=[0.0] * N))
-            time.sleep(0.05)  # the pitch command second, as DDS may deliver it
+            lift[0] = go
+            self.yaw_pub.publish(Float64MultiArray(data=u))
+            # The pitch command second, as DDS may deliver it: later than the bridge takes a
+            # turn's commands, sooner than a chunk's physics ends.
+            time.sleep(0.005)
             pitch = ROBOT.pitch_commands(lift)
             if self.turns in self.REFUSED_TURNS:
                 pitch = [math.nan] * N
             self.pitch_pub.publish(Float64MultiArray(data=pitch))
-            if lift[0] and self.lifted_at is None:
-                self.lifted_at = t
             self.turns += 1
 
 
 def test_lockstep_waits_for_the_pitch_command_that_comes_after_the_yaw_command(ros_domain, processes):
-    # The controller sends a pitch command with every yaw command; a lift sent in turn k moves
-    # the pitch joint within the chunk that turn releases, not one chunk later.
+    # The controller sends a pitch command with every yaw command; a lift sent in a turn moves
+    # the pitch joint in the chunk that the turn releases, the same chunk in which the turn's
+    # yaw rate starts, not one chunk later.
     context = rclpy.Context()
     rclpy.init(context=context)
     stand_in = YawFirstController(context)
     try:
         processes.start([*BRIDGE, '-p', 'lockstep:=true', '-p', 'realism_overrides:=body=carrier_arm'])
-        assert stand_in.spin_until(lambda: stand_in.lifted_at is not None, 30.0)
-        start, chunk_end = stand_in.lifted_at, round(stand_in.lifted_at + PERIOD, 6)
-        assert stand_in.spin_until(lambda: max(stand_in.joints, default=0.0) >= chunk_end, 20.0)
-
-        def pitch_1_at(t):  # the newest joint state up to t (best effort: one may be lost)
-            stamp = max(s for s in stand_in.joints if s <= t + 1e-9)
-            assert stamp >= t - 0.021
-            return np.array(stand_in.joints[stamp].position)[N]
-
-        before, after = pitch_1_at(start), pitch_1_at(chunk_end)
-        # No turn waited for lockstep_wait_s (2 s): the refused pitch commands ended theirs too.
-        walls = np.array([wall for _, wall in stand_in.clocks])
-        assert np.diff(walls).max() < 1.0
         lift = ROBOT.pitch_lifted_rad - ROBOT.pitch_grounded_rad
-        # A lift takes lift_time_s (> one chunk) in the servo profile: well under way after one.
-        assert abs(before - ROBOT.pitch_grounded_rad) < 0.05 * abs(lift)
-        assert (after - before) / lift > 0.3, f'pitch joint 1 moved {after - before:.3f} rad in the chunk'
+
+        def first(predicate):  # stamp of the first joint state that meets predicate(position, velocity)
+            hits = [
+                t for t, m in sorted(stand_in.joints.items()) if predicate(np.array(m.position), m.velocity)
+            ]
+            return hits[0] if hits else None
+
+        def rate_on(position, velocity):
+            return velocity[3] > 0.5 * YawFirstController.RATE
+
+        def lift_on(position, velocity):
+            return (position[N] - ROBOT.pitch_grounded_rad) / lift > 0.1
+
+        assert stand_in.spin_until(lambda: first(lift_on) is not None and first(rate_on) is not None, 40.0)
+        rate_at, lift_at = first(rate_on), first(lift_on)
+        chunk = [math.floor(t / PERIOD + 1e-6) for t in (rate_at, lift_at)]
+        assert chunk[0] == chunk[1], f'the yaw rate began at {rate_at:.3f} s, the lift at {lift_at:.3f} s'
+        # No turn waited for lockstep_wait_s (2 s): the refused pitch commands ended theirs too.
+        walls = np.array([wall for t, wall in stand_in.clocks if t >= rate_at - 6 * PERIOD])
+        assert walls.size > 3 and np.diff(walls).max() < 1.0
     finally:
         stand_in.close()
         rclpy.try_shutdown(context=context)

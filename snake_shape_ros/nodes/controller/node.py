@@ -193,7 +193,8 @@ class ShapeControllerNode(GoalLifeCycle, ControlLoop, TopicIO, SelectionWorker, 
                 for name in changes
                 if name in ('profile', 'method') or name.partition('.')[0] in (active, profile)
             ]
-            if locked and self._goal is not None:
+            # From a goal's arrival: its controller is built before its preview runs.
+            if locked and (self._goal is not None or self._running_executes):
                 raise P.ParameterError('a goal is running: the method and the active profile are locked')
         except P.ParameterError as exc:
             self.get_logger().warning(f'parameter change refused: {exc}')
