@@ -390,7 +390,7 @@ def test_the_predicted_path_is_the_euler_integration_of_the_input():
     # phi_path holds phi^ after each Euler step of the prediction: the first is phi + h u(t_k).
     candidates, law, cam = _phase1(FIG5_PHI0)
     candidates = candidates[:5]
-    selector = ModeSelector(MODEL, GAINS, ROBOT)
+    selector = ModeSelector(MODEL, dataclasses.replace(GAINS, posture_horizon=True), ROBOT)
     prediction = selector.predict(law, candidates, W, FIG5_PHI0, W, cam)
     steps = selector.steps
     assert prediction.phi_path.shape == (5, steps, ROBOT.n_joints)
@@ -400,6 +400,8 @@ def test_the_predicted_path_is_the_euler_integration_of_the_input():
     first = law(np.tile(W, (5, 1)), tile, candidates, W, scp_ref, scp_rate, 0.0)
     np.testing.assert_allclose(prediction.phi_path[:, 0], tile + h * first.u, rtol=0, atol=1e-12)
     assert np.abs(prediction.phi_path[:, -1] - prediction.phi_path[:, 0]).max() > 1e-3  # it moves
+    # Without posture_horizon nothing needs it: not kept.
+    assert ModeSelector(MODEL, GAINS, ROBOT).predict(law, candidates, W, FIG5_PHI0, W, cam).phi_path is None
 
 
 class _PostureFailsAway:

@@ -245,8 +245,9 @@ class ShapeController:
         self.n = robot.n_joints
         self.model = SnakeModel.from_params(robot)
         self.selector = make_selector(self.model, gains, robot)
-        # Its own posture cache: the selector's is the selection worker's.
-        self._slide_postures = PostureModel(robot)
+        # The control thread's own posture cache (the slide, the posture watch); the selector's
+        # belongs to the selection worker.
+        self._postures = PostureModel(robot)
         if mode_table is None and gains.mode_table == 'paper_table_ii':
             from snake_shape_ros.params import load_mode_table
 
@@ -369,7 +370,7 @@ class ShapeController:
         head feedback takes it as part of the reference (``slide_compensation``): the posture moves
         the head there, and back when every pair comes down, without a joint turning.
         """
-        d_x, d_y, turn = head_slide(self._slide_postures, lifted, phi)
+        d_x, d_y, turn = head_slide(self._postures, lifted, phi)
         c, s = math.cos(heading), math.sin(heading)
         return np.array([c * d_x - s * d_y, s * d_x + c * d_y, turn])
 
@@ -617,9 +618,11 @@ class ShapeController:
         g = self.gains
         rate = goal.last_u if goal.last_u is not None else np.zeros(self.n)
         ahead = phi + (g.sampling_time_s + g.actuation_delay_s) * rate
-        lifted = goal.lifted[None]
-        posed = self.selector.posture_feasible
-        if posed(lifted, phi)[0] and posed(lifted, ahead)[0]:
+        # The posture at phi is the one the slide compensation uses this step (one cache).
+        if (
+            self._postures.posture(goal.lifted, phi).feasible
+            and self._postures.posture(goal.lifted, ahead).feasible
+        ):
             return None
         goal.posture_reselections += 1
         if self.selection_worker is None:

@@ -152,7 +152,8 @@ class Prediction:
     worst_limit : numpy.ndarray, shape (M,)
         Largest ``|phi_i|`` over the horizon [rad].
     phi_path : numpy.ndarray, shape (M, S, n), optional
-        Predicted joint angles after each Euler step, ``t_k + h .. t_k + Delta T`` [rad].
+        Predicted joint angles after each Euler step, ``t_k + h .. t_k + Delta T`` [rad]; kept
+        only with ``posture_horizon``.
     """
 
     cost: np.ndarray
@@ -261,7 +262,7 @@ class ModeSelector:
         self.work += count * (steps + 1)
 
         integral = np.zeros(count)
-        path = []
+        path = [] if gains.posture_horizon else None  # phi_path, for the horizon's posture check
         worst_margin = np.full(count, np.inf)
         worst_limit = np.abs(phi_hat).max(axis=-1)
         previous_value = None
@@ -290,13 +291,14 @@ class ModeSelector:
             if step == steps:
                 break
             phi_hat = phi_hat + h * terms.u
-            path.append(phi_hat)
+            if path is not None:
+                path.append(phi_hat)
             w_hat = w_hat + h * terms.head_rate
             progress = np.minimum(1.0, progress + cam_speed(terms, gains) * h / cam.duration)
 
         rotation = np.abs(phi_hat[:, scp] - scp_start)
         cost = gains.a_scp / np.maximum(rotation, 1e-9) + integral
-        return Prediction(cost, worst_margin, worst_limit, np.stack(path, axis=1))
+        return Prediction(cost, worst_margin, worst_limit, None if path is None else np.stack(path, axis=1))
 
     def feasible(self, prediction: Prediction) -> np.ndarray:
         """(22) and (23) over the horizon, shape (M,)."""
@@ -703,5 +705,5 @@ def _join(a: Prediction, b: Prediction) -> Prediction:
         np.concatenate([a.cost, b.cost]),
         np.concatenate([a.worst_margin, b.worst_margin]),
         np.concatenate([a.worst_limit, b.worst_limit]),
-        np.concatenate([a.phi_path, b.phi_path]),
+        None if a.phi_path is None or b.phi_path is None else np.concatenate([a.phi_path, b.phi_path]),
     )
