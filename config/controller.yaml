@@ -71,9 +71,12 @@ controller:
       final_tolerance_rad: 0.01    # refinement sweep (not in the paper): see core/phases.py
       max_sweeps: 1
       # Acceptance (core/acceptance.py): a goal counts only with the head within these at all times,
-      # the final error within final_tolerance_rad, no joint past its limit and d_min >= d_s.
+      # the final error within accept_final_rad, no joint past its limit and d_min >= d_s.  The
+      # refinement aims at final_tolerance_rad, half of the final line, as the head dead zone is
+      # half of the head's (a target at its own pass line would be met by construction).
       accept_head_position_m: 0.01
       accept_head_yaw_rad: 0.02
+      accept_final_rad: 0.02
       goal_preview: true           # run the goal on the kinematic model first; fall back to V_g (not in the paper)
       preview_fallback_a_g: [3.0]  # n = 16 seed 0 trial 0 deadlocks with a_g = 0 and succeeds with 3
       hold_compensation: true      # u at the middle of the hold interval (not in the paper)
@@ -164,9 +167,12 @@ controller:
       final_tolerance_rad: 0.01
       max_sweeps: 1
       # Acceptance (core/acceptance.py): a goal counts only with the head within these at all times,
-      # the final error within final_tolerance_rad, no joint past its limit and d_min >= d_s.
+      # the final error within accept_final_rad, no joint past its limit and d_min >= d_s.  The
+      # refinement aims at final_tolerance_rad, half of the final line, as the head dead zone is
+      # half of the head's (a target at its own pass line would be met by construction).
       accept_head_position_m: 0.01
       accept_head_yaw_rad: 0.02
+      accept_final_rad: 0.02
       goal_preview: true           # the kinematic model of the robot, before it moves (not in the paper)
       preview_fallback_a_g: [3.0]
       hold_compensation: true      # u at the middle of the hold interval (not in the paper)
@@ -237,9 +243,12 @@ controller:
       final_tolerance_rad: 0.01
       max_sweeps: 1
       # Acceptance (core/acceptance.py): a goal counts only with the head within these at all times,
-      # the final error within final_tolerance_rad, no joint past its limit and d_min >= d_s.
+      # the final error within accept_final_rad, no joint past its limit and d_min >= d_s.  The
+      # refinement aims at final_tolerance_rad, half of the final line, as the head dead zone is
+      # half of the head's (a target at its own pass line would be met by construction).
       accept_head_position_m: 0.01
       accept_head_yaw_rad: 0.02
+      accept_final_rad: 0.02
       goal_preview: false          # not in the paper
       preview_fallback_a_g: [3.0]  # unused with goal_preview false; every profile holds every field
       hold_compensation: false

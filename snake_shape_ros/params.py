@@ -422,20 +422,27 @@ class ShapeControlParams:
     final_tolerance_rad: float = _field(
         0.01,
         'refinement: after the last phase, joints further than this from target get another sweep [rad]',
-        1e-4,
+        1e-6,
         1.0,
     )
     max_sweeps: int = _field(1, 'refinement: head-to-tail sweeps at most (1 = none)', 1, 20)
     accept_head_position_m: float = _field(
         0.01,
         'acceptance: largest head position error at any time for a goal to count as accepted [m]',
-        1e-4,
+        1e-6,
         1.0,
     )
     accept_head_yaw_rad: float = _field(
         0.02,
         'acceptance: largest head yaw error at any time for a goal to count as accepted [rad]',
-        1e-4,
+        1e-6,
+        1.0,
+    )
+    accept_final_rad: float = _field(
+        0.02,
+        'acceptance: largest final joint error for a goal to count as accepted; above '
+        'final_tolerance_rad, the refinement target [rad]',
+        1e-6,
         1.0,
     )
     goal_preview: bool = _field(
@@ -492,6 +499,12 @@ class ShapeControlParams:
         steps = self.switching_period_s / self.sampling_time_s
         if abs(steps - round(steps)) > 1e-6:
             raise ParameterError('switching_period_s must be a whole number of sampling periods')
+        # A tolerance at its own pass line would meet the line by construction.
+        if not self.final_tolerance_rad < self.accept_final_rad:
+            raise ParameterError(
+                f'final_tolerance_rad ({self.final_tolerance_rad:g}) must be below the acceptance '
+                f'line accept_final_rad ({self.accept_final_rad:g})'
+            )
 
 
 PROFILES = ('simulation', 'experiment', 'paper')

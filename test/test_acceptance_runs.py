@@ -46,7 +46,7 @@ def test_the_run_is_judged_from_the_plant_state(fig5):
 @pytest.mark.parametrize(
     ('change', 'broken', 'code'),
     [
-        ('final_tolerance_rad', 'final_shape', ResultCode.FINAL_SHAPE_MISSED),
+        ('accept_final_rad', 'final_shape', ResultCode.FINAL_SHAPE_MISSED),
         ('accept_head_position_m', 'head', ResultCode.HEAD_NOT_HELD),
         ('accept_head_yaw_rad', 'head', ResultCode.HEAD_NOT_HELD),
     ],
@@ -54,20 +54,23 @@ def test_the_run_is_judged_from_the_plant_state(fig5):
 def test_a_line_below_the_run_breaks_that_guarantee_alone(fig5, change, broken, code):
     result, _ = fig5
     figure = {
-        'final_tolerance_rad': result.final_joint_err_max_rad,
+        'accept_final_rad': result.final_joint_err_max_rad,
         'accept_head_position_m': result.head_pos_err_max_m,
         'accept_head_yaw_rad': result.head_yaw_err_max_rad,
     }[change]
     assert figure > 0.0
     # Half the run's own figure: the line is below what the plant did, the controller unchanged
-    # (one sweep, so final_tolerance_rad starts no refinement).
-    gains = dataclasses.replace(GAINS, **{change: 0.5 * figure})
+    # (one sweep, so final_tolerance_rad starts no refinement; it stays below the final line, as
+    # the profile check asks).
+    tighter = {change: 0.5 * figure, 'final_tolerance_rad': min(GAINS.final_tolerance_rad, 0.25 * figure)}
+    gains = dataclasses.replace(GAINS, **tighter)
+    params.validate(gains)
     again = simulate(ShapeController(ROBOT, gains), FIG5_PHI0, FIG5_TARGET, record=False)
     assert again.controller_result == ResultCode.SUCCESS
     assert again.broken == (broken,) and again.result == code and not again.success
     assert 'not accepted' in again.message
     # At the run's own figure the line holds: no pass line is set at what it measures.
-    at_line = dataclasses.replace(GAINS, **{change: figure})
+    at_line = dataclasses.replace(GAINS, **dict(tighter, **{change: figure}))
     assert simulate(ShapeController(ROBOT, at_line), FIG5_PHI0, FIG5_TARGET, record=False).success
 
 

@@ -50,9 +50,9 @@ FAST_GAINS = {
     'experiment.goal_preview': False,
     # The coarse convergence test eps_p leaves joints up to about 0.02 rad off: the acceptance
     # line of the final error is set above it (at it, half the successes would miss it).
-    'experiment.final_tolerance_rad': 0.04,
+    'experiment.accept_final_rad': 0.04,
 }
-FINAL_TOLERANCE_RAD = FAST_GAINS['experiment.final_tolerance_rad']
+FINAL_LINE_RAD = FAST_GAINS['experiment.accept_final_rad']
 ACCEPT_HEAD_M = P.load_profile('experiment').accept_head_position_m
 U_LIMIT_RAD_S = P.load_profile('experiment').u_limit_rad_s  # no applied rate is faster
 BASE_SHAPE = [0.3, -0.3, 0.4, -0.4, 0.3, -0.3, 0.2, -0.2]
@@ -203,13 +203,13 @@ class Session:
         assert res.joint_limit_margin_min == pytest.approx(min(margins), abs=1e-9), kind
         assert res.min_self_distance == pytest.approx(min(distances), abs=1e-9), kind
         if kind == 'success':
-            assert res.final_joint_error_max <= FINAL_TOLERANCE_RAD
+            assert res.final_joint_error_max <= FINAL_LINE_RAD
             assert min(margins) >= 0.0 and min(distances) >= ROBOT.self_collision_distance_m
             assert res.head_position_error_max <= ACCEPT_HEAD_M, 'accepted: the head was held'
         if kind == 'head_pushed':
             assert res.head_position_error_max > ACCEPT_HEAD_M and 'head moved' in res.message
         if kind == 'joint_pushed':
-            assert res.final_joint_error_max > FINAL_TOLERANCE_RAD and 'final joint error' in res.message
+            assert res.final_joint_error_max > FINAL_LINE_RAD and 'final joint error' in res.message
         if kind == 'limit_transient':
             assert res.joint_limit_margin_min < 0.0 and 'passed its limit' in res.message
         if kind == 'collision_transient':
@@ -300,7 +300,7 @@ class Session:
         handle, result, feedback = self.send(target)
         self._running(feedback, result, lambda fb: fb[-1].phase >= 2)
         dphi = np.zeros(N)
-        dphi[0] = -math.copysign(2.5 * FINAL_TOLERANCE_RAD, self.s.phi[0])  # toward straight
+        dphi[0] = -math.copysign(2.5 * FINAL_LINE_RAD, self.s.phi[0])  # toward straight
         assert _valid(self.s.phi + dphi)
         self.s.push(dphi=dphi)
         self.finish('joint_pushed', target, handle, result, feedback)

@@ -143,7 +143,7 @@ FAST_GAINS = {
     'experiment.max_reliefs_per_phase': 0,
     'experiment.goal_preview': True,
     # the coarse eps_p leaves up to about 0.02 rad: the final line sits above it, not at it
-    'experiment.final_tolerance_rad': 0.04,
+    'experiment.accept_final_rad': 0.04,
 }
 BASE_SHAPE = [0.3, -0.3, 0.4, -0.4, 0.3, -0.3, 0.2, -0.2]
 

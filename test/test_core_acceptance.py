@@ -8,7 +8,7 @@ from snake_shape_ros.core.acceptance import AcceptanceLimits, GoalEvidence, judg
 from snake_shape_ros.core.status import ResultCode
 
 LIMITS = AcceptanceLimits(
-    final_tolerance_rad=0.02,
+    final_error_rad=0.02,
     head_position_tolerance_m=0.01,
     head_yaw_tolerance_rad=0.02,
     self_collision_distance_m=0.18,
@@ -72,12 +72,13 @@ def test_limits_from_params_take_each_line_from_its_own_field():
     robot = dataclasses.replace(P.load_robot(), self_collision_distance_m=0.171)
     gains = dataclasses.replace(
         P.load_profile('experiment'),
-        final_tolerance_rad=0.011,
+        final_tolerance_rad=0.005,
+        accept_final_rad=0.011,
         accept_head_position_m=0.012,
         accept_head_yaw_rad=0.013,
     )
     assert AcceptanceLimits.from_params(robot, gains) == AcceptanceLimits(
-        final_tolerance_rad=0.011,
+        final_error_rad=0.011,
         head_position_tolerance_m=0.012,
         head_yaw_tolerance_rad=0.013,
         self_collision_distance_m=0.171,

@@ -240,11 +240,11 @@ def test_success_names_the_joints_the_last_sweep_left_beyond_the_tolerance():
     target = start - np.sign(start) * 0.1
     gains = params.load_profile('simulation')
     # eps_p (0.005 rad) ends each phase, so a tolerance below it leaves joints off, with no sweep.
-    strict = dataclasses.replace(gains, final_tolerance_rad=1e-4, max_sweeps=1)
+    strict = dataclasses.replace(gains, final_tolerance_rad=1e-4, accept_final_rad=2e-4, max_sweeps=1)
     result = simulate(ShapeController(robot, strict), start, target, record=False)
     assert result.controller_result == ResultCode.SUCCESS
     assert result.result == ResultCode.FINAL_SHAPE_MISSED and result.broken == ('final_shape',)
-    assert result.final_joint_err_max_rad > 1e-4
+    assert result.final_joint_err_max_rad > 2e-4
     match = re.match(
         r'every phase converged, but joints ([\d, ]+) are ([\d.]+) rad off at most '
         r'\(final_tolerance_rad 0\.0001\) after 1 sweep\(s\); not accepted: final joint error ',

@@ -146,6 +146,19 @@ def test_cross_field_checks():
         from_mapping(ShapeControlParams, {'sampling_time_s': 0.07}, 'test')
     with pytest.raises(ParameterError, match='exceed'):
         from_mapping(ShapeControlParams, {'sampling_time_s': 0.5, 'switching_period_s': 0.2}, 'test')
+    # The refinement's target may not sit at (or above) the final line it is judged on.
+    for tolerance in (0.02, 0.03):
+        with pytest.raises(ParameterError, match='final_tolerance_rad .* below .* accept_final_rad'):
+            from_mapping(ShapeControlParams, {'final_tolerance_rad': tolerance, 'accept_final_rad': 0.02}, '')
+    assert from_mapping(ShapeControlParams, {'final_tolerance_rad': 0.019, 'accept_final_rad': 0.02}, 't')
+
+
+def test_every_profile_aims_below_its_final_line():
+    for name in params.PROFILES:
+        g = params.load_profile(name)
+        assert g.final_tolerance_rad <= 0.5 * g.accept_final_rad
+        assert g.head_deadband_m <= 0.5 * g.accept_head_position_m
+        assert g.head_deadband_rad <= 0.5 * g.accept_head_yaw_rad
 
 
 def test_good_mapping_builds():

@@ -72,7 +72,7 @@ def test_real_time_runs_alone_first_then_lockstep_longest_first():
 def test_targets_summary_and_table():
     good = {'condition': 'hardware', 'pair': 'fig5', 'repeat': 0, 'success': True, 'result': 'SUCCESS'}
     good.update(
-        head_pos_err_max_m=0.01, head_yaw_err_max_rad=0.03, final_joint_err_max_rad=0.015, d_min_m=0.26
+        head_pos_err_max_m=0.008, head_yaw_err_max_rad=0.015, final_joint_err_max_rad=0.015, d_min_m=0.26
     )
     good.update(phases_done=True, joint_limit_margin_min_rad=0.2, wheel_slip_m=0.05)
     stall = ROBOT.servo_stall_torque_nm
@@ -87,6 +87,7 @@ def test_targets_summary_and_table():
     assert robustness.meets_targets(dict(good, d_min_m=d_s))
     assert not robustness.meets_targets(dict(good, joint_limit_margin_min_rad=-1e-3))
     assert not robustness.meets_targets(dict(good, head_pos_err_max_m=robustness.TARGET_HEAD_M + 1e-4))
+    assert not robustness.meets_targets(dict(good, head_yaw_err_max_rad=robustness.TARGET_YAW_RAD + 1e-4))
     assert not robustness.meets_targets({k: v for k, v in good.items() if k != 'd_min_m'})  # not measured
     # the lift's targets: contacts as the mode commands, pitch torques within 80 % of stall
     for bad in (

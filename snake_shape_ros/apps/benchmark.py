@@ -13,7 +13,7 @@ beside it.
 
 A trial succeeds only when it is accepted (:func:`snake_shape_ros.core.acceptance.judge`, from
 the kinematic plant's state): the phases ran out, the final error is within
-``final_tolerance_rad``, the head stayed within ``accept_head_position_m`` /
+``accept_final_rad``, the head stayed within ``accept_head_position_m`` /
 ``accept_head_yaw_rad``, no joint passed its limit and d_min >= d_s.  ``successes`` counts the
 accepted trials; ``acceptance`` gives them again with, per guarantee, the trials that broke it
 and the trials per result code; each trial has its ``result`` (the accepted code),

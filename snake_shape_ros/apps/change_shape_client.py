@@ -15,7 +15,7 @@ CANCELED result.
 
 Exit status: 0 only for an accepted goal: it ended SUCCEEDED with code SUCCESS, which the
 controller gives only when every guarantee held (phases done, final error within
-``final_tolerance_rad``, head within ``accept_head_position_m`` / ``accept_head_yaw_rad``, no joint
+``accept_final_rad``, head within ``accept_head_position_m`` / ``accept_head_yaw_rad``, no joint
 past its limit, d_min >= d_s); 1 any other end: a failure of the controller (INVALID_GOAL,
 DEADLOCK, TIMEOUT, SENSOR_TIMEOUT, CANCELED by another client, PREEMPTED, HARDWARE_FAULT), a
 broken guarantee (HEAD_NOT_HELD, FINAL_SHAPE_MISSED, JOINT_LIMIT_PASSED, SELF_DISTANCE_BROKEN),

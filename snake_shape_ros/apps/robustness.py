@@ -36,14 +36,14 @@ product of the ones named.
 
 Each row is judged twice from the bridge's truth with :func:`snake_shape_ros.core.acceptance.judge`:
 ``success`` on the profile's pass lines (the demo's verdict: ``accept_head_position_m``,
-``accept_head_yaw_rad``, ``final_tolerance_rad``), ``targets met`` on the matrix's wider ones
-(head within 2 cm and 0.05 rad, final joint error <= 0.02 rad); both ask the phases done, no
-joint past its limit and d_min >= d_s.
+``accept_head_yaw_rad``, ``accept_final_rad``), ``targets met`` on the matrix's own (head within
+1 cm and 0.02 rad, final joint error <= 0.02 rad, and the lift's targets below); both ask the
+phases done, no joint past its limit and d_min >= d_s.
 
 Writes the JSON table (one row per run; the summary per condition with the spread over pairs
 and repeats) and a plot beside it, and prints a Markdown table.  Progress: one line per run.
 Exit status: 0 when every ``ideal`` and ``hardware`` run (lockstep and real time) met the
-targets (head within 2 cm and 0.05 rad, final joint error <= 0.02 rad; the wheels on the floor
+targets (head within 1 cm and 0.02 rad, final joint error <= 0.02 rad; the wheels on the floor
 as the mode commands in >= 99 % of the control periods outside a lift's transition, every pitch
 torque peak <= 80 % of the stall torque), 1 otherwise; every
 doubled condition only has to end with a clear result code.  2 for bad options.
@@ -77,8 +77,8 @@ SECTION5_TRIALS = (0, 1, 2, 3, 4)
 FAST_CHANGE_RAD = 0.3
 LOW_FRICTION = 0.5
 # The issue's targets for the ideal and hardware conditions.
-TARGET_HEAD_M = 0.02
-TARGET_YAW_RAD = 0.05
+TARGET_HEAD_M = 0.01
+TARGET_YAW_RAD = 0.02
 TARGET_FINAL_RAD = 0.02
 # The lift's targets: share of the control periods outside a lift's transition whose wheels on
 # the floor match the mode (sim_bridge.fidelity), and the pitch torque peak per stall torque.
@@ -264,10 +264,10 @@ def stages(jobs: list[dict], workers: int) -> list[tuple[int, list[dict]]]:
 
 
 def target_limits(robot=None) -> acceptance.AcceptanceLimits:
-    """Return the matrix's pass lines: head 2 cm and 0.05 rad, final joint error 0.02 rad, d_s."""
+    """Return the matrix's pass lines: head 1 cm and 0.02 rad, final joint error 0.02 rad, d_s."""
     robot = robot if robot is not None else params.load_robot()
     return acceptance.AcceptanceLimits(
-        final_tolerance_rad=TARGET_FINAL_RAD,
+        final_error_rad=TARGET_FINAL_RAD,
         head_position_tolerance_m=TARGET_HEAD_M,
         head_yaw_tolerance_rad=TARGET_YAW_RAD,
         self_collision_distance_m=robot.self_collision_distance_m,

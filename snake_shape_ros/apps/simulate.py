@@ -15,7 +15,7 @@ each ``preview_fallback_a_g`` in turn; the run shown is the first that succeeds,
 lists every run.  ``--summary`` writes the run's figures as JSON, with their provenance.
 
 The run is judged from the kinematic plant's state (:func:`snake_shape_ros.core.acceptance.judge`):
-accepted only when the phases ran out, the final error is within ``final_tolerance_rad``, the
+accepted only when the phases ran out, the final error is within ``accept_final_rad``, the
 head stayed within ``accept_head_position_m`` / ``accept_head_yaw_rad``, no joint passed its
 limit and d_min >= d_s.  The last line names the result code and, when not accepted, what broke
 and by how much.

@@ -9,7 +9,8 @@ phases ran out (``phases_done``); every other guarantee is a number measured on 
 A goal is accepted when all of these hold (names in :data:`GUARANTEES`):
 
 - ``phases``: the last phase passed its convergence test (18);
-- ``final_shape``: :math:`\max_i |\phi_i - \phi_{id}| \le` ``final_tolerance_rad`` at the end;
+- ``final_shape``: :math:`\max_i |\phi_i - \phi_{id}| \le` ``accept_final_rad`` at the end (above
+  ``final_tolerance_rad``, the refinement's own target, so that the line is not met by construction);
 - ``head``: :math:`\max_t \|(x_0, y_0)(t) - (x_{0d}, y_{0d})\| \le` ``head_position_tolerance_m``
   and :math:`\max_t |\theta_0(t) - \theta_{0d}| \le` ``head_yaw_tolerance_rad``;
 - ``joint_limit``: :math:`\min_t \min_i (\phi_{limit} - |\phi_i(t)|) \ge 0`, constraint (23);
@@ -41,7 +42,7 @@ class AcceptanceLimits:
 
     Attributes
     ----------
-    final_tolerance_rad : float
+    final_error_rad : float
         Largest final joint error accepted [rad].
     head_position_tolerance_m : float
         Largest head position error accepted at any time [m].
@@ -51,7 +52,7 @@ class AcceptanceLimits:
         d_s: smallest distance between link centres with |i - j| >= 3 accepted [m].
     """
 
-    final_tolerance_rad: float
+    final_error_rad: float
     head_position_tolerance_m: float
     head_yaw_tolerance_rad: float
     self_collision_distance_m: float
@@ -65,10 +66,10 @@ class AcceptanceLimits:
         robot : RobotParams
             ``self_collision_distance_m`` (d_s).
         gains : ShapeControlParams
-            ``final_tolerance_rad``, ``accept_head_position_m`` and ``accept_head_yaw_rad``.
+            ``accept_final_rad``, ``accept_head_position_m`` and ``accept_head_yaw_rad``.
         """
         return cls(
-            final_tolerance_rad=float(gains.final_tolerance_rad),
+            final_error_rad=float(gains.accept_final_rad),
             head_position_tolerance_m=float(gains.accept_head_position_m),
             head_yaw_tolerance_rad=float(gains.accept_head_yaw_rad),
             self_collision_distance_m=float(robot.self_collision_distance_m),
@@ -213,9 +214,9 @@ def judge(evidence: GoalEvidence, limits: AcceptanceLimits) -> Verdict:
         head.append(f'{e.head_yaw_error_max_rad:.4f} rad > {lim.head_yaw_tolerance_rad:.4f} rad')
     if head:
         failures['head'] = 'head moved ' + ', '.join(head)
-    if _bad(e.final_joint_error_rad) or e.final_joint_error_rad > lim.final_tolerance_rad:
+    if _bad(e.final_joint_error_rad) or e.final_joint_error_rad > lim.final_error_rad:
         failures['final_shape'] = (
-            f'final joint error {e.final_joint_error_rad:.4f} rad > {lim.final_tolerance_rad:.4f} rad'
+            f'final joint error {e.final_joint_error_rad:.4f} rad > {lim.final_error_rad:.4f} rad'
         )
     if not e.phases_done:
         failures['phases'] = 'the phases did not finish'
