@@ -2,9 +2,38 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
+import threading
+
+# The signals that stop a demo or a matrix worker (SIGTERM is mapped to KeyboardInterrupt there).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def stop_signals_deferred():
+    """Hold SIGINT and SIGTERM back until the block ends, then deliver them to their handlers.
+
+    A stop signal between a child's fork and its entry in the group would raise out of
+    :meth:`ProcessGroup.start` before the group knew the child, and the child would outlive the
+    cleanup.  Only the main thread can change handlers; elsewhere the block runs as it is.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending = []
+    previous = {
+        sig: signal.signal(sig, lambda signum, _frame: pending.append(signum)) for sig in STOP_SIGNALS
+    }
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for sig in pending:
+            signal.raise_signal(sig)
 
 
 class ProcessGroup:
@@ -25,8 +54,9 @@ class ProcessGroup:
             log = open(log_path, 'w', encoding='utf-8')
             self._logs.append(log)
             kwargs.update(stdout=log, stderr=subprocess.STDOUT)
-        proc = subprocess.Popen(args, start_new_session=True, **kwargs)
-        self.procs.append(proc)
+        with stop_signals_deferred():
+            proc = subprocess.Popen(args, start_new_session=True, **kwargs)
+            self.procs.append(proc)
         return proc
 
     def stop_all(self, timeout_s: float = 5.0) -> None:
