@@ -49,6 +49,8 @@ controller:
       transition_constraints: false   # so are the switches
       posture_horizon: false      # the kinematic plant stays on the mode's wheels, posture or not
       posture_reselection: false
+      slide_limit_m: 0.0           # the kinematic plant does not slide
+      slide_limit_rad: 0.0
       slide_compensation: false   # the kinematic plant does not slide
       mode_table: all              # all | paper_table_ii
       selection: fast              # fast | exhaustive (the reference): see core/selection.py
@@ -142,6 +144,12 @@ controller:
       # once (not in the paper).
       posture_horizon: true
       posture_reselection: true
+      # A mode's posture slides the head (core/slide.py), and the head feedback holds the head to
+      # its reference plus that slide: the slide is head error while the mode is in force.  Of the
+      # cheapest modes with a posture, the selection prefers one whose slide stays within half of
+      # the acceptance box (accept_head_position_m / accept_head_yaw_rad) (not in the paper).
+      slide_limit_m: 0.005
+      slide_limit_rad: 0.01
       mode_table: all
       selection: fast
       selection_keep: 16
@@ -228,6 +236,8 @@ controller:
       transition_constraints: false   # not in the paper
       posture_horizon: false      # not in the paper
       posture_reselection: false  # not in the paper
+      slide_limit_m: 0.0          # not in the paper
+      slide_limit_rad: 0.0
       slide_compensation: false   # not in the paper
       mode_table: all
       selection: exhaustive        # the paper compares J over every candidate (21)

@@ -357,6 +357,20 @@ class ShapeControlParams:
         'the mode selection prefers the cheapest mode whose posture stays feasible at every '
         'predicted state of Delta T, not only at t_k (not in the paper)',
     )
+    slide_limit_m: float = _field(
+        0.0,
+        'the mode selection prefers, of the cheapest modes with a posture, one whose posture slides '
+        'the head (core/slide.py) by at most this; 0: no limit (not in the paper) [m]',
+        0.0,
+        0.5,
+    )
+    slide_limit_rad: float = _field(
+        0.0,
+        'as slide_limit_m, for the turn of the head that the posture makes; 0: no limit (not in the '
+        'paper) [rad]',
+        0.0,
+        1.0,
+    )
     posture_reselection: bool = _field(
         False,
         'a mode whose posture turns infeasible within its period (at the measured angles, or one '

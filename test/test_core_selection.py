@@ -459,3 +459,49 @@ def test_a_mode_whose_posture_fails_within_the_horizon_gives_way_to_the_cheapest
     )
     fallback = on.select(law, candidates, W, FIG5_PHI0, W, cam)
     assert fallback.index == plain.index and fallback.posture_ok
+
+
+def test_the_slide_check_bounds_the_head_slide_of_the_posture():
+    from snake_shape_ros.core.slide import head_slide
+
+    lifted = np.zeros(ROBOT.n_joints, dtype=bool)
+    lifted[[1, 2]] = True
+    d_x, d_y, turn = head_slide(ModeSelector(MODEL, GAINS, ROBOT).postures, lifted, FIG5_PHI0)
+    assert abs(turn) > 1e-4 and math.hypot(d_x, d_y) > 1e-5
+
+    def within(limit_m, limit_rad):
+        gains = dataclasses.replace(GAINS, slide_limit_m=limit_m, slide_limit_rad=limit_rad)
+        return ModeSelector(MODEL, gains, ROBOT).slide_within_limits(lifted, FIG5_PHI0)
+
+    assert within(0.0, 0.0)  # no limit
+    assert within(0.0, 1.01 * abs(turn)) and not within(0.0, 0.99 * abs(turn))
+    assert within(1.01 * math.hypot(d_x, d_y), 0.0) and not within(0.99 * math.hypot(d_x, d_y), 0.0)
+    assert not within(1.0, 0.99 * abs(turn))  # either bound refuses
+
+
+@pytest.mark.parametrize('selection', ['exhaustive', 'fast'])
+def test_a_mode_whose_posture_slides_the_head_too_far_gives_way_to_the_cheapest_within_the_limit(selection):
+    # The real slides of the cheapest posed rows: a turn limit just below the cheapest row's
+    # slide takes the cheapest row within it; a limit no row meets takes the cheapest, as without.
+    from snake_shape_ros.core.selection import POSTURE_HORIZON_ROWS, make_selector
+    from snake_shape_ros.core.slide import head_slide
+
+    candidates, law, cam = _phase1(FIG5_PHI0)
+    plain_gains = dataclasses.replace(GAINS, selection=selection)
+    plain = make_selector(MODEL, plain_gains, ROBOT).select(law, candidates, W, FIG5_PHI0, W, cam)
+    probe = ModeSelector(MODEL, GAINS, ROBOT)
+    ranked = np.flatnonzero(np.isfinite(plain.cost))
+    ranked = ranked[np.argsort(plain.cost[ranked], kind='stable')][:POSTURE_HORIZON_ROWS]
+    assert ranked[0] == plain.index
+    turns = np.array([abs(head_slide(probe.postures, candidates[r], FIG5_PHI0)[2]) for r in ranked])
+    limit = 0.999 * turns[0]
+    assert (turns[1:] <= limit).any(), turns
+    expected = ranked[int(np.flatnonzero(turns <= limit)[0])]
+    limited = dataclasses.replace(plain_gains, slide_limit_rad=limit)
+    chosen = make_selector(MODEL, limited, ROBOT).select(law, candidates, W, FIG5_PHI0, W, cam)
+    assert chosen.index == expected != plain.index and chosen.posture_ok
+    assert not chosen.feasible[plain.index]
+    assert chosen.cost[chosen.index] == np.min(chosen.cost[chosen.feasible])
+    none_within = dataclasses.replace(plain_gains, slide_limit_rad=1e-9)
+    fallback = make_selector(MODEL, none_within, ROBOT).select(law, candidates, W, FIG5_PHI0, W, cam)
+    assert fallback.index == plain.index and fallback.posture_ok

@@ -65,7 +65,7 @@ sections:
       desired velocity is zero), k_t scaling the feedback gain only (the cam runs on time), V_c
       over j ≥ 1 (19) and the centre of gravity merely inside the support polygon (22). The same
       500 trials against the `simulation` profile. A trial counts as succeeded only when it is
-      accepted: the phases done, the final error within `final_tolerance_rad`, the head within its
+      accepted: the phases done, the final error within `accept_final_rad`, the head within its
       tolerance, no joint past its limit and d_min ≥ d_s, all from the simulator's state. The
       paper counts a trial as a success when it converged, the row "accepted: phases" here
       (without a refinement sweep the finished joints drift, so most of those miss the final
@@ -182,9 +182,10 @@ sections:
       joint limits, the self-distance and the final shape on `sim/joint_states_truth`.
       Every run reports the mode
       fidelity (the share of the control periods outside a lift's transition whose wheels on the
-      floor match the mode, from pybullet's contacts) and the pitch torque peaks. The targets
-      column uses the matrix's lines (head 2 cm / 0.05 rad, final joint error 0.02 rad); the
-      accepted column the profile's (head 1 cm / 0.02 rad, final joint error 0.01 rad).
+      floor match the mode, from pybullet's contacts) and the pitch torque peaks. The accepted
+      column uses the profile's pass lines (head 1 cm / 0.02 rad, final joint error 0.02 rad,
+      `accept_final_rad`); the targets column adds the lift's targets (mode fidelity at least
+      99 %, every pitch torque peak at most 80 % of the stall torque).
     artifacts:
       - {file: robustness_paper_body_fig5.json, label: "Fig. 5, five times in lockstep and five in real time"}
       - {file: robustness_paper_body_short_sec5.json, label: "short and the Section V trials 0-4, twice each, lockstep and real time"}

@@ -30,6 +30,13 @@ the cheapest rows with a posture at ``t_k`` only, at most ``POSTURE_HORIZON_ROWS
 order of their cost (J (24)); the first whose posture lasts the horizon is taken, else the one
 whose posture lasts longest (the controller then replaces it when its posture fails,
 :class:`~snake_shape_ros.core.controller.ShapeController`).
+With ``slide_limit_m`` / ``slide_limit_rad`` (not in the paper) the same rows are also checked
+for the head slide of their posture (:mod:`~snake_shape_ros.core.slide`, (S2)): a posture moves
+the head on the floor without a joint turning, and the head feedback holds the head to its
+reference plus that slide (``slide_compensation``), so the slide is head error while the mode is
+in force (pybullet, Fig. 5 in real time: a mode whose posture turned the head 15 mrad left it
+23 mrad off).  The first of those rows that lasts the horizon and slides within the limits is
+taken; else a row that lasts, then one within the limits.
 With ``transition_support`` the wheels grounded in both modes must carry the body (22) over the
 whole move of the pitch joints from one posture to the next (the driver's profile,
 :meth:`~snake_shape_ros.params.RobotParams.move_time_s`), not only at ``t_k``.
@@ -78,6 +85,7 @@ Two selectors solve it behind the same ``select`` contract (``selection`` parame
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -87,6 +95,7 @@ from snake_shape_ros.core import stability
 from snake_shape_ros.core.cam import cam_speed
 from snake_shape_ros.core.joint_input import null_space_gain
 from snake_shape_ros.core.posture import PostureModel
+from snake_shape_ros.core.slide import head_slide
 
 
 @dataclass
@@ -357,9 +366,9 @@ class ModeSelector:
             if ok.any():
                 best = int(chunk[np.argmax(ok)])
                 break
-        if best >= 0 and self.gains.posture_horizon and prediction.phi_path is not None:
-            path = prediction.phi_path
-            best = self._lasting(candidates, rows, order, posture_ok, screened, path, phi, best)
+        path = prediction.phi_path if self.gains.posture_horizon else None
+        if best >= 0 and (path is not None or self._slide_limited()):
+            best = self._refine(candidates, rows, order, posture_ok, screened, path, phi, best)
         if best < 0:
             rest = ~screened
             posture_ok[rest] = self.posture_feasible(candidates[rows[rest]], phi)
@@ -389,16 +398,39 @@ class ModeSelector:
             posture_ok=bool(posture_ok[best]),
         )
 
-    def _lasting(self, candidates, rows, order, posture_ok, screened, phi_path, phi, best) -> int:
-        """``posture_horizon``: the cheapest of the first rows posed at ``t_k`` whose posture lasts.
+    def _slide_limited(self) -> bool:
+        """Whether ``slide_limit_m`` or ``slide_limit_rad`` bounds the posture's head slide."""
+        return self.robot.lift_mechanism == 'pitch_at_axle' and (
+            self.gains.slide_limit_m > 0.0 or self.gains.slide_limit_rad > 0.0
+        )
+
+    def slide_within_limits(self, lifted, phi) -> bool:
+        """Whether the posture of ``lifted`` (n bools) at ``phi`` slides the head within the limits.
+
+        The slide is (S2) of :func:`~snake_shape_ros.core.slide.head_slide`, from the flat posture:
+        the head's true pose differs from the one the head feedback holds it to by that much
+        while the mode is in force (``slide_compensation``).  A limit of 0 does not bound.
+        """
+        d_x, d_y, turn = head_slide(self.postures, lifted, phi)
+        limit_m, limit_rad = self.gains.slide_limit_m, self.gains.slide_limit_rad
+        return (limit_m <= 0.0 or math.hypot(d_x, d_y) <= limit_m) and (
+            limit_rad <= 0.0 or abs(turn) <= limit_rad
+        )
+
+    def _refine(self, candidates, rows, order, posture_ok, screened, phi_path, phi, best) -> int:
+        """``posture_horizon`` and the slide limits: the cheapest of the first posed rows that keeps both.
 
         ``order`` is the predicted-feasible rows by cost, ``best`` the first with a posture at
         ``t_k``.  Up to ``POSTURE_HORIZON_ROWS`` rows posed at ``t_k``, from ``best`` on, are
-        checked over the horizon (:meth:`posture_lasts`); the first whose posture lasts it is
-        returned, else the one that lasts longest (the cheapest of equals).  The rows screened at
-        ``t_k`` on the way are marked in ``screened`` and ``posture_ok``; the rows cheaper than
-        the choice lose ``posture_ok``, so that the choice is the cheapest feasible row, as
-        without the check.
+        checked: over the horizon ``phi_path`` (M, S, n) (:meth:`posture_lasts`; every row lasts
+        without it) and for the head slide of their posture (:meth:`slide_within_limits`; every
+        row keeps it without limits).  The first row whose posture lasts the horizon and keeps
+        the slide within the limits is returned; else the one first by (lasts the whole horizon,
+        slide within the limits, states its posture lasts), the cheapest of equals: a posture
+        that fails within the period puts the body on other wheels than the mode's, a worse
+        error than a slide.  The rows screened at ``t_k`` on the way are marked in ``screened``
+        and ``posture_ok``; the rows cheaper than the choice lose ``posture_ok``, so that the
+        choice is the cheapest feasible row, as without the checks.
         """
         tail = order[int(np.flatnonzero(order == best)[0]) :]
         posed = []
@@ -411,13 +443,17 @@ class ModeSelector:
             posed.extend(chunk[posture_ok[chunk]].tolist())
             if len(posed) >= POSTURE_HORIZON_ROWS:
                 break
-        steps = phi_path.shape[1]
-        longest, choice = -1, best
+        limited = self._slide_limited()
+        steps = phi_path.shape[1] if phi_path is not None else 0
+        top, choice = None, best
         for row in posed[:POSTURE_HORIZON_ROWS]:
-            lasts = self.posture_lasts(candidates[rows[row]], phi_path[row])
-            if lasts > longest:
-                longest, choice = lasts, row
-            if lasts == steps:
+            lifted = candidates[rows[row]]
+            lasts = self.posture_lasts(lifted, phi_path[row]) if phi_path is not None else 0
+            slide_ok = not limited or self.slide_within_limits(lifted, phi)
+            key = (lasts == steps, slide_ok, lasts)
+            if top is None or key > top:
+                top, choice = key, row
+            if key[:2] == (True, True):
                 break
         cheaper = tail[: int(np.flatnonzero(tail == choice)[0])]
         posture_ok[cheaper] = False
