@@ -173,7 +173,7 @@ controller:
       shape_guard_deadband_m: 0.015
       shape_guard_deadband_rad: 0.04
       final_tolerance_rad: 0.01
-      max_sweeps: 1
+      max_sweeps: 2                # one refinement sweep (core/phases.py): the head feedback turns finished joints
       # Acceptance (core/acceptance.py): a goal counts only with the head within these at all times,
       # the final error within accept_final_rad, no joint past its limit and d_min >= d_s.  The
       # refinement aims at final_tolerance_rad, half of the final line, as the head dead zone is

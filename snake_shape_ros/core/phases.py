@@ -29,7 +29,8 @@ Beyond the paper (which names deadlock avoidance as future work):
   and the pitch motion of lifting move joints that an earlier phase had finished (the paper's
   experiment ended 0.18 rad off).  When the last phase converges with some joint further than
   ``final_tolerance_rad`` from its target, the sweep starts again at the first such joint, up
-  to ``max_sweeps`` sweeps.
+  to ``max_sweeps`` sweeps.  A refinement sweep runs only the phases of the joints that are
+  further than ``final_tolerance_rad`` off when it reaches them (:func:`sweep_next_phase`).
 - **Shift on the cam's tail** (``shift_on_cam_tail``, :func:`cam_settled`).
 - **A new SCP's cam starts from rest** (:func:`input_too_fast_to_drop`): with the input step
   bound on, a phase shift, the goal's end and a relief phase wait while ``max |u| > a dt``.
@@ -181,7 +182,6 @@ def convergence_test(goal: GoalState, gains, t_s: float, phi) -> bool:
     ``final_tolerance_rad`` starts a refinement sweep at the first such joint (up to
     ``max_sweeps``).
     """
-    n = goal.n
     if input_too_fast_to_drop(goal, gains):
         return False
     while cam_settled(goal, gains) and abs(phi[goal.scp - 1] - goal.scp_target) < gains.eps_p_rad:
@@ -189,20 +189,34 @@ def convergence_test(goal: GoalState, gains, t_s: float, phi) -> bool:
             goal.reliefs.pop()
             scp = goal.scp
             desired = goal.reliefs[-1][1] if goal.reliefs else float(goal.target[scp - 1])
-        elif goal.phase == n:
-            off = np.flatnonzero(np.abs(phi - goal.target) > gains.final_tolerance_rad)
-            if off.size == 0 or goal.sweep >= gains.max_sweeps:
-                return True
-            goal.sweep += 1
-            goal.phase = int(off[0]) + 1
-            goal.reliefs_in_phase = 0
-            scp, desired = goal.phase, float(goal.target[goal.phase - 1])
         else:
-            goal.phase += 1
+            following = sweep_next_phase(goal, gains, phi)
+            if following is None:
+                off = np.flatnonzero(np.abs(phi - goal.target) > gains.final_tolerance_rad)
+                if off.size == 0 or goal.sweep >= gains.max_sweeps:
+                    return True
+                goal.sweep += 1
+                following = int(off[0]) + 1
+            goal.phase = following
             goal.reliefs_in_phase = 0
             scp, desired = goal.phase, float(goal.target[goal.phase - 1])
         enter_phase(goal, gains, scp, desired, phi, t_s)
     return False
+
+
+def sweep_next_phase(goal: GoalState, gains, phi) -> int | None:
+    """Return the phase after the present main phase, or None when the present one is the sweep's last.
+
+    The first sweep runs every phase.  A refinement sweep (``goal.sweep > 1``) aims at
+    ``final_tolerance_rad``, so it runs only the phases of the joints behind the present SCP
+    that are further than that from their targets: re-running a joint within it (and beyond
+    ``eps_p``) would move the joints behind it again for no gain of the sweep's own aim.
+    """
+    if goal.sweep <= 1:
+        return goal.phase + 1 if goal.phase < goal.n else None
+    behind = np.abs(phi[goal.phase :] - goal.target[goal.phase :]) > gains.final_tolerance_rad
+    off = np.flatnonzero(behind)
+    return goal.phase + 1 + int(off[0]) if off.size else None
 
 
 def recover_from_stall(goal: GoalState, gains, phi_limit: float, t_s: float, phi) -> None:
