@@ -176,7 +176,8 @@ sections:
     text: >
       The matrix on the paper's body (pitch joints at the wheel axles, the posture of every pitch
       joint per mode from `core/posture.py` with its load sharing, 7.5 mm lift clearance, the
-      `experiment` profile with its 5 mm / 0.01 rad head dead zone), `hardware` in lockstep and in
+      `experiment` profile with its 5 mm / 0.01 rad head dead zone and one refinement sweep),
+      `hardware` in lockstep and in
       real time, two lockstep runs at a time (the real-time runs alone), load sharing `rigid`.
       Every guarantee is judged on the bridge's truth: the head on `sim/head_pose_truth`, the
       joint limits, the self-distance and the final shape on `sim/joint_states_truth`.
