@@ -200,8 +200,15 @@ class Session:
         # sends: its start state, one per step, and the transients); the start state for a refusal
         readings = [self.start_phi, *(f.joint_angles for f in feedback), *self.transients]
         margins, distances = zip(*(_joint_figures(phi) for phi in readings), strict=True)
-        assert res.joint_limit_margin_min == pytest.approx(min(margins), abs=1e-9), kind
-        assert res.min_self_distance == pytest.approx(min(distances), abs=1e-9), kind
+        if kind in ('cancel', 'preempt', 'head_pushed') and res.elapsed_s > 0.0:
+            # Ended between two ticks: the node also judged the newest joint state, which may have
+            # arrived after the last feedback, the body moving at most u_limit for one period.
+            assert min(margins) - U_LIMIT_RAD_S * PERIOD_S - 1e-9 <= res.joint_limit_margin_min, kind
+            assert res.joint_limit_margin_min <= min(margins) + 1e-9, kind
+            assert res.min_self_distance <= min(distances) + 1e-9, kind
+        else:
+            assert res.joint_limit_margin_min == pytest.approx(min(margins), abs=1e-9), kind
+            assert res.min_self_distance == pytest.approx(min(distances), abs=1e-9), kind
         if kind == 'success':
             assert res.final_joint_error_max <= FINAL_LINE_RAD
             assert min(margins) >= 0.0 and min(distances) >= ROBOT.self_collision_distance_m

@@ -17,7 +17,7 @@ from process_tree import alive, children
 
 from snake_shape_ros import params
 from snake_shape_ros.bag.reader import read_bag
-from snake_shape_ros.core import geometry
+from snake_shape_ros.core import acceptance, geometry
 from snake_shape_ros.core.runlog import RunLog
 
 ROBOT = params.load_robot()
@@ -76,8 +76,11 @@ def test_demo_fig5_succeeds_with_the_head_held(tmp_path, ros_domain, processes):
         # On the paper's body the lifts move the curved body; the head or the final shape can
         # end outside the acceptance lines (doc/results.md): reported, not hidden.
         pytest.xfail(f'the demo was not accepted on the paper body: {summary["verdict"]}')
-    assert summary['head_pos_err_max_m'] <= 0.01 and summary['head_yaw_err_max_rad'] <= 0.02
-    assert summary['final_joint_err_max_rad'] <= 0.01
+    # An accepted demo is within the experiment profile's pass lines, the demo's own profile.
+    limits = acceptance.AcceptanceLimits.from_params(ROBOT, params.load_profile('experiment'))
+    assert summary['head_pos_err_max_m'] <= limits.head_position_tolerance_m
+    assert summary['head_yaw_err_max_rad'] <= limits.head_yaw_tolerance_rad
+    assert summary['final_joint_err_max_rad'] <= limits.final_error_rad
 
 
 def _check_bag_agrees_with_csv(bag_path, csv_path):

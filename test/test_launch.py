@@ -157,7 +157,9 @@ def test_sim_launch_runs_a_fig5_goal_from_the_cli_and_stops_on_sigint(ros2, work
     stop_launch(proc, log)
     if code != 0:
         pytest.xfail(f'the Fig. 5 goal was not accepted on the paper body: {figures.get("message", code)}')
-    assert float(figures['final_joint_error_max']) <= 0.01, result
+    assert float(figures['final_joint_error_max']) <= params.load_profile('experiment').accept_final_rad, (
+        result
+    )
     assert float(figures['head_position_error_max']) <= 0.01, result
 
 
