@@ -1,12 +1,13 @@
 """In-process harness for the controller node tests: node, stand-in and action client in one context.
 
-The controller spins in a MultiThreadedExecutor on a thread of its own (as in ``main``); the
+The controller spins in a PromptExecutor on a thread of its own (as in ``main``); the
 stand-in and the action client spin in the test thread.  :meth:`Harness.close` always stops
 everything and shuts the context down.
 """
 
 from __future__ import annotations
 
+import gc
 import itertools
 import os
 
@@ -14,7 +15,7 @@ import numpy as np
 import rclpy
 from kinematic_standin import KinematicStandin, spin_until
 from rclpy.action import ActionClient
-from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from visualization_msgs.msg import MarkerArray
 
@@ -22,6 +23,7 @@ from snake_shape_interfaces.action import ChangeShape
 from snake_shape_interfaces.msg import ShapeControlStatus
 from snake_shape_ros.nodes.controller_node import ShapeControllerNode
 from snake_shape_ros.ros.conversions import LATCHED_QOS
+from snake_shape_ros.ros.executor import PromptExecutor
 from snake_shape_ros.ros.spin_thread import SpinThread
 
 _names = itertools.count()
@@ -73,7 +75,7 @@ class Harness:
                 parameter_overrides=params,
                 namespace=self.namespace,
             )
-            self.node_executor = MultiThreadedExecutor(num_threads=4, context=self.context)
+            self.node_executor = PromptExecutor(num_threads=4, context=self.context)
             self.node_executor.add_node(self.node)
             self.thread = SpinThread(self.node_executor)
         if standin:
@@ -160,3 +162,4 @@ class Harness:
             self.executor.shutdown(timeout_sec=1.0)
         finally:
             rclpy.try_shutdown(context=self.context)
+            gc.unfreeze()  # the node froze this test process's heap (nodes/controller/heap.py)

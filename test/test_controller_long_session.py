@@ -51,6 +51,9 @@ FAST_GAINS = {
     # The coarse convergence test eps_p leaves joints up to about 0.02 rad off: the acceptance
     # line of the final error is set above it (at it, half the successes would miss it).
     'experiment.accept_final_rad': 0.04,
+    # No refinement sweep: a joint pushed off behind the SCP stays off (joint_pushed), as in
+    # the profiles without one; a sweep that mends it is test_core_sweeps.py's.
+    'experiment.max_sweeps': 1,
 }
 FINAL_LINE_RAD = FAST_GAINS['experiment.accept_final_rad']
 ACCEPT_HEAD_M = P.load_profile('experiment').accept_head_position_m

@@ -1,5 +1,6 @@
 """The controller node in-process with the real core and the kinematic stand-in (real time, 5 Hz)."""
 
+import gc
 import math
 import time
 from dataclasses import dataclass, field
@@ -68,6 +69,9 @@ def test_goal_feedback_status_and_cancel(harness):
     assert first_zero - sent < 0.18, 'cancel zeroes the velocity at once, not at the next tick'
     assert _all_zero_and_down(h, next(i for i, (t, _) in enumerate(h.standin.yaw_log) if t >= first_zero))
     assert result.elapsed_s > 0.5 and result.head_position_error_max < 0.02
+    # At rest after the goal, a control tick collects and freezes the heap (nodes/controller/heap.py).
+    assert h.spin(1.0, lambda: not h.node._heap_stale), 'no full collection after the goal ended'
+    assert gc.get_freeze_count() > 0
 
 
 def test_quiet_before_joint_states_and_when_idle(harness):

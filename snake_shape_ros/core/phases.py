@@ -192,7 +192,7 @@ def convergence_test(goal: GoalState, gains, t_s: float, phi) -> bool:
         else:
             following = sweep_next_phase(goal, gains, phi)
             if following is None:
-                off = np.flatnonzero(np.abs(phi - goal.target) > gains.final_tolerance_rad)
+                off = joints_off(goal, gains, phi)
                 if off.size == 0 or goal.sweep >= gains.max_sweeps:
                     return True
                 goal.sweep += 1
@@ -214,9 +214,17 @@ def sweep_next_phase(goal: GoalState, gains, phi) -> int | None:
     """
     if goal.sweep <= 1:
         return goal.phase + 1 if goal.phase < goal.n else None
-    behind = np.abs(phi[goal.phase :] - goal.target[goal.phase :]) > gains.final_tolerance_rad
-    off = np.flatnonzero(behind)
-    return goal.phase + 1 + int(off[0]) if off.size else None
+    off = joints_off(goal, gains, phi, first=goal.phase)
+    return int(off[0]) + 1 if off.size else None
+
+
+def joints_off(goal: GoalState, gains, phi, first: int = 0) -> np.ndarray:
+    """Return the joints further than ``final_tolerance_rad`` from their targets.
+
+    0-based indices, ascending, of the joints ``first`` .. n - 1 at ``phi`` (n,) [rad].
+    """
+    error = np.abs(np.asarray(phi, dtype=float)[first:] - goal.target[first:])
+    return first + np.flatnonzero(error > gains.final_tolerance_rad)
 
 
 def recover_from_stall(goal: GoalState, gains, phi_limit: float, t_s: float, phi) -> None:
@@ -280,10 +288,10 @@ def success_message(goal: GoalState, gains, phi) -> str:
     ``max_sweeps`` bounds the refinement; the acceptance check
     (:mod:`~snake_shape_ros.core.acceptance`) judges the residual, this message names it.
     """
-    error = np.abs(np.asarray(phi, dtype=float) - goal.target)
-    off = np.flatnonzero(error > gains.final_tolerance_rad)
+    off = joints_off(goal, gains, phi)
     if off.size == 0:
         return 'target shape reached'
+    error = np.abs(np.asarray(phi, dtype=float) - goal.target)
     joints = ', '.join(str(int(j) + 1) for j in off)
     return (
         f'every phase converged, but joints {joints} are {float(error.max()):.3f} rad off at most '

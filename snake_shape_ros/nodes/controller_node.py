@@ -13,12 +13,14 @@ from __future__ import annotations
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from snake_shape_ros.core.precompile import load_kernels
+from snake_shape_ros.nodes.controller.heap import settle_heap
 from snake_shape_ros.nodes.controller.node import ShapeControllerNode
 from snake_shape_ros.nodes.controller.selection import GIL_SWITCH_INTERVAL_S
+from snake_shape_ros.ros.executor import PromptExecutor
 from snake_shape_ros.ros.stop_signal import StopRequest
 
 __all__ = ['GIL_SWITCH_INTERVAL_S', 'ShapeControllerNode', 'main']
@@ -30,14 +32,18 @@ CALLBACK_DRAIN_TIMEOUT_S = 2.0
 
 
 def main(args=None):
-    """Run the ``controller`` node with a multi-threaded executor until Ctrl-C or SIGTERM."""
+    """Run the ``controller`` node until Ctrl-C or SIGTERM.
+
+    The executor is :class:`~snake_shape_ros.ros.executor.PromptExecutor` (multi-threaded), and the
+    heap is frozen once the node is up (:mod:`~snake_shape_ros.nodes.controller.heap`).
+    """
     # rclpy's own SIGINT handler would shut the context down before we can publish the safe
     # state; a signal sets a stop request instead (see StopRequest) and the loop cleans up.
     sys.setswitchinterval(min(sys.getswitchinterval(), GIL_SWITCH_INTERVAL_S))
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopRequest()
     node = None
-    executor = MultiThreadedExecutor(num_threads=5)
+    executor = PromptExecutor(num_threads=5)
     try:
         # Load (or, the first time, compile) the core's numba kernels before the node takes
         # goals, so that no control step of the first goal waits for the compiler.
@@ -45,6 +51,8 @@ def main(args=None):
         load_kernels(lambda line: logger.info(line))  # one call site, one severity
         node = ShapeControllerNode()
         executor.add_node(node)
+        frozen, took = settle_heap(full=True)  # the start-up heap, out of every later collection
+        node.get_logger().debug(f'heap: {frozen} objects frozen in {took * 1e3:.0f} ms')
         stop.arm()
         # Short waits, not spin(): with a paused /clock nothing would wake the wait, and the
         # stop request is checked between waits.

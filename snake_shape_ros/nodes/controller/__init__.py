@@ -8,7 +8,8 @@
 - :mod:`.topics`: the topic I/O: sensor subscriptions with their staleness checks, the command,
   status and marker publishers;
 - :mod:`.selection`: the core controller per method and the worker thread that runs the mode
-  selection one period ahead.
+  selection one period ahead;
+- :mod:`.heap`: the garbage collector kept out of the control ticks (collect and freeze at rest).
 
 The entry point stays :func:`snake_shape_ros.nodes.controller_node.main`.
 """

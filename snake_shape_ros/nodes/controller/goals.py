@@ -27,6 +27,7 @@ from snake_shape_ros.core.acceptance import AcceptanceLimits, judge
 from snake_shape_ros.core.preview import PreviewStoppedError
 from snake_shape_ros.core.status import ResultCode, code_name
 from snake_shape_ros.nodes.controller.evidence import GoalWitness
+from snake_shape_ros.nodes.controller.heap import settle_heap
 
 R = ChangeShape.Result
 # Results after which the status stays STATE_ERROR until the next goal.
@@ -119,6 +120,8 @@ class GoalLifeCycle:
         if controller is not None and wants_preview:
             previewed = True
             refusal, a_g = self._preview(goal, goal_handle, controller)
+        if controller is not None and refusal is None:
+            self._settle_heap(full=False)  # the preview's objects, out of the goal's collections
         with self._lock:
             if controller is None or refusal is not None:
                 pass
@@ -230,6 +233,11 @@ class GoalLifeCycle:
         core_limit = float(limit) if limit > 0.0 else -1.0
         return None, (w, phi, w_desired, core_limit)
 
+    def _settle_heap(self, full: bool) -> None:
+        """Collect and freeze the heap (:mod:`~snake_shape_ros.nodes.controller.heap`), with a debug line."""
+        frozen, took = settle_heap(full=full)
+        self.get_logger().debug(f'heap: {frozen} objects frozen in {took * 1e3:.0f} ms (full {full})')
+
     def _preview(self, goal: RunningGoal, goal_handle, controller):
         """Run the goal on the kinematic model first (``goal_preview``); return (refusal, a_g).
 
@@ -325,6 +333,7 @@ class GoalLifeCycle:
             self._goal = None
             self._last_output = None
         self._last_code, self._last_message = code, message
+        self._heap_stale = True  # the control loop collects the goal's cycles once at rest
         goal.done.set()
 
     def _judge(self, goal: RunningGoal, code: int, message: str) -> tuple[int, str]:

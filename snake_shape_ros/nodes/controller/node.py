@@ -115,6 +115,7 @@ class ShapeControllerNode(GoalLifeCycle, ControlLoop, TopicIO, SelectionWorker, 
         # Idle: the safe state goes out for one period once joint_states were heard (and after
         # every goal), then the controller is quiet unless idle_hold; see _on_control_timer.
         self._idle_sent = False
+        self._heap_stale = False  # a goal ended since the last full collection (control_loop.py)
 
         self._control_group = MutuallyExclusiveCallbackGroup()
         # Reentrant: in rclpy's MultiThreadedExecutor a message waiting for a busy exclusive
