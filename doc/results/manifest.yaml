@@ -242,8 +242,9 @@ sections:
       The period of the controller node's yaw-rate commands during phase 1 of an n = 12 goal (the
       `experiment` profile, 0.2 s sampling, the mode selection in its worker thread), over a 20 s
       window, measured by `python -m snake_shape_ros.tools.measure_jitter` beside the node and a
-      kinematic stand-in for the robot (the script below). The second run had other jobs loading
-      the machine to 4 times its cores.
+      kinematic stand-in for the robot (the script below). The second run had eight busy-looping
+      Python processes beside it on the 2 cores (`python3 -c "while True: pass"`; 1-min load
+      average 6.4 at the end of the window).
     artifacts:
       - {file: jitter_n12_phase1.json, label: quiet machine}
       - {file: jitter_n12_phase1_load8.json, label: loaded machine}
