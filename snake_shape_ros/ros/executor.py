@@ -3,9 +3,10 @@
 rclpy's ``MultiThreadedExecutor`` (Jazzy, 7.1) submits a ready callback to its thread pool and
 waits again at once.  Until a pool thread has started that callback, the wait yields it again,
 returns without waiting and submits it again: the spin thread loops and holds the GIL, and the
-pool threads it is waiting for get it late (rclpy issue #1452, fixed upstream after Jazzy's
-release).  Measured in the controller node at n = 12, 5 Hz, with 50 Hz sensor streams: about
-750 wait loops a second, and control ticks that started 20-40 ms late.
+pool threads it is waiting for get it late (rclpy issue #1452; fixed in rclpy 10.0.4 for
+Rolling, not in the Jazzy 7.1.6 that ``requirements/ros.txt`` pins).  Measured in the
+controller node at n = 12, 5 Hz, with 50 Hz sensor streams: about 750 wait loops a second, and
+control ticks that started 20-40 ms late.
 
 :class:`PromptExecutor` hands each callback to a pool whose ``submit`` returns once the callback
 has started, or after ``start_wait_s`` when every pool thread is busy (the wait loop then goes
