@@ -107,6 +107,20 @@ def test_first_step_lifts_the_scp_wheel():
     assert not ctrl.active
 
 
+@pytest.mark.parametrize('worker', [False, True])
+def test_a_step_stamped_before_the_start_is_the_first_step(worker):
+    """A control tick may read its clock just before another thread starts the goal."""
+    ctrl = ShapeController(ROBOT, GAINS)
+    if worker:
+        ctrl.selection_worker = _LateWorker()
+    w = np.array([0.0, 0.0, math.pi])
+    ctrl.start(10.0, w, FIG5_PHI0, FIG5_TARGET)
+    out = ctrl.step(10.0 - 1e-3, w, FIG5_PHI0)
+    assert out.phase == 1 and out.lifted[0], 'the first step lifts the SCP wheel'
+    assert out.elapsed_s == 0.0
+    np.testing.assert_allclose(out.u, 0.0, atol=1e-12)
+
+
 class _LateWorker:
     """An executor whose jobs finish only when the test says so (a selection slower than a period)."""
 

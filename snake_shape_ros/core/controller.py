@@ -437,6 +437,9 @@ class ShapeController:
         w = np.asarray(w, dtype=float)
         phi = np.asarray(phi, dtype=float)
         g = self.gains
+        # A step stamped before the goal's start (a control tick that read its clock just before
+        # the goal started in another thread) is the goal's first step, at its start.
+        t_s = max(float(t_s), goal.t0)
         elapsed = t_s - goal.t0
         dt = g.sampling_time_s if goal.last_t is None else max(t_s - goal.last_t, 0.0)
         goal.last_t = t_s
