@@ -17,7 +17,6 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from snake_shape_ros.core.precompile import load_kernels
-from snake_shape_ros.nodes.controller.heap import settle_heap
 from snake_shape_ros.nodes.controller.node import ShapeControllerNode
 from snake_shape_ros.nodes.controller.selection import GIL_SWITCH_INTERVAL_S
 from snake_shape_ros.ros.executor import PromptExecutor
@@ -51,8 +50,7 @@ def main(args=None):
         load_kernels(lambda line: logger.info(line))  # one call site, one severity
         node = ShapeControllerNode()
         executor.add_node(node)
-        frozen, took = settle_heap(full=True)  # the start-up heap, out of every later collection
-        node.get_logger().debug(f'heap: {frozen} objects frozen in {took * 1e3:.0f} ms')
+        node.settle_heap(full=True)  # the start-up heap, out of every later collection
         stop.arm()
         # Short waits, not spin(): with a paused /clock nothing would wake the wait, and the
         # stop request is checked between waits.

@@ -44,13 +44,14 @@ class ControlLoop:
                 self._publish_commands(u, lifted)
                 self._idle_sent = True
             self._publish_status(head_age, joint_age, problem)
-            at_rest = self._goal is None and not self._running_executes and self._heap_stale
-            self._heap_stale = self._heap_stale and not at_rest
+            at_rest = self._heap_stale and self._goal is None and not self._running_executes
+            if at_rest:
+                self._heap_stale = False
         self._publish_markers(now, w, phi, lifted)
         if at_rest:
             # After the safe state went out, with no goal and no preview: ~0.1 s of the next
             # period (nodes/controller/heap.py).
-            self._settle_heap(full=True)
+            self.settle_heap(full=True)
 
     def _step(self, goal: RunningGoal, now: float, w, phi):
         """One controller step; returns the (u, lifted) to publish (caller holds the lock)."""

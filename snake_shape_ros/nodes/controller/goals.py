@@ -26,8 +26,8 @@ from snake_shape_ros import params as P  # noqa: N812 - short name for the share
 from snake_shape_ros.core.acceptance import AcceptanceLimits, judge
 from snake_shape_ros.core.preview import PreviewStoppedError
 from snake_shape_ros.core.status import ResultCode, code_name
+from snake_shape_ros.nodes.controller import heap
 from snake_shape_ros.nodes.controller.evidence import GoalWitness
-from snake_shape_ros.nodes.controller.heap import settle_heap
 
 R = ChangeShape.Result
 # Results after which the status stays STATE_ERROR until the next goal.
@@ -121,7 +121,7 @@ class GoalLifeCycle:
             previewed = True
             refusal, a_g = self._preview(goal, goal_handle, controller)
         if controller is not None and refusal is None:
-            self._settle_heap(full=False)  # the preview's objects, out of the goal's collections
+            self.settle_heap(full=False)  # the preview's objects, out of the goal's collections
         with self._lock:
             if controller is None or refusal is not None:
                 pass
@@ -233,9 +233,9 @@ class GoalLifeCycle:
         core_limit = float(limit) if limit > 0.0 else -1.0
         return None, (w, phi, w_desired, core_limit)
 
-    def _settle_heap(self, full: bool) -> None:
+    def settle_heap(self, full: bool) -> None:
         """Collect and freeze the heap (:mod:`~snake_shape_ros.nodes.controller.heap`), with a debug line."""
-        frozen, took = settle_heap(full=full)
+        frozen, took = heap.settle_heap(full=full)
         self.get_logger().debug(f'heap: {frozen} objects frozen in {took * 1e3:.0f} ms (full {full})')
 
     def _preview(self, goal: RunningGoal, goal_handle, controller):
