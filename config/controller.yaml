@@ -27,6 +27,7 @@ controller:
       collision_brake_m: 0.1801    # self-collision brake, d_s: pairs the phase moves keep d_dot >= -rate (d - d_s); 0.1 mm above the 0.18 m criterion (not in the paper)
       collision_brake_rate: 10.0   # [1/s]; 2 /s bound far from d_s and made u chatter (n = 12 trial 71: 0.83 rad/s steps)
       input_step_limit_rad_s2: 2.0   # |u_k - u_k-1| <= 2 rad/s^2 x 0.02 s by a common scale of u (not in the paper)
+      limit_guard_rad_s2: 1.0      # joint limit guard (not in the paper): see core/input_step.py
       k_gains: [4.0, 4.0, 4.0, 2.0]   # K'_sigma = diag(x0, y0, theta0, SCP); Table I diag(1, 1, 0.5, 2)
       u_limit_rad_s: 0.7853981633974483   # pi/4
       eps_p_rad: 0.005             # convergence test (18); not in the paper
@@ -34,6 +35,7 @@ controller:
       cam_peak_rate_rad_s: 0.6     # 0.75 made 5 samples pass a joint limit and 2 switch steps > 0.05 rad/s
       cam_waits_for_input_limit: true   # the cam slows while (30) scales u down (not in the paper)
       shift_on_cam_tail: true      # shift once (18) holds and the cam tail is slow (not in the paper)
+      shift_on_convergence: true   # (18) is tested at every sample; a shift restarts the switching clock (not in the paper)
       # The paper's deviations as switches (doc/results.md, "The paper's deviations, one switch at a time",
       # seed 0, 100 trials each): without the feedforward 100/100 accepted but elapsed median/max 80/176 s
       # against 70/135 s; with the cam on time 89/100 accepted (11 deadlocks); with V_c over j >= 1
@@ -88,6 +90,8 @@ controller:
       relief_swing_rad: 1.5707963267948966
       max_reliefs_per_phase: 20
       deadlock_timeout_s: 60.0
+      defer_timeout_s: 10.0        # phase deferral (not in the paper): see core/phases.py
+      max_deferrals: 2
       time_limit_s: 600.0
       head_pose: [0.0, 0.0, 3.141592653589793]   # w_d of Table I, the simulator's head pose
     # Paper Section VI experiment: 0.2 s sampling, a_c = 67, K' = diag(1, 1, 0.5, 0.5), k'_eta = 1.
@@ -109,6 +113,7 @@ controller:
       collision_brake_m: 0.1801    # the faster cam took fig5_initial -> arc_90_left to d_min 0.177 m without it
       collision_brake_rate: 2.5    # [1/s]; 0.5 / dt, so that one 0.2 s sample cannot overshoot d_s
       input_step_limit_rad_s2: 2.0   # as the simulation profile: at most 0.4 rad/s per 0.2 s sample
+      limit_guard_rad_s2: 1.0      # as the simulation profile
       k_gains: [1.0, 1.0, 0.5, 0.5]
       u_limit_rad_s: 0.5           # Table I: pi/4; 0.5 cut the hardware-realism wheel slip peak from 0.031 to 0.012 m/s
       eps_p_rad: 0.005
@@ -116,6 +121,7 @@ controller:
       cam_peak_rate_rad_s: 0.4
       cam_waits_for_input_limit: true
       shift_on_cam_tail: true
+      shift_on_convergence: false  # on, a 0.1 rad goal on the kinematic model ended 0.022 rad off (0.016 off)
       scp_feedforward: true        # as the simulation profile (measured there)
       cam_waits_for_k_t: true
       collision_cost_head: true
@@ -193,6 +199,8 @@ controller:
       relief_swing_rad: 1.5707963267948966
       max_reliefs_per_phase: 20
       deadlock_timeout_s: 60.0
+      defer_timeout_s: 10.0        # as the simulation profile
+      max_deferrals: 2
       time_limit_s: 600.0
       head_pose: [0.0, 0.0, 3.141592653589793]
     # Paper Table I exactly, none of the project's additions: no hold compensation, no head dead

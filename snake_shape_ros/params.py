@@ -311,6 +311,14 @@ class ShapeControlParams:
         0.0,
         1e3,
     )
+    limit_guard_rad_s2: float = _field(
+        0.0,
+        'joint limit guard: the deceleration b with which a common scale of u keeps every joint moving '
+        'towards its limit short of it; below input_step_limit_rad_s2 when that is on; 0 = off '
+        '(not in the paper) [rad/s^2]',
+        0.0,
+        1e3,
+    )
     k_gains: list = _field([1.0, 1.0, 0.5, 2.0], "K'_sigma diagonal (x0, y0, theta0, SCP) [1/s]", 0.0, 100.0)
     u_limit_rad_s: float = _field(math.pi / 4, 'u_limit, joint rate limit (30) [rad/s]', 0.01, 10.0)
     eps_p_rad: float = _field(0.005, 'epsilon_p, SCP convergence threshold (18) [rad]', 1e-5, 0.5)
@@ -336,6 +344,11 @@ class ShapeControlParams:
     )
     shift_on_cam_tail: bool = _field(
         False, "phase shift once (18) holds and the cam's rate is below K'_scp epsilon_p (not in the paper)"
+    )
+    shift_on_convergence: bool = _field(
+        False,
+        'shift the phase (or end the goal) at the first sample at which (18) holds, not at the next '
+        'switching time; the switching clock restarts there (not in the paper)',
     )
     prediction_step_s: float = _field(0.1, 'Euler step of the mode-selection prediction [s]', 1e-3, 5.0)
     stability_margin_m: float = _field(0.005, 'COG distance inside the support polygon (22) [m]', 0.0, 0.5)
@@ -497,6 +510,17 @@ class ShapeControlParams:
         20, 'deadlock recovery: relief phases at most per phase, then the deadlock timer decides', 0, 1000
     )
     deadlock_timeout_s: float = _field(60.0, 'no phase progress this long is a deadlock [s]', 1.0, 1e5)
+    defer_timeout_s: float = _field(
+        0.0,
+        'phase deferral: a main phase whose SCP made no progress this long is left for a later '
+        'sweep, its joint held where it stands; 0 = off, and at or above deadlock_timeout_s the '
+        'deadlock watch ends the goal first (not in the paper) [s]',
+        0.0,
+        1e5,
+    )
+    max_deferrals: int = _field(
+        0, 'phase deferral: deferred phases at most per goal; each allows one sweep beyond max_sweeps', 0, 100
+    )
     time_limit_s: float = _field(600.0, 'time limit of a shape change in the simulator [s]', 1.0, 1e6)
     head_pose: list = _field(
         [0.0, 0.0, math.pi], 'w_d of Table I: simulated head pose [m, m, rad]', -1e3, 1e3
@@ -513,6 +537,11 @@ class ShapeControlParams:
         steps = self.switching_period_s / self.sampling_time_s
         if abs(steps - round(steps)) > 1e-6:
             raise ParameterError('switching_period_s must be a whole number of sampling periods')
+        if 0.0 < self.input_step_limit_rad_s2 <= self.limit_guard_rad_s2:
+            raise ParameterError(
+                f'limit_guard_rad_s2 ({self.limit_guard_rad_s2:g}) must be below input_step_limit_rad_s2 '
+                f'({self.input_step_limit_rad_s2:g}): its braking must fit in the step bound'
+            )
         # A tolerance at its own pass line would meet the line by construction.
         if not self.final_tolerance_rad < self.accept_final_rad:
             raise ParameterError(

@@ -132,7 +132,9 @@ def test_experiment_profile_holds_and_waits_keep_the_bound(trial):
     # The experiment profile (hold policy) with a selection worker that takes four samples, as
     # on the robot: its holds begin within a period, where k_eta (16) has moved u away from zero,
     # and every phase shift waits with every wheel down for the new phase's selection.
-    gains = params.load_profile('experiment')
+    # Without the joint limit guard: on trial 16 it slows the body near a limit before the
+    # holds, so none of them would begin at speed (trial 17 holds at speed either way).
+    gains = dataclasses.replace(params.load_profile('experiment'), limit_guard_rad_s2=0.0)
     assert gains.infeasible_policy == 'hold'
     bound = gains.input_step_limit_rad_s2 * gains.sampling_time_s
     holding, waiting, u, _ = run(gains, trial=trial, worker_polls=4)

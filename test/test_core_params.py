@@ -79,6 +79,10 @@ SIMULATION_CHANGES = {
     'cam_waits_for_k_t',  # the cam advances at k_t / T; the paper's runs on time
     'collision_cost_head',  # V_c also over the head centre, j = 0; the paper's (19) from j = 1
     'stability_margin_m',  # 5 mm inside the support polygon; the paper's (22) asks inside
+    'shift_on_convergence',  # (18) at every sample, the switching clock restarts at a shift
+    'defer_timeout_s',  # a phase stalled this long is left for a later sweep
+    'max_deferrals',
+    'limit_guard_rad_s2',  # a common scale of u keeps every joint short of its limit
 }
 
 

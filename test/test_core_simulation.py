@@ -57,12 +57,12 @@ def test_fig5_time_per_phase_adds_up(fig5):
     per_phase = np.asarray(result.phase_elapsed_s)
     assert per_phase.shape == (ROBOT.n_joints,)
     assert per_phase.sum() == pytest.approx(result.elapsed_s, abs=1e-9)
-    # Each phase lasts whole switching periods, as long as its samples in the log.
+    # Each phase lasts as long as its samples in the log; with shift_on_convergence it ends at
+    # its convergence, not on the grid of switching times (test_core_goal_end.py).
     counts = np.bincount(data['phase'][:-1], minlength=ROBOT.n_joints + 1)[1:]
     np.testing.assert_allclose(per_phase, counts * GAINS.sampling_time_s, atol=1e-9)
-    periods = per_phase / GAINS.switching_period_s
-    np.testing.assert_allclose(periods, np.round(periods), atol=1e-6)
-    assert np.all(per_phase >= GAINS.switching_period_s)
+    assert GAINS.shift_on_convergence
+    assert np.all(per_phase >= GAINS.sampling_time_s)
 
 
 def test_fig5_phases_run_head_to_tail(fig5):

@@ -38,9 +38,10 @@ the end.
 ``config/robot.yaml``) as ``snake_shape_ros.tools.robot_variant`` does.  ``--compare`` also
 runs the exhaustive selector at every selection of the fast one and counts how often the fast
 one chose the exhaustive mode or one within 1 % of its cost (``selection_agreement``).
-``infeasible_selections`` and ``relief_phases`` count, per trial and in the summary (total,
-trials with any, largest per trial), the mode selections without a feasible candidate and the
-relief phases (deadlock recovery) of the run.
+``infeasible_selections``, ``relief_phases`` and ``deferred_phases`` count, per trial and in the
+summary (total, trials with any, largest per trial), the mode selections without a feasible
+candidate, the relief phases (deadlock recovery) and the main phases left for a later sweep
+(``defer_timeout_s``) of the run.
 
 With the profile's ``goal_preview`` (or ``--preview on``) each trial runs as the controller node
 runs a goal: :func:`~snake_shape_ros.core.preview.preview_goal` runs it with the profile's
@@ -178,6 +179,7 @@ def run_trial(job: tuple[int, int]) -> dict:
         'max_lateral_slip_m_s': result.max_lateral_slip_m_s,
         'infeasible_selections': result.infeasible_selections,
         'relief_phases': result.relief_phases,
+        'deferred_phases': result.deferred_phases,
         'phase_elapsed_s': result.phase_elapsed_s,
         'phase1_selection_s': by_phase.get('1', []),
         'phase1_selection_cpu_s': cpu_by_phase.get('1', []),
@@ -326,6 +328,7 @@ def summarise(trials: list[dict], wall_s: float, n_modes_phase1: int, setup: dic
             'max_lateral_slip_m_s': float(max(t['max_lateral_slip_m_s'] for t in trials)),
             'infeasible_selections': _count(trials, 'infeasible_selections'),
             'relief_phases': _count(trials, 'relief_phases'),
+            'deferred_phases': _count(trials, 'deferred_phases'),
             'wall_s': wall_s,
             'mode_selection_s': {**selection_figures(selections), 'modes': n_modes_phase1},
             'mode_selection_cpu_s': selection_figures(cpu),

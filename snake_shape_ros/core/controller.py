@@ -78,7 +78,7 @@ import numpy as np
 
 from snake_shape_ros.core import geometry, modes, phases
 from snake_shape_ros.core.cam import cam_speed
-from snake_shape_ros.core.input_step import speed_cap
+from snake_shape_ros.core.input_step import limit_guard_scale, speed_cap
 from snake_shape_ros.core.joint_input import JointInput, input_step_scale, null_space_gain
 from snake_shape_ros.core.model import SnakeModel
 from snake_shape_ros.core.phases import GoalState, PendingSelection
@@ -179,6 +179,8 @@ class ControlOutput:
         The running phase is a relief phase (deadlock recovery), not a main phase.
     infeasible_selections, relief_phases : int
         Selections without a feasible candidate, and relief phases pushed, in this goal.
+    deferred_phases : int
+        Main phases left for a later sweep because their SCP stalled, in this goal.
     reposed_selections : int
         Selections of the worker whose mode had no feasible posture at the measured joint angles
         and gave way to their next cheapest row with one (or to a hold), in this goal.
@@ -210,6 +212,7 @@ class ControlOutput:
     relief: bool = False
     infeasible_selections: int = 0
     relief_phases: int = 0
+    deferred_phases: int = 0
     reposed_selections: int = 0
     posture_reselections: int = 0
     shape_guard: bool = False
@@ -445,12 +448,16 @@ class ShapeController:
         goal.last_t = t_s
 
         selection = None
-        period = int(math.floor(elapsed / g.switching_period_s + 1e-9))
+        period = int(math.floor((t_s - goal.clock_origin) / g.switching_period_s + 1e-9))
+        if g.shift_on_convergence and period == goal.period and phases.converged_now(goal, g, phi):
+            # This sample is a switching time: the switching clock restarts here.
+            goal.clock_origin, goal.period, period = t_s, -1, 0
         if period != goal.period:
             goal.period = period
             if phases.convergence_test(goal, g, t_s, phi):
                 return self._finish(ResultCode.SUCCESS, phases.success_message(goal, g, phi), t_s, w, phi)
             goal.braking = False
+            phases.defer_stalled_phase(goal, g, t_s, phi)
             phases.recover_from_stall(goal, g, self.robot.phi_limit_rad, t_s, phi)
             goal.scp_at_switch = float(phi[self.scp - 1])
             selection = self._switch_mode(w, phi)
@@ -488,7 +495,7 @@ class ShapeController:
             return out
 
         phases.update_guard(goal, g, phi)
-        t_k = goal.t0 + period * g.switching_period_s
+        t_k = goal.clock_origin + period * g.switching_period_s
         k_eta = null_space_gain(t_s - t_k, g.switching_period_s, g.k_eta)
         scp_ref, scp_rate = goal.cam.reference()
         w_eval, phi_eval = w, phi
@@ -513,21 +520,27 @@ class ShapeController:
         )
         u, head_rate = terms.u[0], terms.head_rate[0]
         speed = float(cam_speed(terms, g)[0])
-        scale = 1.0
+        scale = guard = 1.0
+        if g.limit_guard_rad_s2 > 0.0:
+            horizon = g.sampling_time_s + g.actuation_delay_s
+            guard = limit_guard_scale(phi, u, self.robot.phi_limit_rad, horizon, g.limit_guard_rad_s2)
         if g.input_step_limit_rad_s2 > 0.0:
             last = goal.last_u if goal.last_u is not None else np.zeros(self.n)
             max_step = g.input_step_limit_rad_s2 * g.sampling_time_s
             cap = 0.0
             if not (goal.braking or ramping):
                 law = self._law(self.scp)
-                cap = speed_cap(law, g, goal, w_eval, phi_eval, terms, speed, t_s - t_k, max_step)
+                cap = min(guard, speed_cap(law, g, goal, w_eval, phi_eval, terms, speed, t_s - t_k, max_step))
             scale = input_step_scale(u, last, max_step, cap)
+        else:
+            scale = guard
+        if scale != 1.0:
             u, head_rate = scale * u, scale * head_rate
         goal.last_u = u
         goal.last_head_rate = head_rate
         goal.cam.advance(g.sampling_time_s if dt == 0.0 else dt, scale * speed)
         if self.selection_worker is not None:
-            self._select_ahead(elapsed, w, phi, u, head_rate)
+            self._select_ahead(t_s - goal.clock_origin, w, phi, u, head_rate)
         out = self._output(w, phi, u, elapsed)
         out.selection = selection
         return out
@@ -704,11 +717,15 @@ class ShapeController:
         goal.mode_index = selection.index
         goal.lifted = np.zeros(self.n, dtype=bool) if goal.holding else selection.lifted
 
-    def _select_ahead(self, elapsed: float, w, phi, u, head_rate) -> None:
-        """One sample before a switching time, start its selection from the predicted state."""
+    def _select_ahead(self, since_origin: float, w, phi, u, head_rate) -> None:
+        """One sample before a switching time, start its selection from the predicted state.
+
+        ``since_origin`` [s] is the time since the switching clock's origin (the goal's start, or
+        the last shift on convergence).
+        """
         goal = self._goal
         g = self.gains
-        upcoming = int(math.floor((elapsed + g.sampling_time_s) / g.switching_period_s + 1e-9))
+        upcoming = int(math.floor((since_origin + g.sampling_time_s) / g.switching_period_s + 1e-9))
         if upcoming == goal.period or goal.ahead is not None:
             return
         # The state at t_k if u is held for one sample: (13) and phi_dot = u.
@@ -749,6 +766,7 @@ class ShapeController:
             relief=bool(goal.reliefs),
             infeasible_selections=goal.infeasible_selections,
             relief_phases=goal.relief_phases,
+            deferred_phases=goal.deferrals,
             reposed_selections=goal.reposed_selections,
             posture_reselections=goal.posture_reselections,
             shape_guard=goal.guarded,

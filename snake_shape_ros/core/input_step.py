@@ -8,6 +8,12 @@ sharp turn at speed, so the step looks ahead (:func:`speed_cap`): it evaluates t
 at the states that the present u reaches over the next :data:`LOOKAHEAD_SAMPLES` samples (two
 batches, the cam and k_eta (16) run on), and slows down in time for the turns and brakes it
 finds (a turn per sample grows with the square of the speed).
+
+The joint limit guard (``limit_guard_rad_s2``, :func:`limit_guard_scale`; not in the paper) caps
+the same common scale so that no joint that moves towards its limit (23) reaches it: (28) and
+V_L slow and push the joints near their limits, but a target within a fraction of a milliradian
+of a limit (benchmark trial 390 of seed 0: -1.5705 rad against pi/2) let the feedback carry a
+joint 4 urad past it.
 """
 
 from __future__ import annotations
@@ -96,3 +102,43 @@ def speed_cap(law, gains, goal, w, phi, terms, cam_rate, since_switch, max_step)
     size = max(float(np.abs(u).max()), 1e-9)
     slowing = (1.0 - TURN_SHARE) * max_step / size * np.arange(LOOKAHEAD_SAMPLES)
     return float(min(1.0, (wanted + slowing).min()))
+
+
+def limit_guard_scale(phi, u, phi_limit: float, horizon_s: float, deceleration: float) -> float:
+    """Return the common scale of u that keeps every joint moving towards its limit short of it.
+
+    A joint j with ``u_j phi_j > 0`` and margin ``m_j = phi_limit - |phi_j|`` may move at most at
+
+        v_j = min(sqrt(2 b m_j), m_j / (2 h))
+
+    the speed from which the deceleration ``b`` stops it within the margin, and at most half the
+    margin per horizon ``h``, so that it nears the limit geometrically and never reaches it.  As
+    the margin shrinks at ``v_j``, ``v_j`` falls at ``b``: with ``b`` below the step bound ``a``
+    the guard brakes within the input's own continuity.
+
+    Parameters
+    ----------
+    phi : array_like, shape (n,)
+        Measured joint angles [rad].
+    u : array_like, shape (n,)
+        The input of this sample [rad/s].
+    phi_limit : float
+        The joints' limit (23) [rad].
+    horizon_s : float
+        Time over which u acts before the next measurement: the sample and the actuation delay [s].
+    deceleration : float
+        ``b`` [rad/s^2].
+
+    Returns
+    -------
+    float
+        The cap on the common scale, in [0, 1] (0 for a joint at or past its limit moving out).
+    """
+    phi = np.asarray(phi, dtype=float)
+    u = np.asarray(u, dtype=float)
+    outward = u * phi > 0.0
+    if not outward.any():
+        return 1.0
+    margin = np.maximum(phi_limit - np.abs(phi[outward]), 0.0)
+    allowed = np.minimum(np.sqrt(2.0 * deceleration * margin), 0.5 * margin / horizon_s)
+    return float(min(1.0, (allowed / np.abs(u[outward])).min()))

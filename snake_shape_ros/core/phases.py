@@ -31,7 +31,21 @@ Beyond the paper (which names deadlock avoidance as future work):
   ``final_tolerance_rad`` from its target, the sweep starts again at the first such joint, up
   to ``max_sweeps`` sweeps.  A refinement sweep runs only the phases of the joints that are
   further than ``final_tolerance_rad`` off when it reaches them (:func:`sweep_next_phase`).
+- **Deferred phases** (:func:`defer_stalled_phase`, ``defer_timeout_s``).  A main phase whose
+  SCP makes no progress for ``defer_timeout_s`` (every mode of the phase tips the body or has
+  no feasible posture at the present shape, so the phase holds or creeps) is left for later:
+  the goal goes on with the next phase, joint i stays where it stands (wheel i is grounded from
+  then on), and once the sweep's last phase converges a refinement sweep comes back to it,
+  when the rear has moved and the support may hold.  Each deferral allows one sweep beyond
+  ``max_sweeps``; at most ``max_deferrals`` per goal, so the progress watch still ends a goal
+  that never gets on.  The last phase is never deferred.  Benchmark trial 473 (seed 0): at its
+  start every phase-1 mode puts the centre of gravity 5.8 mm or more outside the support.
 - **Shift on the cam's tail** (``shift_on_cam_tail``, :func:`cam_settled`).
+- **Shift on convergence** (``shift_on_convergence``, :func:`converged_now`): the paper tests
+  (18) at the switching times only, so a converged phase waits up to ``Delta T`` for its shift
+  and the goal for its end.  With it, the first sample at which the test would shift the phase
+  becomes a switching time: the next SCP's mode is selected there and the switching clock
+  restarts, so modes still last ``Delta T`` from one selection to the next.
 - **A new SCP's cam starts from rest** (:func:`input_too_fast_to_drop`): with the input step
   bound on, a phase shift, the goal's end and a relief phase wait while ``max |u| > a dt``.
 - **Shape guard** (``shape_guard_rad``, :func:`update_guard`): with the wheels ahead of the SCP
@@ -112,16 +126,24 @@ class GoalState:
     braking: bool = False
     infeasible_selections: int = 0
     relief_phases: int = 0
+    deferrals: int = 0  # main phases left for a later sweep (defer_stalled_phase)
     reposed_selections: int = 0  # worker selections without a posture at the measured angles
     posture_reselections: int = 0  # selections within a period: the mode's posture failed
     # The shape guard is on: the head feedback takes the guard's dead zones.
     guarded: bool = False
     # a_g of the target attraction V_g in this goal [1/rad^2] (0: off, the paper).
     a_g: float = 0.0
+    # Origin of the switching times t_k = clock_origin + k Delta T [s]: the goal's start, or the
+    # last shift on convergence (shift_on_convergence); nan means t0.
+    clock_origin: float = math.nan
     # With a selection worker: the selection started one sample before the next switching
     # time (ahead), and the one whose result the present period waits for (pending).
     ahead: PendingSelection | None = None
     pending: PendingSelection | None = None
+
+    def __post_init__(self) -> None:
+        if math.isnan(self.clock_origin):
+            self.clock_origin = self.t0
 
     @property
     def n(self) -> int:
@@ -175,6 +197,21 @@ def cam_settled(goal: GoalState, gains) -> bool:
     return abs(float(rate)) <= gains.k_gains[3] * gains.eps_p_rad
 
 
+def _scp_converged(goal: GoalState, gains, phi) -> bool:
+    """(18) for the present SCP, with its cam settled (:func:`cam_settled`)."""
+    return cam_settled(goal, gains) and abs(phi[goal.scp - 1] - goal.scp_target) < gains.eps_p_rad
+
+
+def converged_now(goal: GoalState, gains, phi) -> bool:
+    """Tell whether :func:`convergence_test` would shift the phase or end the goal at ``phi`` now.
+
+    With ``shift_on_convergence`` the controller asks this at every sample between switching
+    times; when it holds, that sample becomes a switching time (the switching clock restarts
+    there), so a phase does not wait up to ``Delta T`` with its SCP on target.
+    """
+    return not input_too_fast_to_drop(goal, gains) and _scp_converged(goal, gains, phi)
+
+
 def convergence_test(goal: GoalState, gains, t_s: float, phi) -> bool:
     """(18) at a switching time; shifts the phase, returns True when the last one converged.
 
@@ -184,7 +221,7 @@ def convergence_test(goal: GoalState, gains, t_s: float, phi) -> bool:
     """
     if input_too_fast_to_drop(goal, gains):
         return False
-    while cam_settled(goal, gains) and abs(phi[goal.scp - 1] - goal.scp_target) < gains.eps_p_rad:
+    while _scp_converged(goal, gains, phi):
         if goal.reliefs:
             goal.reliefs.pop()
             scp = goal.scp
@@ -192,8 +229,8 @@ def convergence_test(goal: GoalState, gains, t_s: float, phi) -> bool:
         else:
             following = sweep_next_phase(goal, gains, phi)
             if following is None:
-                off = joints_off(goal, gains, phi)
-                if off.size == 0 or goal.sweep >= gains.max_sweeps:
+                off = _refinement_due(goal, gains, phi)
+                if off is None:
                     return True
                 goal.sweep += 1
                 following = int(off[0]) + 1
@@ -202,6 +239,38 @@ def convergence_test(goal: GoalState, gains, t_s: float, phi) -> bool:
             scp, desired = goal.phase, float(goal.target[goal.phase - 1])
         enter_phase(goal, gains, scp, desired, phi, t_s)
     return False
+
+
+def _refinement_due(goal: GoalState, gains, phi) -> np.ndarray | None:
+    """At the sweep's last phase: the joints off (:func:`joints_off`) when a new sweep is due, else None."""
+    off = joints_off(goal, gains, phi)
+    if off.size == 0 or goal.sweep >= gains.max_sweeps + goal.deferrals:
+        return None
+    return off
+
+
+def defer_stalled_phase(goal: GoalState, gains, t_s: float, phi) -> bool:
+    """Leave a stalled main phase for a later sweep (module docstring); True when it did.
+
+    Called at a switching time ``t_s`` [s], after :func:`convergence_test`.  The phase is
+    deferred when ``defer_timeout_s`` > 0, its SCP has made no progress (:func:`watch_progress`)
+    for that long, it is not the sweep's last phase, fewer than ``max_deferrals`` phases were
+    deferred, and u is slow enough to restart from the next SCP's cam at rest.  Its relief
+    phases go with it.
+    """
+    if gains.defer_timeout_s <= 0.0 or goal.deferrals >= gains.max_deferrals:
+        return False
+    if t_s - goal.last_progress_t < gains.defer_timeout_s:
+        return False
+    following = sweep_next_phase(goal, gains, phi)
+    if following is None or input_too_fast_to_drop(goal, gains):
+        return False
+    goal.deferrals += 1
+    goal.reliefs.clear()
+    goal.reliefs_in_phase = 0
+    goal.phase = following
+    enter_phase(goal, gains, following, float(goal.target[following - 1]), phi, t_s)
+    return True
 
 
 def sweep_next_phase(goal: GoalState, gains, phi) -> int | None:
@@ -285,7 +354,7 @@ def success_message(goal: GoalState, gains, phi) -> str:
     """Write the message of a goal whose phases ran out, naming the joints beyond ``final_tolerance_rad``.
 
     Every phase converged (18), but the head feedback moves finished joints, and
-    ``max_sweeps`` bounds the refinement; the acceptance check
+    ``max_sweeps`` (plus one sweep per deferred phase) bounds the refinement; the acceptance check
     (:mod:`~snake_shape_ros.core.acceptance`) judges the residual, this message names it.
     """
     off = joints_off(goal, gains, phi)

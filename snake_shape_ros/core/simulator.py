@@ -63,6 +63,8 @@ class SimulationResult:
         Mode selections in which no candidate met (22)-(23).
     relief_phases : int
         Relief phases pushed (deadlock recovery).
+    deferred_phases : int
+        Main phases left for a later sweep (``defer_timeout_s``).
     phase_elapsed_s : list of float
         Simulated time spent in each phase 1..n [s] (relief phases count to the phase they
         relieve; a refinement sweep adds to the phases it repeats).
@@ -94,6 +96,7 @@ class SimulationResult:
     joint_limit_margin_min_rad: float = math.nan
     infeasible_selections: int = 0
     relief_phases: int = 0
+    deferred_phases: int = 0
     phase_elapsed_s: list = field(default_factory=list)
     control_step_s: list = field(default_factory=list)
     selection_s: list = field(default_factory=list)
@@ -243,6 +246,7 @@ def simulate(
         max_lateral_slip_m_s=slip,
         infeasible_selections=out.infeasible_selections,
         relief_phases=out.relief_phases,
+        deferred_phases=out.deferred_phases,
         phase_elapsed_s=(phase_steps * dt).tolist(),
         control_step_s=step_times,
         selection_s=selection_times,

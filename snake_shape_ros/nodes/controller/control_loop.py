@@ -100,7 +100,7 @@ class ControlLoop:
         return u, lifted
 
     def _report_selection(self, goal: RunningGoal, out) -> None:
-        """Count and log an infeasible mode selection and a new relief phase (never silent)."""
+        """Count and log an infeasible mode selection, a relief phase and a deferred phase (never silent)."""
         selection = getattr(out, 'selection', None)
         relief_phases = int(getattr(out, 'relief_phases', 0))
         if relief_phases > goal.relief_phases:
@@ -108,6 +108,13 @@ class ControlLoop:
             self.get_logger().info(
                 f'relief phase {relief_phases}: joint {out.phase} swings away from its limit '
                 f'before the main phase goes on'
+            )
+        deferred_phases = int(getattr(out, 'deferred_phases', 0))
+        if deferred_phases > goal.deferred_phases:
+            goal.deferred_phases = deferred_phases
+            self.get_logger().warning(
+                f'deferred phase {deferred_phases}: its SCP made no progress for defer_timeout_s; '
+                f'the goal goes on with phase {out.main_phase}, and a later sweep comes back to it'
             )
         if selection is None or selection.any_feasible:
             return

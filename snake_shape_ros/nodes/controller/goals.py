@@ -63,6 +63,7 @@ class RunningGoal:
     step_time_max_s: float = 0.0  # wall time of the slowest controller step (mode selection)
     infeasible_selections: int = 0
     relief_phases: int = 0
+    deferred_phases: int = 0
     shape_guard: bool = False
     serial: int = 0  # order of arrival: a goal whose preview ends after a newer one arrived yields
     preview_note: str = ''  # what the goal preview chose, for the result message
