@@ -226,6 +226,7 @@ controller:
       collision_brake_m: 0.0       # off: not in the paper
       collision_brake_rate: 10.0
       input_step_limit_rad_s2: 0.0
+      limit_guard_rad_s2: 0.0      # off: not in the paper
       k_gains: [1.0, 1.0, 0.5, 2.0]
       u_limit_rad_s: 0.7853981633974483
       eps_p_rad: 0.005
@@ -233,6 +234,7 @@ controller:
       cam_peak_rate_rad_s: 0.4
       cam_waits_for_input_limit: false
       shift_on_cam_tail: false
+      shift_on_convergence: false  # (18) at the switching times only, as the paper
       scp_feedforward: false       # (17): the desired velocity is zero, the SCP follows the cam by feedback
       cam_waits_for_k_t: false     # the cam runs on time
       collision_cost_head: false   # V_c of (19): j = 1 .. i - 3
@@ -276,5 +278,7 @@ controller:
       relief_swing_rad: 1.5707963267948966
       max_reliefs_per_phase: 0
       deadlock_timeout_s: 60.0
+      defer_timeout_s: 0.0         # off: not in the paper
+      max_deferrals: 0
       time_limit_s: 600.0
       head_pose: [0.0, 0.0, 3.141592653589793]

@@ -74,14 +74,15 @@ def test_check_passes_on_the_checkout_and_fails_when_an_artifact_changes(tmp_pat
     root = _copy_tree(tmp_path)
     path = root / report.RESULTS_DIR / 'benchmark_seed0_summary.json'
     data = json.loads(path.read_text(encoding='utf-8'))
-    data['acceptance']['accepted'] = data['trials'] - 1
+    changed = data['acceptance']['accepted'] - 1  # one fewer than the artifact says
+    data['acceptance']['accepted'] = changed
     path.write_text(json.dumps(data), encoding='utf-8')
     done = _run('--root', str(root), '--check')
     assert done.returncode == 1
     assert 'results.md differs' in done.stderr and 'README.md differs' in done.stderr
     assert _run('--root', str(root)).returncode == 0
     page = (root / report.PAGE).read_text(encoding='utf-8')
-    assert f'| outcome | {data["trials"] - 1}/{data["trials"]} accepted |' in page
+    assert f'| outcome | {changed}/{data["trials"]} accepted |' in page
 
 
 def test_every_file_in_doc_results_is_cited_and_the_folder_is_at_most_2_mb():
