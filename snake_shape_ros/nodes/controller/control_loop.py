@@ -113,8 +113,8 @@ class ControlLoop:
         if deferred_phases > goal.deferred_phases:
             goal.deferred_phases = deferred_phases
             self.get_logger().warning(
-                f'deferred phase {deferred_phases}: its SCP made no progress for defer_timeout_s; '
-                f'the goal goes on with phase {out.main_phase}, and a later sweep comes back to it'
+                f'deferral {deferred_phases} of this goal: a phase made no progress for defer_timeout_s '
+                f'and waits for a later sweep; the goal goes on with phase {out.main_phase}'
             )
         if selection is None or selection.any_feasible:
             return
