@@ -53,6 +53,7 @@ controller:
       posture_reselection: false
       slide_limit_m: 0.0           # the kinematic plant does not slide
       slide_limit_rad: 0.0
+      hold_min: 0.0                # the kinematic plant holds every grounded pair
       slide_compensation: false   # the kinematic plant does not slide
       mode_table: all              # all | paper_table_ii
       selection: fast              # fast | exhaustive (the reference): see core/selection.py
@@ -156,6 +157,10 @@ controller:
       # the acceptance box (accept_head_position_m / accept_head_yaw_rad) (not in the paper).
       slide_limit_m: 0.005
       slide_limit_rad: 0.01
+      # A grounded pair holds its no-slip constraint only by friction: of the cheapest modes with
+      # a posture, the selection prefers one whose pairs with min_pair_load_n (robot.yaml) on them
+      # hold the body by themselves (SnakeModel.hold_sigma; not in the paper).
+      hold_min: 0.1
       mode_table: all
       selection: fast
       selection_keep: 16
@@ -248,6 +253,7 @@ controller:
       posture_reselection: false  # not in the paper
       slide_limit_m: 0.0          # not in the paper
       slide_limit_rad: 0.0
+      hold_min: 0.0               # not in the paper
       slide_compensation: false   # not in the paper
       mode_table: all
       selection: exhaustive        # the paper compares J over every candidate (21)

@@ -65,9 +65,11 @@ robot:
   # least_torque (it admits more modes): 499/500 accepted, median 71 s, against 498/500 and
   # 75 s.
   load_sharing: rigid
-  # least_torque: the least force on a grounded pair; the screen's pass line is a positive
-  # force, this the margin above it, well above the ~0.3 N that one count of an MX-106 shifts
-  # over a link.
+  # The least floor force on a grounded pair that holds the body (a pair holds its no-slip
+  # constraint only by friction): a feasible posture has at least three such pairs,
+  # least_torque keeps it on every grounded pair, and the controller's hold_min counts only
+  # those pairs.  Well above the ~0.3 N that one count of an MX-106 shifts over a link; about a
+  # quarter of a link's weight.
   min_pair_load_n: 1.0
   # A grounded pair that the load model leaves this close above the floor counts as down: the
   # model is first order in the pitch angles (~0.2 rad: mm over a link), and a tyre gives that

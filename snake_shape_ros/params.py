@@ -203,7 +203,9 @@ class RobotParams:
     )
     min_pair_load_n: float = _field(
         2.0,
-        'load_sharing least_torque: support force that the sharing keeps on every grounded pair [N]',
+        'least floor force on a grounded pair that holds the body: a feasible posture has three such '
+        "pairs at least, least_torque keeps it on every grounded pair, the controller's hold_min "
+        'counts only those pairs [N]',
         0.0,
         100.0,
     )
@@ -381,6 +383,14 @@ class ShapeControlParams:
         0.0,
         'as slide_limit_m, for the turn of the head that the posture makes; 0: no limit (not in the '
         'paper) [rad]',
+        0.0,
+        1.0,
+    )
+    hold_min: float = _field(
+        0.0,
+        'the mode selection prefers, of the cheapest modes with a posture, one whose grounded pairs '
+        'with min_pair_load_n (robot) on them hold the body by themselves: SnakeModel.hold_sigma of '
+        'them at least this; 0: off (not in the paper) [-]',
         0.0,
         1.0,
     )

@@ -220,3 +220,34 @@ def test_integrate_converges(phi):
     # The head moved to first order by 0.2 * w_dot.
     w_dot = MODEL.head_velocity(w, phi, u, grounded)
     np.testing.assert_allclose(w_end, w + 0.2 * w_dot, atol=0.02 * max(1.0, np.abs(w_dot).max()))
+
+
+def _hold_sigma_from_points(phi, pairs, half_link_length):
+    """The least singular value of the rigid-body lateral rows, built from the pairs' points and axles."""
+    theta = geometry.link_yaws(0.0, phi)
+    centres = geometry.link_centres(np.zeros(2), theta, half_link_length)
+    normals = geometry.lateral_axes(theta)
+    scale = half_link_length * (phi.size + 1)
+    # Pair i sits at p_i with link i's lateral axis; a turn of the rigid body about the head point
+    # p_0 moves p_i by omega (-y_i, x_i).
+    rows = []
+    for i in pairs:
+        normal, centre = normals[i + 1], centres[i + 1]
+        rows.append([normal[0], normal[1], (normal @ [-centre[1], centre[0]]) / scale])
+    return np.linalg.svd(np.array(rows), compute_uv=False)[-1]
+
+
+def test_hold_sigma_is_the_least_lateral_speed_of_the_rigid_body():
+    model = SnakeModel(8, 0.0675)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        phi = rng.uniform(-1.2, 1.2, 8)
+        pairs = np.sort(rng.choice(8, size=rng.integers(3, 9), replace=False))
+        expected = _hold_sigma_from_points(phi, pairs, 0.0675)
+        assert expected > 1e-3
+        assert model.hold_sigma(phi, pairs) == pytest.approx(expected, rel=1e-9)
+    # A straight body rolls along its axles; an arc of constant curvature turns about its
+    # centre, where every axle meets; two pairs never hold a body.
+    assert model.hold_sigma(np.zeros(8), range(8)) == pytest.approx(0.0, abs=1e-12)
+    assert model.hold_sigma(np.full(8, 0.4), range(8)) == pytest.approx(0.0, abs=1e-9)
+    assert model.hold_sigma(rng.uniform(-1, 1, 8), [2, 5]) == 0.0

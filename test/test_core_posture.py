@@ -86,6 +86,51 @@ def test_one_pair_lifted_on_a_straight_body_turns_three_joints_by_b_minus_2b_b()
     assert posture.support_force_n[3].sum() == 0.0
 
 
+def test_a_posture_on_two_loaded_pairs_is_refused():
+    # A Section V shape on the pybullet body (pair 3), pairs 1, 3, 4 and 8 lifted: the rigid
+    # sharing puts the whole weight on pairs 2 and 6 (15.3 N and 24.4 N) and none on pairs 5 and
+    # 7.  Two pairs cannot hold a planar body (three degrees of freedom): the plant's head slid
+    # 5-7 mm per 0.2 s sample on such postures.  Counting every grounded pair (a least load of 0)
+    # it passes.
+    phi = np.array([-0.17, 1.405, 0.904, -0.087, 0.423, -0.173, -0.964, 0.503])
+    lifted = mask(1, 3, 4, 8)
+    counted = model(min_pair_load_n=0.0).posture(lifted, phi)
+    assert counted.feasible, counted.reason
+    loads = counted.support_force_n.sum(axis=1)
+    np.testing.assert_allclose(loads[[1, 5]].sum(), (N + 1) * ROBOT.link_mass_kg * GRAVITY_M_S2, rtol=1e-6)
+    assert loads[[4, 6]].max() < ROBOT.min_pair_load_n
+    refused = model().posture(lifted, phi)
+    assert not refused.feasible
+    assert refused.reason.startswith('fewer than three grounded pairs carry min_pair_load_n')
+
+
+def test_holds_asks_the_loaded_pairs_alone_to_hold_the_body():
+    # A Section V shape on the pybullet body (pair 2), pairs 1, 2, 6 and 8 lifted: the rigid
+    # sharing puts the weight on pairs 3-5 and leaves pair 7, between two lifted pairs, with 0 N.
+    # All four grounded pairs would hold the body; pairs 3-5 alone lie on a nearly straight
+    # segment, so the body can roll along their axles (the plant: pair 7 hopped, and the head slid
+    # 15 mm in 1.4 s).
+    from snake_shape_ros.core.model import SnakeModel
+
+    snake = SnakeModel.from_params(ROBOT)
+    phi = np.array([-0.537, 1.35, 0.568, -0.06, -0.009, -0.164, -0.975, -0.331])
+    lifted = mask(1, 2, 6, 8)
+    postures = model()
+    posture = postures.posture(lifted, phi)
+    loads = posture.support_force_n.sum(axis=1)
+    assert posture.feasible and loads[6] < ROBOT.min_pair_load_n < loads[[2, 3, 4]].min()
+    assert snake.hold_sigma(phi, [2, 3, 4, 6]) > 0.15 > 0.03 > snake.hold_sigma(phi, [2, 3, 4])
+    assert not postures.holds(lifted, phi, snake, 0.05)
+    assert postures.holds(lifted, phi, snake, 0.01)
+    # Counting pair 7 as loaded (a least load of 0) the four pairs hold it.
+    assert model(min_pair_load_n=0.0).holds(lifted, phi, snake, 0.15)
+    # Every pair down needs no lift; an infeasible posture never holds.
+    assert postures.holds(np.zeros(N, dtype=bool), phi, snake, 1.0)
+    plain = model(pitch_load_compensation=False)
+    assert not plain.posture(mask(1), STRAIGHT).feasible
+    assert not plain.holds(mask(1), STRAIGHT, snake, 0.0)
+
+
 def test_two_adjacent_pairs_lift_one_level_segment_between_them():
     b = math.asin(C / (2.0 * L))
     posture = model(pitch_load_compensation=False).posture(mask(3, 4), STRAIGHT)

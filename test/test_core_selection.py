@@ -479,20 +479,32 @@ def test_the_slide_check_bounds_the_head_slide_of_the_posture():
     assert not within(1.0, 0.99 * abs(turn))  # either bound refuses
 
 
-@pytest.mark.parametrize('selection', ['exhaustive', 'fast'])
-def test_a_mode_whose_posture_slides_the_head_too_far_gives_way_to_the_cheapest_within_the_limit(selection):
-    # The real slides of the cheapest posed rows: a turn limit just below the cheapest row's
-    # slide takes the cheapest row within it; a limit no row meets takes the cheapest, as without.
+def _cheapest_posed_rows(selection):
+    """Phase 1 at Fig. 5's start: the plain selection and its cheapest predicted rows, by cost.
+
+    Returns ``(candidates, law, cam, plain_gains, plain, ranked)``: the rows that the posture
+    checks of the selection look at (at most ``POSTURE_HORIZON_ROWS``), the plain choice first.
+    """
     from snake_shape_ros.core.selection import POSTURE_HORIZON_ROWS, make_selector
-    from snake_shape_ros.core.slide import head_slide
 
     candidates, law, cam = _phase1(FIG5_PHI0)
     plain_gains = dataclasses.replace(GAINS, selection=selection)
     plain = make_selector(MODEL, plain_gains, ROBOT).select(law, candidates, W, FIG5_PHI0, W, cam)
-    probe = ModeSelector(MODEL, GAINS, ROBOT)
     ranked = np.flatnonzero(np.isfinite(plain.cost))
     ranked = ranked[np.argsort(plain.cost[ranked], kind='stable')][:POSTURE_HORIZON_ROWS]
     assert ranked[0] == plain.index
+    return candidates, law, cam, plain_gains, plain, ranked
+
+
+@pytest.mark.parametrize('selection', ['exhaustive', 'fast'])
+def test_a_mode_whose_posture_slides_the_head_too_far_gives_way_to_the_cheapest_within_the_limit(selection):
+    # The real slides of the cheapest posed rows: a turn limit just below the cheapest row's
+    # slide takes the cheapest row within it; a limit no row meets takes the cheapest, as without.
+    from snake_shape_ros.core.selection import make_selector
+    from snake_shape_ros.core.slide import head_slide
+
+    candidates, law, cam, plain_gains, plain, ranked = _cheapest_posed_rows(selection)
+    probe = ModeSelector(MODEL, GAINS, ROBOT)
     turns = np.array([abs(head_slide(probe.postures, candidates[r], FIG5_PHI0)[2]) for r in ranked])
     limit = 0.999 * turns[0]
     assert (turns[1:] <= limit).any(), turns
@@ -504,4 +516,35 @@ def test_a_mode_whose_posture_slides_the_head_too_far_gives_way_to_the_cheapest_
     assert chosen.cost[chosen.index] == np.min(chosen.cost[chosen.feasible])
     none_within = dataclasses.replace(plain_gains, slide_limit_rad=1e-9)
     fallback = make_selector(MODEL, none_within, ROBOT).select(law, candidates, W, FIG5_PHI0, W, cam)
+    assert fallback.index == plain.index and fallback.posture_ok
+
+
+def _loaded_hold(postures, lifted, phi) -> float:
+    """``hold_sigma`` of the grounded pairs that the posture loads with min_pair_load_n, from its forces."""
+    forces = postures.posture(lifted, phi).support_force_n.sum(axis=1)
+    loaded = np.flatnonzero(~np.asarray(lifted, dtype=bool) & (forces >= ROBOT.min_pair_load_n))
+    return MODEL.hold_sigma(phi, loaded)
+
+
+@pytest.mark.parametrize('selection', ['exhaustive', 'fast'])
+def test_a_mode_whose_loaded_pairs_hold_the_body_loosely_gives_way_to_the_cheapest_that_holds_it(selection):
+    # How firmly the loaded pairs of the cheapest posed rows hold the body: with hold_min just
+    # above the cheapest row's, the cheapest row that reaches it is taken; a hold_min no row
+    # reaches takes the cheapest, as without the preference (a preference: the last phase has
+    # one mode).
+    from snake_shape_ros.core.selection import make_selector
+
+    candidates, law, cam, plain_gains, plain, ranked = _cheapest_posed_rows(selection)
+    probe = ModeSelector(MODEL, GAINS, ROBOT)
+    holds = np.array([_loaded_hold(probe.postures, candidates[r], FIG5_PHI0) for r in ranked])
+    hold_min = 1.001 * holds[0]
+    assert 0.0 < hold_min < 1.0 and (holds[1:] >= hold_min).any(), holds
+    expected = ranked[int(np.flatnonzero(holds >= hold_min)[0])]
+    preferring = dataclasses.replace(plain_gains, hold_min=hold_min)
+    chosen = make_selector(MODEL, preferring, ROBOT).select(law, candidates, W, FIG5_PHI0, W, cam)
+    assert chosen.index == expected != plain.index and chosen.posture_ok
+    assert chosen.cost[chosen.index] == np.min(chosen.cost[chosen.feasible])
+    assert holds.max() < 1.0
+    unreachable = dataclasses.replace(plain_gains, hold_min=1.0)
+    fallback = make_selector(MODEL, unreachable, ROBOT).select(law, candidates, W, FIG5_PHI0, W, cam)
     assert fallback.index == plain.index and fallback.posture_ok

@@ -307,6 +307,31 @@ class SnakeModel:
         a, b = _constraint_matrices_batch(flat, self.l)
         return a.reshape(batch + (self.n, 3)), b.reshape(batch + (self.n, self.n))
 
+    def hold_sigma(self, phi, pairs) -> float:
+        """How firmly the wheel pairs ``pairs`` alone hold the body on the floor [-].
+
+        With the joints still, the body is rigid and (1) of the pairs is ``A_p w_dot = 0``: the
+        smallest singular value of ``A_p`` (rows ``pairs`` of ``A``, its theta0 column over half the
+        body's length ``l (n + 1)``) is the least lateral wheel speed per unit motion of the body.
+        Zero for fewer than three pairs, and small where their axles nearly meet in one point (the
+        body can turn about it): a small side force then moves the body.  It does not depend on
+        the head's pose.
+
+        Parameters
+        ----------
+        phi : numpy.ndarray, shape (n,)
+            Yaw joint angles [rad].
+        pairs : array_like of int
+            Wheel pairs, 0-based.
+        """
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1)
+        if pairs.size < 3:
+            return 0.0
+        a, _ = self.constraint_matrices(np.zeros(3), phi)
+        rows = a[pairs].copy()
+        rows[:, 2] /= self.l * (self.n + 1)
+        return float(np.linalg.svd(rows, compute_uv=False)[-1])
+
     def constraint_matrices(self, w, phi) -> tuple[np.ndarray, np.ndarray]:
         """Return ``A`` (..., n, 3) and ``B`` (..., n, n) of (1) at the state ``(w, phi)``."""
         return self.constraint_matrices_from_yaws(self.link_yaws(w, phi))

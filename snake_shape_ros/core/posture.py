@@ -120,8 +120,11 @@ servo_stall_torque_nm``; every grounded pair carries load: ``min_pair_load_n`` i
 ``wheel_contact_tolerance_m`` of the floor (on a curved body one wheel of a pair may leave the
 floor; the pair still holds its no-slip constraint (1); the tolerance is the load model's
 first-order accuracy and the tyre's give);
-every lifted pair's sag smaller than its clearance; and the body's underside (head tip, yaw
-joints, tail tip) above the floor under load.
+every lifted pair's sag smaller than its clearance; the body's underside (head tip, yaw
+joints, tail tip) above the floor under load; and at least three grounded pairs carrying
+``min_pair_load_n`` each: a pair holds its no-slip constraint (1) only by friction, and the
+constraints of fewer than three loaded pairs cannot hold a planar body (on the pybullet body a
+posture on two loaded pairs let the head slide 5-7 mm per 0.2 s sample).
 
 ``lift_mechanism: carrier_arm`` is a robot whose pitch joint swings its own wheel carrier under
 a level link: pair i lifts by its own ``pitch_lifted_rad`` and no other joint moves.  This
@@ -171,6 +174,10 @@ TORQUE = 4
 WHEEL_UNLOADED = 5
 SAG = 6
 BODY_ON_FLOOR = 7
+UNHELD = 8
+# A planar rigid body has three degrees of freedom: the no-slip constraints (1) of fewer than three
+# loaded pairs cannot hold it.
+HELD_PAIRS = 3
 REASONS = (
     '',
     'the posture cannot lift the pair',
@@ -180,6 +187,7 @@ REASONS = (
     'a grounded pair would leave the floor (no command keeps min_pair_load_n on every grounded pair)',
     'a lifted axle sags onto the floor',
     'the body touches the floor',
+    'fewer than three grounded pairs carry min_pair_load_n: the floor does not hold the body',
 )
 
 
@@ -536,7 +544,8 @@ def _settle_shared(
         out_sag[k] = out_height[k] - loaded
         out_force[k, 0] = force[2 * k]
         out_force[k, 1] = force[2 * k + 1]
-    # Every grounded pair carries min_pair_load_n by construction: no unloaded-pair check.
+    # Every grounded pair carries min_pair_load_n by construction: no unloaded-pair check, and
+    # every grounded pair holds.
     return _checks(
         lifted,
         code,
@@ -550,6 +559,7 @@ def _settle_shared(
         pitch_limit,
         torque_limit,
         -1.0,
+        0.0,
     )
 
 
@@ -661,6 +671,7 @@ def _posture_kernel(
         pitch_limit,
         torque_limit,
         contact_tolerance,
+        min_pair_load,
     )
     dx = np.zeros(dim)
     if not compensate:
@@ -736,6 +747,7 @@ def _settle(
     pitch_limit,
     torque_limit,
     contact_tolerance,
+    min_pair_load,
     solve_stiffness,
     deflect,
     out_pitch,
@@ -792,6 +804,7 @@ def _settle(
         pitch_limit,
         torque_limit,
         contact_tolerance,
+        min_pair_load,
     )
 
 
@@ -809,6 +822,7 @@ def _checks(
     pitch_limit,
     torque_limit,
     contact_tolerance,
+    min_pair_load,
 ):
     """Run the feasibility checks of the module docstring in order; return ``(code, lowest underside [m])``.
 
@@ -846,6 +860,13 @@ def _checks(
                 break
     if code == FEASIBLE and lowest_body <= 0.0:
         code = BODY_ON_FLOOR
+    if code == FEASIBLE:
+        held = 0
+        for k in range(n):
+            if not lifted[k] and force[k, 0] + force[k, 1] >= min_pair_load:
+                held += 1
+        if held < min(HELD_PAIRS, n):
+            code = UNHELD
     return code, lowest_body
 
 
@@ -1128,6 +1149,36 @@ class PostureModel:
             while len(self._screens) > 64 * self.cache_size:
                 self._screens.popitem(last=False)
         return result
+
+    def holds(self, lifted, phi, model, hold_min: float) -> bool:
+        """Whether the posture of ``lifted`` at ``phi`` is feasible and its loaded pairs hold the body.
+
+        A grounded pair holds its no-slip constraint (1) only by friction, so a pair that the
+        feasibility check lets through with almost no load (a positive force, or no force within
+        ``wheel_contact_tolerance_m`` of the floor) holds nothing.  The pairs with at least
+        ``min_pair_load_n`` (their two wheels' support forces summed) must hold the body by
+        themselves: :meth:`SnakeModel.hold_sigma` of them at least ``hold_min``.  Every pair
+        down, and ``carrier_arm`` (no load model): True.
+
+        Parameters
+        ----------
+        lifted : array_like of bool, shape (n,)
+        phi : numpy.ndarray, shape (n,)
+            Yaw joint angles [rad].
+        model : SnakeModel
+            The kinematic model (1).
+        hold_min : float
+            Least :meth:`SnakeModel.hold_sigma` of the loaded pairs [-].
+        """
+        lifted = np.asarray(lifted, dtype=bool).reshape(-1)
+        if self.robot.lift_mechanism != 'pitch_at_axle' or not lifted.any():
+            return True
+        posture = self.posture(lifted, phi)
+        if not posture.feasible:
+            return False
+        loads = posture.support_force_n.sum(axis=1)
+        loaded = np.flatnonzero(~lifted & (loads >= self.robot.min_pair_load_n))
+        return model.hold_sigma(phi, loaded) >= hold_min
 
     def side_view(self, lifted, phi) -> dict:
         """Return the posture's centreline along the body, for a side view (first order, (P1)).

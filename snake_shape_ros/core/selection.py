@@ -35,8 +35,15 @@ for the head slide of their posture (:mod:`~snake_shape_ros.core.slide`, (S2)): 
 the head on the floor without a joint turning, and the head feedback holds the head to its
 reference plus that slide (``slide_compensation``), so the slide is head error while the mode is
 in force (pybullet, Fig. 5 in real time: a mode whose posture turned the head 15 mrad left it
-23 mrad off).  The first of those rows that lasts the horizon and slides within the limits is
-taken; else a row that lasts, then one within the limits.
+23 mrad off).  With ``hold_min`` (not in the paper) they are also checked for how firmly their
+loaded pairs hold the body, at ``t_k`` and on the predicted path (:meth:`loaded_pairs_hold`): a
+grounded pair holds its no-slip constraint only by friction, so the pairs with
+``min_pair_load_n`` on them must hold the body by themselves
+(:meth:`~snake_shape_ros.core.model.SnakeModel.hold_sigma`; pybullet, Section V pair 2: the
+weight on three pairs of a nearly straight segment, the fourth at 0 N, and the head slid 15 mm
+in 1.4 s).  The first of those rows that lasts the horizon, holds the body and slides within the
+limits is taken; else a row that lasts, then one that holds, then one within the limits.  A
+preference, not a screen: the last phase has one mode.
 With ``transition_support`` the wheels grounded in both modes must carry the body (22) over the
 whole move of the pitch joints from one posture to the next (the driver's profile,
 :meth:`~snake_shape_ros.params.RobotParams.move_time_s`), not only at ``t_k``.
@@ -367,7 +374,7 @@ class ModeSelector:
                 best = int(chunk[np.argmax(ok)])
                 break
         path = prediction.phi_path if self.gains.posture_horizon else None
-        if best >= 0 and (path is not None or self._slide_limited()):
+        if best >= 0 and (path is not None or self._slide_limited() or self._load_preferred()):
             best = self._refine(candidates, rows, order, posture_ok, screened, path, phi, best)
         if best < 0:
             rest = ~screened
@@ -404,6 +411,20 @@ class ModeSelector:
             self.gains.slide_limit_m > 0.0 or self.gains.slide_limit_rad > 0.0
         )
 
+    def _load_preferred(self) -> bool:
+        """Whether ``hold_min`` ranks the posed rows by how their loaded pairs hold the body."""
+        return self.robot.lift_mechanism == 'pitch_at_axle' and self.gains.hold_min > 0.0
+
+    def loaded_pairs_hold(self, lifted, phi, phi_path=None) -> bool:
+        """Whether the loaded pairs of the posture of ``lifted`` hold the body at ``phi`` and on ``phi_path``.
+
+        :meth:`PostureModel.holds` with ``hold_min`` at ``phi`` (n,) and at every predicted state
+        of ``phi_path`` (S, n) [rad] (None: at ``phi`` only): the load moves among the grounded
+        pairs as the shape changes within the period.
+        """
+        states = [phi] if phi_path is None else [phi, *phi_path]
+        return all(self.postures.holds(lifted, state, self.model, self.gains.hold_min) for state in states)
+
     def slide_within_limits(self, lifted, phi) -> bool:
         """Whether the posture of ``lifted`` (n bools) at ``phi`` slides the head within the limits.
 
@@ -418,17 +439,19 @@ class ModeSelector:
         )
 
     def _refine(self, candidates, rows, order, posture_ok, screened, phi_path, phi, best) -> int:
-        """``posture_horizon`` and the slide limits: the cheapest of the first posed rows that keeps both.
+        """``posture_horizon``, the pair loads and the slide limits: the cheapest posed row that keeps all.
 
         ``order`` is the predicted-feasible rows by cost, ``best`` the first with a posture at
         ``t_k``.  Up to ``POSTURE_HORIZON_ROWS`` rows posed at ``t_k``, from ``best`` on, are
         checked: over the horizon ``phi_path`` (M, S, n) (:meth:`posture_lasts`; every row lasts
-        without it) and for the head slide of their posture (:meth:`slide_within_limits`; every
-        row keeps it without limits).  The first row whose posture lasts the horizon and keeps
-        the slide within the limits is returned; else the one first by (lasts the whole horizon,
-        slide within the limits, states its posture lasts), the cheapest of equals: a posture
-        that fails within the period puts the body on other wheels than the mode's, a worse
-        error than a slide.  The rows screened at ``t_k`` on the way are marked in ``screened``
+        without it), for how its loaded pairs hold the body (``hold_min``,
+        :meth:`loaded_pairs_hold`; every row holds without) and for the head slide of its
+        posture (:meth:`slide_within_limits`; every row keeps it without limits).  The first
+        row that keeps all three is returned; else the one first by (lasts the whole horizon,
+        holds the body, slide within the limits, states its posture lasts), the cheapest of
+        equals: a posture that fails within the period, or pairs that hold the body loosely,
+        let it run on other wheels than the mode's or slide, a worse error than a posture's
+        slide.  The rows screened at ``t_k`` on the way are marked in ``screened``
         and ``posture_ok``; the rows cheaper than the choice lose ``posture_ok``, so that the
         choice is the cheapest feasible row, as without the checks.
         """
@@ -443,17 +466,19 @@ class ModeSelector:
             posed.extend(chunk[posture_ok[chunk]].tolist())
             if len(posed) >= POSTURE_HORIZON_ROWS:
                 break
-        limited = self._slide_limited()
+        limited, loading = self._slide_limited(), self._load_preferred()
         steps = phi_path.shape[1] if phi_path is not None else 0
         top, choice = None, best
         for row in posed[:POSTURE_HORIZON_ROWS]:
             lifted = candidates[rows[row]]
-            lasts = self.posture_lasts(lifted, phi_path[row]) if phi_path is not None else 0
+            path = phi_path[row] if phi_path is not None else None
+            lasts = self.posture_lasts(lifted, path) if path is not None else 0
+            holds = not loading or self.loaded_pairs_hold(lifted, phi, path)
             slide_ok = not limited or self.slide_within_limits(lifted, phi)
-            key = (lasts == steps, slide_ok, lasts)
+            key = (lasts == steps, holds, slide_ok, lasts)
             if top is None or key > top:
                 top, choice = key, row
-            if key[:2] == (True, True):
+            if key[:3] == (True, True, True):
                 break
         cheaper = tail[: int(np.flatnonzero(tail == choice)[0])]
         posture_ok[cheaper] = False
