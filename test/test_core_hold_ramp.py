@@ -127,13 +127,14 @@ def test_a_hold_of_a_fast_body_ramps_u_down_within_the_bound():
 
 
 # Seeded trials whose runs hold and wait on the paper's body (its posture screen decides which).
-@pytest.mark.parametrize('trial', [16, 17])
+@pytest.mark.parametrize('trial', [1, 3])
 def test_experiment_profile_holds_and_waits_keep_the_bound(trial):
     # The experiment profile (hold policy) with a selection worker that takes four samples, as
     # on the robot: its holds begin within a period, where k_eta (16) has moved u away from zero,
     # and every phase shift waits with every wheel down for the new phase's selection.
-    # Without the joint limit guard: on trial 16 it slows the body near a limit before the
-    # holds, so none of them would begin at speed (trial 17 holds at speed either way).
+    # Without the joint limit guard, which changes the runs: with it trial 1 does not hold at
+    # all (trial 3 holds at speed either way).  Trials 0-39 scanned: 1, 3, 27 and 39 hold at
+    # speed without the guard.
     gains = dataclasses.replace(params.load_profile('experiment'), limit_guard_rad_s2=0.0)
     assert gains.infeasible_policy == 'hold'
     bound = gains.input_step_limit_rad_s2 * gains.sampling_time_s
