@@ -59,9 +59,13 @@ def test_the_profile_refuses_a_guard_at_or_above_the_step_bound():
         dataclasses.replace(gains, limit_guard_rad_s2=gains.input_step_limit_rad_s2).check()
 
 
-def test_benchmark_trial_390_keeps_its_joints_within_the_limits_only_with_the_guard():
-    """Seed 0, trial 390: joint 6's target, -1.5705 rad, is 0.3 mrad inside the limit."""
-    assert run_benchmark_trial(390, limit_guard_rad_s2=0.0).joint_limit_violations > 0
+def test_benchmark_trial_390_keeps_its_joints_within_the_limits_with_the_guard():
+    """Seed 0, trial 390: joint 6's target, -1.5705 rad, is 0.3 mrad inside the limit.
+
+    Without the guard it passed the limit by 4 urad before the posture screen asked for three
+    loaded pairs; with the screen its run no longer reaches the limit either way, so this checks
+    the guarded run only.
+    """
     guarded = run_benchmark_trial(390)
     assert params.load_profile('simulation').limit_guard_rad_s2 > 0.0
     assert guarded.result == ResultCode.SUCCESS, guarded.message
