@@ -374,7 +374,7 @@ class ModeSelector:
                 best = int(chunk[np.argmax(ok)])
                 break
         path = prediction.phi_path if self.gains.posture_horizon else None
-        if best >= 0 and (path is not None or self._slide_limited() or self._load_preferred()):
+        if best >= 0 and (path is not None or self._slide_limited() or self._hold_preferred()):
             best = self._refine(candidates, rows, order, posture_ok, screened, path, phi, best)
         if best < 0:
             rest = ~screened
@@ -411,7 +411,7 @@ class ModeSelector:
             self.gains.slide_limit_m > 0.0 or self.gains.slide_limit_rad > 0.0
         )
 
-    def _load_preferred(self) -> bool:
+    def _hold_preferred(self) -> bool:
         """Whether ``hold_min`` ranks the posed rows by how their loaded pairs hold the body."""
         return self.robot.lift_mechanism == 'pitch_at_axle' and self.gains.hold_min > 0.0
 
@@ -466,14 +466,14 @@ class ModeSelector:
             posed.extend(chunk[posture_ok[chunk]].tolist())
             if len(posed) >= POSTURE_HORIZON_ROWS:
                 break
-        limited, loading = self._slide_limited(), self._load_preferred()
+        limited, holding = self._slide_limited(), self._hold_preferred()
         steps = phi_path.shape[1] if phi_path is not None else 0
         top, choice = None, best
         for row in posed[:POSTURE_HORIZON_ROWS]:
             lifted = candidates[rows[row]]
             path = phi_path[row] if phi_path is not None else None
             lasts = self.posture_lasts(lifted, path) if path is not None else 0
-            holds = not loading or self.loaded_pairs_hold(lifted, phi, path)
+            holds = not holding or self.loaded_pairs_hold(lifted, phi, path)
             slide_ok = not limited or self.slide_within_limits(lifted, phi)
             key = (lasts == steps, holds, slide_ok, lasts)
             if top is None or key > top:
