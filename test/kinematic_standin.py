@@ -196,9 +196,11 @@ class KinematicStandin(Node):
         Each step: publish the state at sim time t, wait ``state_lead_s`` of wall time, then
         /clock = t (the state first, so the controller's tick at t sees it); wait for the command
         of that tick (yaw and pitch); integrate one period with it; t += period.  The first tick
-        is at t = one period.  Returns the number of steps taken.  An idle controller sends no
-        command: a tick whose status (stamped t) says it is not active ends the wait after 30 ms
-        more without one.
+        is at t = one period.  An idle controller sends no command: a tick whose status (stamped
+        t) says it is not active ends the wait after 30 ms more without one.  Returns the number
+        of periods the clock advanced: a step that ``until()`` ends while it waits for the
+        command counts, since its /clock went out (a goal that ends on a tick can complete
+        before that tick's safe command arrives).
 
         With ``statuses`` (the list the controller's status messages are appended to), each step
         also waits for the status of its tick.  ``stale_ticks`` then lists, for this call,
@@ -241,7 +243,7 @@ class KinematicStandin(Node):
                         break
                 executor.spin_once(timeout_sec=0.01)
                 if until():
-                    return steps
+                    return steps + 1
                 if not commanded and time.monotonic() > resend:
                     self.publish_state()  # the controller was not connected yet
                     self.publish_clock()

@@ -2,6 +2,7 @@
 
 import gc
 import math
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -315,7 +316,11 @@ def test_sim_time_staleness_follows_the_clock(ros_domain):
         steps = s.lockstep(h.executor, 0.2, result.done, 20)
         assert result.done() and result.result().result.error_code == R.SENSOR_TIMEOUT
         assert 2 <= steps <= 5, f'{steps} periods of sim time to notice a 0.5 s old pose'
-        assert 'head_pose' in result.result().result.message
+        message = result.result().result.message
+        assert 'head_pose' in message
+        # the tick that noticed it: the pose older than 0.5 s by at most two periods of sim time
+        age = float(re.search(r'head_pose is ([\d.]+) s old', message).group(1))
+        assert 0.5 < age <= 0.9, message
     finally:
         h.close()
 
