@@ -159,6 +159,18 @@ sections:
     artifacts: [selection_scaling.json]
     files: [selection_scaling.csv]
 
+  - title: Mode selection time against n, the robot's profile
+    renderer: selection_scaling
+    text: >
+      The same measurement with the `experiment` profile, the one the robot runs: each candidate's
+      posture screened over the period (`posture_horizon`), the loaded pairs' hold preference
+      (`hold_min`), a 0.2 s sample and a 2 s switching period, at the start shapes of the first 20
+      benchmark trials. The node starts each selection one sample (0.2 s) before its switching
+      time in a worker thread; a selection that takes longer is applied at the first tick that
+      finds it done, and the previous mode stays on until then.
+    artifacts: [selection_scaling_experiment.json]
+    files: [selection_scaling_experiment.csv]
+
   - title: The demo through pybullet
     renderer: demo
     headline: "`make demo`: pybullet bridge and controller node"
