@@ -226,19 +226,24 @@ def convergence_test(goal: GoalState, gains, t_s: float, phi) -> bool:
             goal.reliefs.pop()
             scp = goal.scp
             desired = goal.reliefs[-1][1] if goal.reliefs else float(goal.target[scp - 1])
-        else:
-            following = sweep_next_phase(goal, gains, phi)
-            if following is None:
-                off = _refinement_due(goal, gains, phi)
-                if off is None:
-                    return True
-                goal.sweep += 1
-                following = int(off[0]) + 1
-            goal.phase = following
-            goal.reliefs_in_phase = 0
-            scp, desired = goal.phase, float(goal.target[goal.phase - 1])
-        enter_phase(goal, gains, scp, desired, phi, t_s)
+            enter_phase(goal, gains, scp, desired, phi, t_s)
+            continue
+        following = sweep_next_phase(goal, gains, phi)
+        if following is None:
+            off = _refinement_due(goal, gains, phi)
+            if off is None:
+                return True
+            goal.sweep += 1
+            following = int(off[0]) + 1
+        _enter_main_phase(goal, gains, following, phi, t_s)
     return False
+
+
+def _enter_main_phase(goal: GoalState, gains, phase: int, phi, t_s: float) -> None:
+    """Start main phase ``phase`` (1-based) towards its joint's target, with no relief phase yet."""
+    goal.phase = phase
+    goal.reliefs_in_phase = 0
+    enter_phase(goal, gains, phase, float(goal.target[phase - 1]), phi, t_s)
 
 
 def _refinement_due(goal: GoalState, gains, phi) -> np.ndarray | None:
@@ -267,9 +272,7 @@ def defer_stalled_phase(goal: GoalState, gains, t_s: float, phi) -> bool:
         return False
     goal.deferrals += 1
     goal.reliefs.clear()
-    goal.reliefs_in_phase = 0
-    goal.phase = following
-    enter_phase(goal, gains, following, float(goal.target[following - 1]), phi, t_s)
+    _enter_main_phase(goal, gains, following, phi, t_s)
     return True
 
 
