@@ -10,6 +10,8 @@ pushed while the goal runs (the head: HEAD_NOT_HELD; a joint the goal has finish
 FINAL_SHAPE_MISSED), or the stand-in reports one joint state between two control samples in which
 a joint is past its limit (JOINT_LIMIT_PASSED) or the body closes on itself (SELF_DISTANCE_BROKEN).
 The controller's steps never see such a transient; the node's result must.
+One kind stalls a phase (the body does not move) until the node defers it to a later sweep; it
+ends SUCCESS, and the feedback, the result and the status count the deferral.
 One goal ending another way than the last used to make rclpy raise inside the execute callback
 (a logging call site changing its severity), which answered the client with an empty result.
 """
@@ -54,10 +56,17 @@ FAST_GAINS = {
     # No refinement sweep: a joint pushed off behind the SCP stays off (joint_pushed), as in
     # the profiles without one; a sweep that mends it is test_core_sweeps.py's.
     'experiment.max_sweeps': 1,
+    # A phase that makes no progress for 1 s goes to a later sweep (the deferral allows one
+    # sweep more); the deadlock watch's 2 s still ends a body that never moves.
+    'experiment.defer_timeout_s': 1.0,
+    'experiment.max_deferrals': 1,
+    # A stalled phase defers only once u is slow enough to restart from rest (a dt = 0.4
+    # rad/s); on a frozen body the SCP's feedback would otherwise hold u at the limit.
+    'experiment.u_limit_rad_s': 0.4,
 }
 FINAL_LINE_RAD = FAST_GAINS['experiment.accept_final_rad']
 ACCEPT_HEAD_M = P.load_profile('experiment').accept_head_position_m
-U_LIMIT_RAD_S = P.load_profile('experiment').u_limit_rad_s  # no applied rate is faster
+U_LIMIT_RAD_S = FAST_GAINS['experiment.u_limit_rad_s']  # no applied rate is faster
 BASE_SHAPE = [0.3, -0.3, 0.4, -0.4, 0.3, -0.3, 0.2, -0.2]
 # goal kind -> how many; a PREEMPT is a pair: the preempted goal and the small goal that wins
 PLAN = {
@@ -69,6 +78,7 @@ PLAN = {
     'sensor_during': 2,
     'cancel': 4,
     'preempt': 4,
+    'deferred': 2,
     'head_pushed': 2,
     'joint_pushed': 2,
     'limit_transient': 2,
@@ -83,6 +93,7 @@ EXPECTED = {
     'sensor_during': (GoalStatus.STATUS_ABORTED, R.SENSOR_TIMEOUT),
     'cancel': (GoalStatus.STATUS_CANCELED, R.CANCELED),
     'preempt': (GoalStatus.STATUS_ABORTED, R.PREEMPTED),
+    'deferred': (GoalStatus.STATUS_SUCCEEDED, R.SUCCESS),
     'head_pushed': (GoalStatus.STATUS_ABORTED, R.HEAD_NOT_HELD),
     'joint_pushed': (GoalStatus.STATUS_ABORTED, R.FINAL_SHAPE_MISSED),
     'limit_transient': (GoalStatus.STATUS_ABORTED, R.JOINT_LIMIT_PASSED),
@@ -121,12 +132,16 @@ class Session:
 
     def __init__(self, h, rng):
         self.h, self.s, self.rng = h, h.standin, rng
+        self.ended_stale = False  # the last goal's final ticks ran on an older state
         self.records = []
         self.start_phi = None  # the newest joint state the node had when the goal was sent
         self.transients = []  # joint states published between two samples during the goal
 
     def ticks(self, count, until=None):
-        return self.s.lockstep(self.h.executor, PERIOD_S, until or (lambda: False), count, wait_s=10.0)
+        # with the node's statuses: a tick computed from an older state is noted (stale_ticks)
+        return self.s.lockstep(
+            self.h.executor, PERIOD_S, until or (lambda: False), count, wait_s=10.0, statuses=self.h.statuses
+        )
 
     def small_target(self):
         """The present shape with a rear joint 0.05 rad off: a goal that ends SUCCESS in a few periods."""
@@ -154,6 +169,9 @@ class Session:
     def finish(self, kind, target, handle, result, feedback, max_ticks=400):
         """Step until the result came; check it against the status, feedback and stand-in."""
         self.ticks(max_ticks, result.done)
+        # the goal's last ticks ran on the state of the period before (a loaded machine)
+        end_s = self.s.sim_time_ns * 1e-9
+        self.ended_stale = any(t >= end_s - 1.5 * PERIOD_S for t, _ in self.s.stale_ticks)
         assert result.done(), f'{kind}: no result within {max_ticks} periods'
         mark_yaw, mark_pitch = len(self.s.yaw_log), len(self.s.pitch_log)
         self.ticks(2)  # the node's status of the end, and two idle periods
@@ -195,8 +213,11 @@ class Session:
                 assert abs(res.final_joint_error_max - off) <= U_LIMIT_RAD_S * PERIOD_S + 1e-9, kind
             else:
                 assert res.final_joint_error_max == pytest.approx(off, abs=1e-9), kind
-            if kind in ('success', 'deadlock', 'timeout'):  # ended in a tick: the body stands there
-                assert np.allclose(self.s.phi, measured, atol=1e-9), kind
+            if kind in ('success', 'deferred', 'deadlock', 'timeout'):  # ended in a tick: the body is there
+                if self.ended_stale:  # the body moved at most u_limit for one period since
+                    assert np.abs(self.s.phi - measured).max() <= U_LIMIT_RAD_S * PERIOD_S + 1e-9, kind
+                else:
+                    assert np.allclose(self.s.phi, measured, atol=1e-9), kind
         else:  # refused before it started
             assert res.elapsed_s == 0.0 and res.head_position_error_max == 0.0, kind
         # joint figures: every reading the node had while the goal ran (all of them lockstep
@@ -212,7 +233,7 @@ class Session:
         else:
             assert res.joint_limit_margin_min == pytest.approx(min(margins), abs=1e-9), kind
             assert res.min_self_distance == pytest.approx(min(distances), abs=1e-9), kind
-        if kind == 'success':
+        if kind in ('success', 'deferred'):
             assert res.final_joint_error_max <= FINAL_LINE_RAD
             assert min(margins) >= 0.0 and min(distances) >= ROBOT.self_collision_distance_m
             assert res.head_position_error_max <= ACCEPT_HEAD_M, 'accepted: the head was held'
@@ -338,6 +359,35 @@ class Session:
         assert margin > 0.0 and d_min < ROBOT.self_collision_distance_m, 'only d_s is broken'
         self._transient('collision_transient', phi)
 
+    def deferred(self):
+        """The body does not move until the node defers phase n - 1; the goal then succeeds.
+
+        The target moves joint n - 1 alone, so phases 1 .. n - 2 converge at once.  Phase n - 1
+        stalls for the deferral timeout, the node goes on with phase n, and the sweep that the
+        deferral allows comes back to joint n - 1.  The client hears it in the feedback (phase n
+        with joint n - 1 still off, phase n - 1 again later); the result and the status count it.
+        """
+        target = np.round(self.s.phi, 3)
+        target[N - 2] -= math.copysign(0.1, target[N - 2])
+        if not _valid(target):
+            target[N - 2] += math.copysign(0.2, target[N - 2])
+        mark = len(self.h.statuses)
+        self.s.frozen = True
+        try:
+            handle, result, feedback = self.send(target)
+            self._running(feedback, result, lambda fb: fb[-1].deferred_phases >= 1)
+        finally:
+            self.s.frozen = False
+        deferred_at = len(feedback) - 1
+        assert feedback[deferred_at].phase == N, 'phase n - 1 is left for a later sweep'
+        assert abs(feedback[deferred_at].joint_angles[N - 2] - target[N - 2]) > 0.09, 'joint n - 1 stood'
+        self.finish('deferred', target, handle, result, feedback)
+        later = [f.phase for f in feedback[deferred_at:]]
+        assert N - 1 in later, f'a later sweep comes back to joint n - 1: {later}'
+        assert result.result().result.deferred_phases == 1
+        assert feedback[-1].deferred_phases == 1
+        assert max(s.deferred_phases for s in self.h.statuses[mark:]) == 1
+
     def preempt(self):
         target = self.far_target()
         first = self.send(target)
@@ -373,6 +423,7 @@ def test_one_node_many_goals_every_code(ros_domain):
         h.close()
     codes = {code for _, code in session.records}
     counts = collections.Counter(R_NAMES[code] for _, code in session.records)
+    assert sum(kind == 'deferred' for kind, _ in session.records) == PLAN['deferred']
     print(f'\nlong session: {len(session.records)} goals on one node: {dict(sorted(counts.items()))}')
     assert len(session.records) >= 30
     assert codes == {

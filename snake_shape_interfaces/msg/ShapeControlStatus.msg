@@ -14,12 +14,14 @@ uint32 mode
 bool[] lifted
 # While active: the last mode selection had a feasible candidate (22)-(23); holding (no feasible
 # candidate, infeasible_policy hold); the running phase is a relief phase; and the goal's counts
-# of infeasible selections and relief phases so far (true, false, false, 0, 0 when idle).
+# of infeasible selections, relief phases and deferred phases so far (true, false, false, 0, 0, 0
+# when idle).
 bool mode_feasible
 bool holding
 bool relief
 uint32 infeasible_selections
 uint32 relief_phases
+uint32 deferred_phases
 # ChangeShape result code of the last finished goal (see ChangeShape.action), and why.
 uint8 last_error_code
 string message

@@ -91,6 +91,7 @@ class ControlLoop:
                 relief=bool(getattr(out, 'relief', False)),
                 infeasible_selections=goal.infeasible_selections,
                 relief_phases=goal.relief_phases,
+                deferred_phases=goal.deferred_phases,
             )
         )
         if out.finished:

@@ -186,6 +186,7 @@ class GoalLifeCycle:
             elapsed_s=float(goal.elapsed_s),
             infeasible_selections=int(goal.infeasible_selections),
             relief_phases=int(goal.relief_phases),
+            deferred_phases=int(goal.deferred_phases),
         )
         handle = goal.handle
         try:

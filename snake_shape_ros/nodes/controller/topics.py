@@ -220,6 +220,7 @@ class TopicIO:
             msg.relief = bool(getattr(out, 'relief', False))
             msg.infeasible_selections = self._goal.infeasible_selections
             msg.relief_phases = self._goal.relief_phases
+            msg.deferred_phases = self._goal.deferred_phases
         else:
             msg.lifted = [False] * self._robot.n_joints
         msg.last_error_code = int(self._last_code)
