@@ -8,7 +8,17 @@ import pytest
 from benchmark_trials import run_benchmark_trial
 
 from snake_shape_ros import params
-from snake_shape_ros.core.input_step import limit_guard_scale
+from snake_shape_ros.apps.benchmark import draw_shapes
+from snake_shape_ros.core.controller import ShapeController
+from snake_shape_ros.core.input_step import (
+    GUARD_FLOOR_RAD,
+    guard_speeds,
+    head_feedback_share,
+    limit_guard_redirect,
+    limit_guard_scale,
+)
+from snake_shape_ros.core.model import SnakeModel
+from snake_shape_ros.core.simulator import simulate
 from snake_shape_ros.core.status import ResultCode
 
 LIMIT = math.pi / 2
@@ -35,9 +45,17 @@ def test_at_most_half_the_margin_per_horizon_and_none_at_or_past_the_limit():
     phi = np.array([-(LIMIT - margin), 0.2])
     u = np.array([-0.3, 0.1])
     k = limit_guard_scale(phi, u, LIMIT, DT, B)
-    assert k * 0.3 * DT == pytest.approx(0.5 * margin)
+    assert k * 0.3 * DT == pytest.approx(0.5 * (margin - GUARD_FLOOR_RAD))
     assert limit_guard_scale(np.array([LIMIT]), np.array([0.1]), LIMIT, DT, B) == 0.0
     assert limit_guard_scale(np.array([LIMIT + 1e-3]), np.array([0.1]), LIMIT, DT, B) == 0.0
+
+
+def test_the_guard_stops_the_joints_a_nanoradian_inside_and_takes_rounding_for_rest():
+    at_floor = np.array([LIMIT - GUARD_FLOOR_RAD, -(LIMIT - 2.0 * GUARD_FLOOR_RAD)])
+    speeds = guard_speeds(at_floor, LIMIT, DT, B)
+    assert speeds[0] == 0.0 and speeds[1] == pytest.approx(0.5 * GUARD_FLOOR_RAD / DT)
+    # a joint on its floor with a rate of rounding size does not stop the body
+    assert limit_guard_scale(at_floor, np.array([1e-17, 0.3]), LIMIT, DT, B) == 1.0
 
 
 def test_a_joint_driven_at_its_limit_nears_it_and_never_passes_it():
@@ -70,3 +88,101 @@ def test_benchmark_trial_390_keeps_its_joints_within_the_limits_with_the_guard()
     assert params.load_profile('simulation').limit_guard_rad_s2 > 0.0
     assert guarded.result == ResultCode.SUCCESS, guarded.message
     assert guarded.joint_limit_violations == 0 and guarded.joint_limit_margin_min_rad >= 0.0
+
+
+ROBOT = params.load_robot()
+MODEL = SnakeModel.from_params(ROBOT)
+
+
+def _b_tilde(phi, scp):
+    """B'~ of (7) at ``phi``: B with the SCP's (0-based) row replaced by e_scp."""
+    _, b = MODEL.constraint_matrices(np.zeros(3), phi)
+    b[scp] = 0.0
+    b[scp, scp] = 1.0
+    return b
+
+
+def test_the_redirection_keeps_the_kept_rows_and_brings_the_joint_to_its_guard_speed():
+    rng = np.random.default_rng(3)
+    phi = rng.uniform(-0.6, 0.6, ROBOT.n_joints)
+    phi[5] = LIMIT - 1e-3  # joint 6 near its limit, behind the lifted pairs 5-7
+    scp = 3
+    b = _b_tilde(phi, scp)
+    constrained = np.ones(ROBOT.n_joints, dtype=bool)
+    constrained[4:7] = False
+    constrained[scp] = True
+    u = rng.uniform(-0.2, 0.2, ROBOT.n_joints)
+    u[5] = 0.3  # outwards, faster than its margin allows
+    redirected = limit_guard_redirect(u, phi, b, constrained, LIMIT, DT, B)
+    allowed = guard_speeds(phi, LIMIT, DT, B)
+    assert redirected[5] == pytest.approx(allowed[5])
+    # the head's motion (the grounded rows) and the SCP's rate are as they were
+    np.testing.assert_allclose(b[constrained] @ redirected, b[constrained] @ u, atol=1e-12)
+    changed = np.flatnonzero(np.abs(redirected - u) > 1e-12)
+    assert set(changed) <= {4, 5, 6, 7}, 'only the joints behind the first lifted pair move'
+
+
+def test_no_redirection_without_freedom_or_need():
+    phi = np.full(ROBOT.n_joints, 0.2)
+    phi[2] = LIMIT - 1e-3
+    b = _b_tilde(phi, 5)
+    every_row = np.ones(ROBOT.n_joints, dtype=bool)
+    u = np.full(ROBOT.n_joints, 0.1)
+    u[2] = 0.3
+    # every row kept: no null space, so nothing to redirect into
+    assert limit_guard_redirect(u, phi, b, every_row, LIMIT, DT, B) is u
+    slow = u.copy()
+    slow[2] = 0.5 * guard_speeds(phi, LIMIT, DT, B)[2]
+    assert limit_guard_redirect(slow, phi, b, every_row, LIMIT, DT, B) is slow
+
+
+def test_the_head_feedback_gives_way_to_a_joint_that_only_it_moves_outwards():
+    """Joint 3 ahead of every lifted pair moves only with the head: its share brings it to v_3.
+
+    ``k_h u_head + u_rest`` moves the head at ``k_h w_dot`` on the model's grounded wheels.
+    """
+    rng = np.random.default_rng(5)
+    phi = rng.uniform(-0.5, 0.5, ROBOT.n_joints)
+    phi[2] = -(LIMIT - 2e-4)
+    scp = 4
+    lifted = np.zeros(ROBOT.n_joints, dtype=bool)
+    lifted[[scp, 5]] = True
+    a, b = MODEL.constraint_matrices(np.zeros(3), phi)
+    b[scp] = 0.0
+    b[scp, scp] = 1.0
+    w_dot = np.array([0.01, -0.02, 0.05])
+    rhs = a @ w_dot
+    rhs[scp] = 0.0
+    u_head = np.linalg.solve(b, rhs)
+    u_rest = np.linalg.solve(b, np.where(np.arange(ROBOT.n_joints) == scp, 0.2, 0.0))
+    u = u_head + u_rest
+    assert u[2] * phi[2] > 0.0 and abs(u_rest[2]) < 1e-12, 'joint 3 is moved outwards by the head alone'
+    allowed = guard_speeds(phi, LIMIT, DT, B)
+    assert abs(u[2]) > allowed[2]
+    share = head_feedback_share(u, u_head, phi, LIMIT, DT, B)
+    assert 0.0 < share < 1.0
+    applied = u - (1.0 - share) * u_head
+    assert abs(applied[2]) == pytest.approx(allowed[2])
+    grounded = ~lifted
+    np.testing.assert_allclose(
+        MODEL.head_velocity(np.zeros(3), phi, applied, grounded), share * w_dot, atol=1e-9
+    )
+    # a head feedback that moves no joint outwards is left whole
+    assert head_feedback_share(u, -u_head, phi, LIMIT, DT, B) == 1.0
+
+
+def test_a_finished_joint_pinned_at_a_target_next_to_its_limit_lets_the_goal_finish():
+    """Seed 0, trial 6, joint 3's target moved to 0.1 mrad inside -pi/2.
+
+    The head feedback kept driving joint 3 outwards from its target while later phases ran
+    (wheels 1-3 down: only the head's motion moves it).  The guard used to slow the whole body
+    for it, which ended DEADLOCK a few urad past the limit; now the head feedback gives way.
+    Without the guard the joint passes the limit by about 0.5 mrad.
+    """
+    gains = dataclasses.replace(params.load_profile('simulation'), limit_guard_rad_s2=1.0)
+    phi0, target = draw_shapes(0, 6, ROBOT)
+    target = target.copy()
+    target[2] = -(LIMIT - 1e-4)
+    result = simulate(ShapeController(ROBOT, gains), phi0, target)
+    assert result.result == ResultCode.SUCCESS, result.message
+    assert result.joint_limit_violations == 0 and result.joint_limit_margin_min_rad > 0.0

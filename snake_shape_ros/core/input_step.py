@@ -9,11 +9,20 @@ at the states that the present u reaches over the next :data:`LOOKAHEAD_SAMPLES`
 batches, the cam and k_eta (16) run on), and slows down in time for the turns and brakes it
 finds (a turn per sample grows with the square of the speed).
 
-The joint limit guard (``limit_guard_rad_s2``, :func:`limit_guard_scale`; not in the paper) caps
-the same common scale so that no joint that moves towards its limit (23) reaches it: (28) and
-V_L slow and push the joints near their limits, but a target within a fraction of a milliradian
-of a limit (benchmark trial 390 of seed 0: -1.5705 rad against pi/2) let the feedback carry a
-joint 4 urad past it.
+The joint limit guard (``limit_guard_rad_s2``; not in the paper) keeps every joint that moves
+towards its limit (23) short of it: (28) and V_L slow and push the joints near their limits, but
+a target within a fraction of a milliradian of a limit (benchmark trial 390 of seed 0: -1.5705
+rad against pi/2) let the feedback carry a joint 4 urad past it.  The guard takes a joint's
+speed beyond what its margin allows (:func:`guard_speeds`) away in three steps, each for what
+the one before left:
+
+1. into the null space of (11) (:func:`limit_guard_redirect`): the head's and the SCP's rates
+   stay, and the rest of the body takes the difference;
+2. from the head feedback (:func:`head_feedback_share`): a joint ahead of every lifted pair
+   moves only with the head's motion (10), so a head error that it would correct outwards
+   stays uncorrected rather than the joint passing its limit;
+3. from the common scale (:func:`limit_guard_scale`): the SCP's own motion, which slows the
+   whole body.
 """
 
 from __future__ import annotations
@@ -104,6 +113,107 @@ def speed_cap(law, gains, goal, w, phi, terms, cam_rate, since_switch, max_step)
     return float(min(1.0, (wanted + slowing).min()))
 
 
+# The guard stops the joints this far inside their limits [rad], so that rounding (of phi next to
+# pi/2, say) cannot take a joint that nears its limit geometrically past it; and it takes a
+# rate below RESTING_RATE [rad/s] for no motion (rounding leaves |u_j| of 1e-17 at rest).
+GUARD_FLOOR_RAD = 1e-9
+RESTING_RATE = 1e-12
+# A joint whose diagonal entry of the null-space projector is below this takes no redirected
+# speed: the redirection grows as 1 / sqrt(P_jj) (at 0.05, 4.5 times the speed it removes).
+REDIRECT_MIN_FREEDOM = 0.05
+
+
+def guard_speeds(phi, phi_limit: float, horizon_s: float, deceleration: float) -> np.ndarray:
+    """Return the largest speed towards its limit that the guard lets each joint have [rad/s].
+
+        v_j = min(sqrt(2 b m_j), m_j / (2 h)),   m_j = max(phi_limit - GUARD_FLOOR_RAD - |phi_j|, 0)
+
+    the speed from which the deceleration ``b`` stops the joint within its margin, and at most
+    half the margin per horizon ``h``, so that it nears the limit geometrically and never
+    reaches it.  Shape (n,), like ``phi`` [rad].
+    """
+    margin = np.maximum(phi_limit - GUARD_FLOOR_RAD - np.abs(np.asarray(phi, dtype=float)), 0.0)
+    return np.minimum(np.sqrt(2.0 * deceleration * margin), 0.5 * margin / horizon_s)
+
+
+def limit_guard_redirect(
+    u, phi, b_tilde, constrained, phi_limit: float, horizon_s: float, deceleration: float
+) -> np.ndarray:
+    """Move the speed beyond :func:`guard_speeds` of joints moving towards their limits into the null space.
+
+    The rows ``X`` of ``B'~`` (7) that (11) keeps (``constrained``: the grounded wheels and the
+    SCP) fix the head's motion and the SCP's rate; any ``P z`` with ``P = I - X^+ X`` leaves
+    them as they are.  For the joints J moving outwards faster than ``v_J`` whose freedom
+    ``P_jj`` is at least :data:`REDIRECT_MIN_FREEDOM`, ``z = e_J c`` with
+    ``P_JJ c = sign(u_J) v_J - u_J`` (least squares) brings them to ``v_J``; the other joints
+    take the difference.  The result may exceed ``u_limit``: the caller scales it.
+
+    Parameters
+    ----------
+    u : array_like, shape (n,)
+        The input (29) [rad/s].
+    phi : array_like, shape (n,)
+        Measured joint angles [rad].
+    b_tilde : numpy.ndarray, shape (n, n)
+        ``B'~`` of (7) at the state the input was computed at [m]: ``B`` with the SCP's row
+        replaced by ``e_scp``.
+    constrained : numpy.ndarray of bool, shape (n,)
+        The rows of ``b_tilde`` that (11) keeps.
+    phi_limit, horizon_s, deceleration : float
+        As :func:`limit_guard_scale`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        The input, redirected [rad/s] (``u`` itself when no joint needs it).
+    """
+    u = np.asarray(u, dtype=float)
+    phi = np.asarray(phi, dtype=float)
+    allowed = guard_speeds(phi, phi_limit, horizon_s, deceleration)
+    over = (u * phi > 0.0) & (np.abs(u) > np.maximum(allowed, RESTING_RATE))
+    if not over.any():
+        return u
+    x = np.asarray(b_tilde, dtype=float)[np.asarray(constrained, dtype=bool)]
+    projector = np.eye(u.size) - x.T @ np.linalg.solve(x @ x.T, x)
+    joints = np.flatnonzero(over & (np.diag(projector) >= REDIRECT_MIN_FREEDOM))
+    if joints.size == 0:
+        return u
+    wanted = np.sign(u[joints]) * allowed[joints] - u[joints]
+    c = np.linalg.lstsq(projector[np.ix_(joints, joints)], wanted, rcond=None)[0]
+    return u + projector[:, joints] @ c
+
+
+def head_feedback_share(u, u_head, phi, phi_limit: float, horizon_s: float, deceleration: float) -> float:
+    """Return the share ``k_h`` in [0, 1] of the head feedback that the joints near their limits allow.
+
+    The input is linear in the head velocity of (10): ``u = u_head + u_rest``, where
+    ``u_head = B'~^-1 [A w_dot]`` (the SCP's entry 0) moves the head at ``w_dot`` and keeps the
+    SCP still, and ``u_rest`` is the SCP's motion and the null space.  ``k_h u_head + u_rest``
+    moves the head at ``k_h w_dot`` and keeps every constraint.  ``k_h`` is the largest share
+    with which every joint that ``u_head`` moves outwards, and that is faster than
+    :func:`guard_speeds` allows, comes down to that speed (or to ``k_h = 0``).
+
+    Parameters
+    ----------
+    u, u_head : array_like, shape (n,)
+        The input and its head-feedback part [rad/s].
+    phi : array_like, shape (n,)
+        Measured joint angles [rad].
+    phi_limit, horizon_s, deceleration : float
+        As :func:`limit_guard_scale`.
+    """
+    phi = np.asarray(phi, dtype=float)
+    side = np.sign(phi)
+    outward = side * np.asarray(u, dtype=float)
+    head_outward = side * np.asarray(u_head, dtype=float)
+    allowed = guard_speeds(phi, phi_limit, horizon_s, deceleration)
+    driven = (outward > np.maximum(allowed, RESTING_RATE)) & (head_outward > 0.0)
+    if not driven.any():
+        return 1.0
+    share = (allowed[driven] - outward[driven] + head_outward[driven]) / head_outward[driven]
+    return float(np.clip(share.min(), 0.0, 1.0))
+
+
 def limit_guard_scale(phi, u, phi_limit: float, horizon_s: float, deceleration: float) -> float:
     """Return the common scale of u that keeps every joint moving towards its limit short of it.
 
@@ -136,9 +246,8 @@ def limit_guard_scale(phi, u, phi_limit: float, horizon_s: float, deceleration: 
     """
     phi = np.asarray(phi, dtype=float)
     u = np.asarray(u, dtype=float)
-    outward = u * phi > 0.0
+    outward = (u * phi > 0.0) & (np.abs(u) > RESTING_RATE)
     if not outward.any():
         return 1.0
-    margin = np.maximum(phi_limit - np.abs(phi[outward]), 0.0)
-    allowed = np.minimum(np.sqrt(2.0 * deceleration * margin), 0.5 * margin / horizon_s)
+    allowed = guard_speeds(phi[outward], phi_limit, horizon_s, deceleration)
     return float(min(1.0, (allowed / np.abs(u[outward])).min()))
