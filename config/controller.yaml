@@ -7,6 +7,11 @@ controller:
     robot_config: ""             # robot.yaml path; empty = the package's config/robot.yaml
     head_frame_id: world         # frame_id expected on head_pose (mocap frame)
     sensor_timeout_s: 0.5        # head pose / joint states older than this abort a goal
+    # The acceptance check takes the head error of the mean pose over 0.5 s: the largest of the
+    # raw poses adds about 4 standard deviations of mocap noise (8 mrad of yaw at the hardware
+    # profile's 2 mrad), a mean of 60 poses at 120 Hz about 1 mrad; the head moves at most a
+    # few mm/s, so the mean lags it by well under a millimetre. 0 = each pose as it came.
+    head_verdict_window_s: 0.5
     default_time_limit_s: 0.0    # goal time limit when the goal gives none; 0 = none
 
     # Paper Table I (Section V simulation), sampling 0.02 s, with the project's additions and

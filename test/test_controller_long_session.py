@@ -408,7 +408,8 @@ def test_one_node_many_goals_every_code(ros_domain):
     rng.shuffle(kinds)
     try:
         h.start(
-            {'use_sim_time': True, 'sensor_timeout_s': 0.5, **FAST_GAINS},
+            # each head pose as it came: the node's head figures must equal its feedback's
+            {'use_sim_time': True, 'sensor_timeout_s': 0.5, 'head_verdict_window_s': 0.0, **FAST_GAINS},
             realtime=False,
             sim_time=True,
             clock_topic='clock',

@@ -293,6 +293,49 @@ def test_bad_controller_output_is_clipped_or_stopped(harness):
     assert np.isclose(np.max(yaw), U_LIMIT), 'a rate over u_limit is clipped to u_limit'
 
 
+@pytest.mark.parametrize(('window_s', 'judged_mm'), [(0.0, (14.9, 16.0)), (0.5, (4.5, 6.0))])
+def test_one_stray_head_pose_is_judged_within_the_head_verdict_window(ros_domain, window_s, judged_mm):
+    """A single head pose 15 mm off (a mocap outlier) between two on the held pose.
+
+    Each pose as it came, the node judges the stray one (15 mm). Over a 0.5 s window it judges
+    the mean of three poses 0.2 s apart, the stray one among them: 5 mm.
+    """
+    namespace = unique_namespace()
+    h = Harness(args=['--ros-args', '-r', f'/clock:={namespace}/clock'], namespace=namespace)
+    try:
+        h.start(
+            {'use_sim_time': True, 'head_verdict_window_s': window_s},
+            realtime=False,
+            sim_time=True,
+            clock_topic='clock',
+        )
+        s = h.standin
+        s.lockstep(h.executor, 0.2, lambda: False, 5)
+        feedback = []
+        sent = h.client.send_goal_async(
+            ChangeShape.Goal(target_joint_angles=FIG5_TARGET), feedback_callback=feedback.append
+        )
+        s.lockstep(h.executor, 0.2, sent.done, 50)
+        handle = sent.result()
+        assert handle.accepted
+        s.lockstep(h.executor, 0.2, lambda: len(feedback) >= 5, 50)  # after the goal preview
+        assert len(feedback) >= 5, 'the goal runs'
+        s.push(dw=(0.0, 0.015, 0.0))
+        s.lockstep(h.executor, 0.2, lambda: False, 1)
+        s.push(dw=(0.0, -0.015, 0.0))
+        s.lockstep(h.executor, 0.2, lambda: False, 3)
+        future = handle.cancel_goal_async()
+        s.lockstep(h.executor, 0.2, future.done, 20)
+        result = handle.get_result_async()
+        s.lockstep(h.executor, 0.2, result.done, 20)
+        done = result.result().result
+        assert done.error_code == R.CANCELED and done.elapsed_s >= 1.5, done
+        judged = done.head_position_error_max * 1e3
+        assert judged_mm[0] <= judged <= judged_mm[1], f'{judged:.2f} mm judged'
+    finally:
+        h.close()
+
+
 def test_sim_time_staleness_follows_the_clock(ros_domain):
     # /clock is absolute: a clock of this test's own, remapped for every node of the context
     namespace = unique_namespace()

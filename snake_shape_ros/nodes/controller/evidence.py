@@ -5,10 +5,16 @@ state that arrives while the goal runs, not only the ones a control step used.  
 :class:`GoalWitness` keeps the running extremes that
 :func:`snake_shape_ros.core.acceptance.judge` needs: the head error against the pose the goal
 holds, the smallest joint-limit margin and the smallest self distance d_min.
+
+The head error is taken of the mean of the poses stamped within the last ``head_window_s``
+(the node's ``head_verdict_window_s``): the largest of thousands of raw mocap poses is the
+head's largest error plus about four standard deviations of the mocap's noise, and a mean of N
+poses divides that by sqrt(N).  The joint figures take every reading as it came.
 """
 
 from __future__ import annotations
 
+import collections
 import math
 import threading
 
@@ -33,12 +39,17 @@ class GoalWitness:
     w_hold : array_like, shape (3,), optional
         The head pose the goal holds, (x0d, y0d, theta0d) [m, m, rad]; None for a goal that
         never started (only the joint figures are kept).
+    head_window_s : float
+        The head error is that of the mean error of the poses stamped within this long before
+        the newest one [s]; 0 (or a pose without a stamp) takes each pose as it came.
     """
 
-    def __init__(self, model, phi_limit_rad: float, w_hold=None):
+    def __init__(self, model, phi_limit_rad: float, w_hold=None, head_window_s: float = 0.0):
         self._model = model
         self._phi_limit = float(phi_limit_rad)
         self._w_hold = None if w_hold is None else np.asarray(w_hold, dtype=float).reshape(3)
+        self._head_window_s = float(head_window_s)
+        self._recent = collections.deque()  # (stamp [s], error (3,)) within the window
         self._lock = threading.Lock()
         self._closed = False
         self.head_position_error_max = 0.0
@@ -48,16 +59,24 @@ class GoalWitness:
         self.head_readings = 0
         self.joint_readings = 0
 
-    def head(self, w) -> None:
-        """Take one head pose (x0, y0, theta0) [m, m, rad]."""
+    def head(self, w, stamp_s: float | None = None) -> None:
+        """Take one head pose (x0, y0, theta0) [m, m, rad], measured at ``stamp_s`` [s]."""
         if self._w_hold is None:
             return
         error = np.asarray(w, dtype=float) - self._w_hold
-        position = float(math.hypot(error[0], error[1]))
-        yaw = float(abs(geometry.wrap_angle(error[2])))
+        error[2] = geometry.wrap_angle(error[2])
         with self._lock:
             if self._closed:
                 return
+            if self._head_window_s > 0.0 and stamp_s is not None:
+                if self._recent and stamp_s < self._recent[-1][0]:
+                    self._recent.clear()  # the source restarted
+                self._recent.append((stamp_s, error))
+                while self._recent[0][0] <= stamp_s - self._head_window_s:
+                    self._recent.popleft()
+                error = np.mean([e for _, e in self._recent], axis=0)
+            position = float(math.hypot(error[0], error[1]))
+            yaw = float(abs(error[2]))
             self.head_position_error_max = max(self.head_position_error_max, position)
             self.head_yaw_error_max = max(self.head_yaw_error_max, yaw)
             self.head_readings += 1

@@ -310,8 +310,11 @@ class GoalLifeCycle:
 
     def _watch(self, goal: RunningGoal, w_hold, w, phi) -> None:
         """Start measuring ``goal`` from its start state; the sensor callbacks feed it from now on."""
-        witness = GoalWitness(self._model, self._robot.phi_limit_rad, w_hold)
-        witness.head(w)
+        window = self.get_parameter('head_verdict_window_s').value
+        witness = GoalWitness(self._model, self._robot.phi_limit_rad, w_hold, window)
+        with self._sensor_lock:
+            stamp_ns = self._head.header_ns
+        witness.head(w, stamp_ns * 1e-9 if stamp_ns >= 0 else None)
         witness.joints(phi)
         goal.witness = witness
         with self._sensor_lock:

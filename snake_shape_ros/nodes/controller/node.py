@@ -50,6 +50,15 @@ NODE_PARAMETERS = {
         None,
         False,
     ),
+    'head_verdict_window_s': (
+        0.5,
+        'the acceptance check takes the head error of the mean pose over this window (mocap noise); '
+        '0 = each pose [s]',
+        0.0,
+        5.0,
+        None,
+        False,
+    ),
     'default_time_limit_s': (
         0.0,
         'time limit of a goal that gives none; 0 = none [s]',
@@ -208,7 +217,16 @@ class ShapeControllerNode(GoalLifeCycle, ControlLoop, TopicIO, SelectionWorker, 
             self._gains = self._read_gains(self.get_parameter('profile').value)
             if self._goal is None:
                 self._ensure_timer(self._gains.sampling_time_s)
-        if names - {'head_frame_id', 'sensor_timeout_s', 'default_time_limit_s', 'idle_hold', 'use_sim_time'}:
+        # the node's own parameters, read where they are used: not worth a log line
+        node_only = {
+            'head_frame_id',
+            'sensor_timeout_s',
+            'head_verdict_window_s',
+            'default_time_limit_s',
+            'idle_hold',
+            'use_sim_time',
+        }
+        if names - node_only:
             self.get_logger().info(f'parameters changed: {", ".join(sorted(names))}')
 
     def _ensure_timer(self, period_s: float) -> None:

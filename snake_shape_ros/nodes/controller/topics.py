@@ -105,7 +105,7 @@ class TopicIO:
             self._drop(self._head, 'head_pose', str(exc))
             return
         if self._store(self._head, w, None, msg.header.stamp):
-            self._witness_reading(self._head, w)
+            self._witness_reading(self._head, w, msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
 
     def _on_joint_states(self, msg: JointState) -> None:
         try:
@@ -134,14 +134,14 @@ class TopicIO:
             sensor.stamp_s, sensor.problem = now, ''
             return True
 
-    def _witness_reading(self, sensor: _Sensor, value) -> None:
-        """Hand a kept reading to the running goal's witness (outside the sensor lock)."""
+    def _witness_reading(self, sensor: _Sensor, value, stamp_s: float | None = None) -> None:
+        """Hand a kept reading, stamped ``stamp_s`` [s], to the running goal's witness (outside the lock)."""
         with self._sensor_lock:
             witness = self._witness
         if witness is None:
             return
         if sensor is self._head:
-            witness.head(value)
+            witness.head(value, stamp_s)
         elif value.shape == (self._robot.n_joints,):
             witness.joints(value)
 
