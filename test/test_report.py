@@ -227,3 +227,18 @@ def test_numbers_keep_their_significant_digits_without_an_exponent():
     assert report.num(0.04, '.3f', unit='rad/s') == '0.040 rad/s'
     assert report.num(float('nan')) == report.MISSING and report.num(None) == report.MISSING
     assert report.slug("The paper's Fig. 5 case, kinematic") == 'the-papers-fig-5-case-kinematic'
+
+
+def test_a_headline_names_the_oldest_artifact_by_its_time_of_day_too():
+    def artifact(name, date, commit):
+        return report.Artifact(name, {'provenance': {'date': date, 'commit': commit}})
+
+    section = report.Section(
+        'Robustness',
+        'robustness',
+        [
+            artifact('later.json', '2026-12-25T07:36:34+00:00', '3c67a2d0'),
+            artifact('earlier.json', '2026-12-25T05:36:17+00:00', '958486a0'),
+        ],
+    )
+    assert report.measured_on(section) == '2026-12-25, `958486a`'

@@ -792,10 +792,12 @@ def _outcome(data: dict) -> str:
 
 def measured_on(section: Section) -> str:
     """Date and commit of the section's oldest artifact, so a headline measured on older code says so."""
+    # by the full time stamp: two artifacts of one day are told apart by the hour
     dated = sorted(
-        ((a.provenance.get('date') or '')[:10], a.provenance.get('commit') or '') for a in section.artifacts
+        (a.provenance.get('date') or '', a.provenance.get('commit') or '') for a in section.artifacts
     )
-    date, commit = dated[0] if dated else ('', '')
+    stamp, commit = dated[0] if dated else ('', '')
+    date = stamp[:10]
     return f'{date or "date unknown"}, `{commit[:7]}`' if commit else (date or 'unknown')
 
 
