@@ -571,7 +571,7 @@ class ShapeController:
         u = limit_guard_redirect(u, phi, b_tilde, constrained, limit, horizon, g.limit_guard_rad_s2)
         rhs = a @ head_rate
         rhs[scp] = 0.0
-        u_head = np.linalg.solve(b_tilde, rhs)  # lower triangular
+        u_head = np.linalg.solve(b_tilde, rhs)  # lower triangular, non-zero diagonal: invertible
         share = head_feedback_share(u, u_head, phi, limit, horizon, g.limit_guard_rad_s2)
         if share < 1.0:
             u = u - (1.0 - share) * u_head
