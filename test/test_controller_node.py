@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from action_msgs.msg import GoalStatus
 from controller_harness import Harness, unique_namespace
-from kinematic_standin import FIG5_PHI0, FIG5_TARGET
+from kinematic_standin import FIG5_PHI0, FIG5_TARGET, _time_msg
 from rclpy.parameter import Parameter
 
 from snake_shape_interfaces.action import ChangeShape
@@ -293,12 +293,19 @@ def test_bad_controller_output_is_clipped_or_stopped(harness):
     assert np.isclose(np.max(yaw), U_LIMIT), 'a rate over u_limit is clipped to u_limit'
 
 
-@pytest.mark.parametrize(('window_s', 'judged_mm'), [(0.0, (14.9, 16.0)), (0.5, (4.5, 6.0))])
-def test_one_stray_head_pose_is_judged_within_the_head_verdict_window(ros_domain, window_s, judged_mm):
+@pytest.mark.parametrize(
+    ('window_s', 'unstamped', 'judged_mm'),
+    [(0.0, False, (14.9, 16.0)), (0.5, False, (4.5, 8.0)), (0.5, True, (4.5, 8.0))],
+)
+def test_one_stray_head_pose_is_judged_within_the_head_verdict_window(
+    ros_domain, window_s, unstamped, judged_mm
+):
     """A single head pose 15 mm off (a mocap outlier) between two on the held pose.
 
     Each pose as it came, the node judges the stray one (15 mm). Over a 0.5 s window it judges
-    the mean of three poses 0.2 s apart, the stray one among them: 5 mm.
+    the mean of the poses 0.2 s apart that arrived within it, the stray one among them: three
+    (5 mm), or two (7.5 mm) when a pose arrives after its tick's clock. The window runs on the
+    poses' arrival times, so a source whose header stamps stay at zero gets the same verdict.
     """
     namespace = unique_namespace()
     h = Harness(args=['--ros-args', '-r', f'/clock:={namespace}/clock'], namespace=namespace)
@@ -310,6 +317,8 @@ def test_one_stray_head_pose_is_judged_within_the_head_verdict_window(ros_domain
             clock_topic='clock',
         )
         s = h.standin
+        if unstamped:
+            s.stamp = lambda: _time_msg(0)
         s.lockstep(h.executor, 0.2, lambda: False, 5)
         feedback = []
         sent = h.client.send_goal_async(

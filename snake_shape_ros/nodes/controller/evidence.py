@@ -6,10 +6,12 @@ state that arrives while the goal runs, not only the ones a control step used.  
 :func:`snake_shape_ros.core.acceptance.judge` needs: the head error against the pose the goal
 holds, the smallest joint-limit margin and the smallest self distance d_min.
 
-The head error is taken of the mean of the poses stamped within the last ``head_window_s``
-(the node's ``head_verdict_window_s``): the largest of thousands of raw mocap poses is the
-head's largest error plus about four standard deviations of the mocap's noise, and a mean of N
-poses divides that by sqrt(N).  The joint figures take every reading as it came.
+The head error is that of the mean pose over the last ``head_window_s`` (the node's
+``head_verdict_window_s``), by the node-clock times the poses arrived at, as the sensor ages
+are (a mocap driver that leaves its header stamps at zero must not make the window endless):
+the largest of thousands of raw mocap poses is the head's largest error plus about four
+standard deviations of the mocap's noise, and a mean of N poses divides that by sqrt(N).  The
+joint figures take every reading as it came.
 """
 
 from __future__ import annotations
@@ -40,8 +42,8 @@ class GoalWitness:
         The head pose the goal holds, (x0d, y0d, theta0d) [m, m, rad]; None for a goal that
         never started (only the joint figures are kept).
     head_window_s : float
-        The head error is that of the mean error of the poses stamped within this long before
-        the newest one [s]; 0 (or a pose without a stamp) takes each pose as it came.
+        The head error is that of the mean error of the poses taken within this long before the
+        newest one [s]; 0 (or a pose without a time) takes each pose as it came.
     """
 
     def __init__(self, model, phi_limit_rad: float, w_hold=None, head_window_s: float = 0.0):
@@ -60,7 +62,7 @@ class GoalWitness:
         self.joint_readings = 0
 
     def head(self, w, stamp_s: float | None = None) -> None:
-        """Take one head pose (x0, y0, theta0) [m, m, rad], measured at ``stamp_s`` [s]."""
+        """Take one head pose (x0, y0, theta0) [m, m, rad], received at ``stamp_s`` [s]."""
         if self._w_hold is None:
             return
         error = np.asarray(w, dtype=float) - self._w_hold
@@ -70,7 +72,7 @@ class GoalWitness:
                 return
             if self._head_window_s > 0.0 and stamp_s is not None:
                 if self._recent and stamp_s < self._recent[-1][0]:
-                    self._recent.clear()  # the source restarted
+                    self._recent.clear()  # the clock went back (a restarted simulation)
                 self._recent.append((stamp_s, error))
                 while self._recent[0][0] <= stamp_s - self._head_window_s:
                     self._recent.popleft()

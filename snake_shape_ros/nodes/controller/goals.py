@@ -313,8 +313,8 @@ class GoalLifeCycle:
         window = self.get_parameter('head_verdict_window_s').value
         witness = GoalWitness(self._model, self._robot.phi_limit_rad, w_hold, window)
         with self._sensor_lock:
-            stamp_ns = self._head.header_ns
-        witness.head(w, stamp_ns * 1e-9 if stamp_ns >= 0 else None)
+            arrived = self._head.stamp_s
+        witness.head(w, arrived if arrived >= 0.0 else None)
         witness.joints(phi)
         goal.witness = witness
         with self._sensor_lock:

@@ -104,8 +104,9 @@ class TopicIO:
         except BadMessageError as exc:
             self._drop(self._head, 'head_pose', str(exc))
             return
-        if self._store(self._head, w, None, msg.header.stamp):
-            self._witness_reading(self._head, w, msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        arrived = self._store(self._head, w, None, msg.header.stamp)
+        if arrived is not None:
+            self._witness_reading(self._head, w, arrived)
 
     def _on_joint_states(self, msg: JointState) -> None:
         try:
@@ -117,31 +118,31 @@ class TopicIO:
             pitch = joint_positions(msg, self._robot.pitch_joint_names)
         except BadMessageError:
             pitch = None  # the pitch angles are only shown, never used for control
-        if self._store(self._joints, phi, pitch, msg.header.stamp):
+        if self._store(self._joints, phi, pitch, msg.header.stamp) is not None:
             self._witness_reading(self._joints, phi)
 
-    def _store(self, sensor: _Sensor, value, pitch, header_stamp) -> bool:
+    def _store(self, sensor: _Sensor, value, pitch, header_stamp) -> float | None:
         """Keep a valid reading unless an older message overtook a newer one (parallel callbacks).
 
-        Returns True when it was kept.
+        Returns the node-clock time it arrived at [s] when it was kept, else None.
         """
         stamp_ns = header_stamp.sec * 1_000_000_000 + header_stamp.nanosec
         now = self._now_s()
         with self._sensor_lock:
             if 0 < sensor.header_ns - stamp_ns < REORDER_WINDOW_NS:
-                return False  # overtaken by a newer one; a larger jump back is a restarted source: take it
+                return None  # overtaken by a newer one; a larger jump back is a restarted source: take it
             sensor.value, sensor.pitch, sensor.header_ns = value, pitch, stamp_ns
             sensor.stamp_s, sensor.problem = now, ''
-            return True
+            return now
 
-    def _witness_reading(self, sensor: _Sensor, value, stamp_s: float | None = None) -> None:
-        """Hand a kept reading, stamped ``stamp_s`` [s], to the running goal's witness (outside the lock)."""
+    def _witness_reading(self, sensor: _Sensor, value, arrived_s: float | None = None) -> None:
+        """Hand a kept reading, arrived at ``arrived_s`` [s], to the running goal's witness (unlocked)."""
         with self._sensor_lock:
             witness = self._witness
         if witness is None:
             return
         if sensor is self._head:
-            witness.head(value, stamp_s)
+            witness.head(value, arrived_s)
         elif value.shape == (self._robot.n_joints,):
             witness.joints(value)
 
