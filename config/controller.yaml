@@ -9,8 +9,9 @@ controller:
     sensor_timeout_s: 0.5        # head pose / joint states older than this abort a goal
     # The acceptance check takes the head error of the mean pose over 0.5 s: the largest of the
     # raw poses adds about 4 standard deviations of mocap noise (8 mrad of yaw at the hardware
-    # profile's 2 mrad), a mean of 60 poses at 120 Hz about 1 mrad; the head moves at most a
-    # few mm/s, so the mean lags it by well under a millimetre. 0 = each pose as it came.
+    # profile's 2 mrad), a mean of 60 poses at 120 Hz about 1 mrad. Under shape control the head
+    # moves a few mm/s at most, so the mean lags it by under a millimetre (the naive baseline's
+    # head, sliding at ~100 mm/s, is judged 354 against 367 mm). 0 = each pose as it came.
     head_verdict_window_s: 0.5
     default_time_limit_s: 0.0    # goal time limit when the goal gives none; 0 = none
 
