@@ -147,9 +147,8 @@ def test_the_head_feedback_gives_way_to_a_joint_that_only_it_moves_outwards():
     scp = 4
     lifted = np.zeros(ROBOT.n_joints, dtype=bool)
     lifted[[scp, 5]] = True
-    a, b = MODEL.constraint_matrices(np.zeros(3), phi)
-    b[scp] = 0.0
-    b[scp, scp] = 1.0
+    a, _ = MODEL.constraint_matrices(np.zeros(3), phi)
+    b = _b_tilde(phi, scp)
     w_dot = np.array([0.01, -0.02, 0.05])
     rhs = a @ w_dot
     rhs[scp] = 0.0

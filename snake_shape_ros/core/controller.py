@@ -79,6 +79,8 @@ import numpy as np
 from snake_shape_ros.core import geometry, modes, phases
 from snake_shape_ros.core.cam import cam_speed
 from snake_shape_ros.core.input_step import (
+    beyond_guard,
+    guard_speeds,
     head_feedback_share,
     limit_guard_redirect,
     limit_guard_scale,
@@ -562,6 +564,20 @@ class ShapeController:
         g = self.gains
         horizon = g.sampling_time_s + g.actuation_delay_s
         limit = self.robot.phi_limit_rad
+        if beyond_guard(u, phi, guard_speeds(phi, limit, horizon, g.limit_guard_rad_s2)).any():
+            u, head_rate = self._guard_redirect(w_eval, phi_eval, phi, law_lifted, u, head_rate, horizon)
+        peak = float(np.abs(u).max())
+        within = g.u_limit_rad_s / peak if peak > g.u_limit_rad_s else 1.0
+        return u, head_rate, min(within, limit_guard_scale(phi, u, limit, horizon, g.limit_guard_rad_s2))
+
+    def _guard_redirect(self, w_eval, phi_eval, phi, law_lifted, u, head_rate, horizon):
+        """Take steps 1 and 2 of the guard (the null space, the head feedback); ``(u, head_rate)``.
+
+        Only when a joint moves outwards faster than its margin allows: the common case builds
+        no matrices in the 5 Hz loop.  ``horizon`` [s]: the sample and the actuation delay.
+        """
+        g = self.gains
+        limit = self.robot.phi_limit_rad
         scp = self.scp - 1
         a, b_tilde = self.model.constraint_matrices(w_eval, phi_eval)
         b_tilde[scp] = 0.0
@@ -576,9 +592,7 @@ class ShapeController:
         if share < 1.0:
             u = u - (1.0 - share) * u_head
             head_rate = share * head_rate
-        peak = float(np.abs(u).max())
-        within = g.u_limit_rad_s / peak if peak > g.u_limit_rad_s else 1.0
-        return u, head_rate, min(within, limit_guard_scale(phi, u, limit, horizon, g.limit_guard_rad_s2))
+        return u, head_rate
 
     def _track_switch(self, t_s: float, phi) -> None:
         """Note a change of the applied lift pattern; start its interim (``transition_constraints``).

@@ -136,6 +136,12 @@ def guard_speeds(phi, phi_limit: float, horizon_s: float, deceleration: float) -
     return np.minimum(np.sqrt(2.0 * deceleration * margin), 0.5 * margin / horizon_s)
 
 
+def beyond_guard(u, phi, allowed) -> np.ndarray:
+    """Return the joints (bool, (n,)) that ``u`` moves outwards faster than ``allowed`` (guard_speeds)."""
+    u = np.asarray(u, dtype=float)
+    return (u * np.asarray(phi, dtype=float) > 0.0) & (np.abs(u) > np.maximum(allowed, RESTING_RATE))
+
+
 def limit_guard_redirect(
     u, phi, b_tilde, constrained, phi_limit: float, horizon_s: float, deceleration: float
 ) -> np.ndarray:
@@ -170,7 +176,7 @@ def limit_guard_redirect(
     u = np.asarray(u, dtype=float)
     phi = np.asarray(phi, dtype=float)
     allowed = guard_speeds(phi, phi_limit, horizon_s, deceleration)
-    over = (u * phi > 0.0) & (np.abs(u) > np.maximum(allowed, RESTING_RATE))
+    over = beyond_guard(u, phi, allowed)
     if not over.any():
         return u
     x = np.asarray(b_tilde, dtype=float)[np.asarray(constrained, dtype=bool)]
@@ -207,7 +213,7 @@ def head_feedback_share(u, u_head, phi, phi_limit: float, horizon_s: float, dece
     outward = side * np.asarray(u, dtype=float)
     head_outward = side * np.asarray(u_head, dtype=float)
     allowed = guard_speeds(phi, phi_limit, horizon_s, deceleration)
-    driven = (outward > np.maximum(allowed, RESTING_RATE)) & (head_outward > 0.0)
+    driven = beyond_guard(u, phi, allowed) & (head_outward > 0.0)
     if not driven.any():
         return 1.0
     share = (allowed[driven] - outward[driven] + head_outward[driven]) / head_outward[driven]
