@@ -9,6 +9,7 @@ from benchmark_trials import run_benchmark_trial
 
 from snake_shape_ros import params
 from snake_shape_ros.apps.benchmark import draw_shapes
+from snake_shape_ros.core.cam import CamCurve
 from snake_shape_ros.core.controller import ShapeController
 from snake_shape_ros.core.input_step import (
     GUARD_FLOOR_RAD,
@@ -185,3 +186,44 @@ def test_a_finished_joint_pinned_at_a_target_next_to_its_limit_lets_the_goal_fin
     result = simulate(ShapeController(ROBOT, gains), phi0, target)
     assert result.result == ResultCode.SUCCESS, result.message
     assert result.joint_limit_violations == 0 and result.joint_limit_margin_min_rad > 0.0
+
+
+def test_the_prediction_guards_a_finished_joint_that_the_head_feedback_pushes_onto_its_limit():
+    """Section V pair sec5_1 on the kinematic model, 138 s into phase 4 (``experiment`` profile).
+
+    Joint 3 (finished, target -1.558 rad) rests 1 nrad inside -pi/2 and the head is 7 mm off, so
+    the head feedback drives joint 3 outwards.  Predicted without the guard, every phase-4
+    candidate passes the limit (23) and none is feasible: the goal held with every wheel down
+    until DEADLOCK.  Predicted with the guard that the controller applies, the candidates keep
+    joint 3 inside its limit, and the ones with a stable support are feasible.
+    """
+    robot = params.load_robot()
+    gains = params.load_profile('experiment')
+    phi = np.array(
+        [
+            0.646251527,
+            0.432175105,
+            -(LIMIT - 1e-9),
+            -0.59788397,
+            -1.00456995,
+            1.18644047,
+            1.31322085,
+            -1.11452798,
+        ]
+    )
+    w = np.array([-0.00471118712, -0.00514102806, 3.14225134])
+    w_d = np.array(gains.head_pose)
+    feasible = {}
+    for guard in (gains.limit_guard_rad_s2, 0.0):
+        g = dataclasses.replace(gains, limit_guard_rad_s2=guard)
+        controller = ShapeController(robot, g)
+        cam = CamCurve.plan(phi[3], -1.2305, g.cam_min_duration_s, g.cam_peak_rate_rad_s)
+        selector = controller.selector
+        prediction = selector.predict(controller.inputs[4], controller.candidates[4], w, phi, w_d, cam)
+        feasible[guard] = selector.feasible(prediction)
+        if guard:
+            assert (prediction.worst_limit < LIMIT).all()
+            stable = prediction.worst_margin >= g.stability_margin_m
+            assert stable.any()
+            np.testing.assert_array_equal(feasible[guard], stable)
+    assert not feasible[0.0].any()

@@ -78,14 +78,7 @@ import numpy as np
 
 from snake_shape_ros.core import geometry, modes, phases
 from snake_shape_ros.core.cam import cam_speed
-from snake_shape_ros.core.input_step import (
-    beyond_guard,
-    guard_speeds,
-    head_feedback_share,
-    limit_guard_redirect,
-    limit_guard_scale,
-    speed_cap,
-)
+from snake_shape_ros.core.input_step import guard_joint_limits, speed_cap
 from snake_shape_ros.core.joint_input import JointInput, input_step_scale, null_space_gain
 from snake_shape_ros.core.model import SnakeModel
 from snake_shape_ros.core.phases import GoalState, PendingSelection
@@ -552,47 +545,28 @@ class ShapeController:
         return out
 
     def _guard_limits(self, w_eval, phi_eval, phi, law_lifted, u, head_rate):
-        """Apply the joint limit guard (:mod:`~snake_shape_ros.core.input_step`).
+        """Apply the joint limit guard (:func:`~snake_shape_ros.core.input_step.guard_joint_limits`).
 
         At the state the input was computed at (``w_eval``, ``phi_eval``, the law's lift
-        pattern): the speed of joints moving towards their limits beyond what their margins
-        allow goes into the null space of the rows (11) keeps, then out of the head feedback,
-        within ``u_limit``; the common scale is capped for what is left.  The margins are the
-        measured ``phi``'s.  Returns ``(u, head_rate, cap)``: the input [rad/s], the head velocity
-        it gives (10) [m/s, m/s, rad/s] and the cap on its common scale.
+        pattern), with the margins of the measured ``phi``, over the sample and the actuation
+        delay.  Returns ``(u, head_rate, cap)``: the input [rad/s], the head velocity it gives
+        (10) [m/s, m/s, rad/s] and the cap on its common scale.
         """
         g = self.gains
-        horizon = g.sampling_time_s + g.actuation_delay_s
-        limit = self.robot.phi_limit_rad
-        if beyond_guard(u, phi, guard_speeds(phi, limit, horizon, g.limit_guard_rad_s2)).any():
-            u, head_rate = self._guard_redirect(w_eval, phi_eval, phi, law_lifted, u, head_rate, horizon)
-        peak = float(np.abs(u).max())
-        within = g.u_limit_rad_s / peak if peak > g.u_limit_rad_s else 1.0
-        return u, head_rate, min(within, limit_guard_scale(phi, u, limit, horizon, g.limit_guard_rad_s2))
-
-    def _guard_redirect(self, w_eval, phi_eval, phi, law_lifted, u, head_rate, horizon):
-        """Take steps 1 and 2 of the guard (the null space, the head feedback); ``(u, head_rate)``.
-
-        Only when a joint moves outwards faster than its margin allows: the common case builds
-        no matrices in the 5 Hz loop.  ``horizon`` [s]: the sample and the actuation delay.
-        """
-        g = self.gains
-        limit = self.robot.phi_limit_rad
-        scp = self.scp - 1
-        a, b_tilde = self.model.constraint_matrices(w_eval, phi_eval)
-        b_tilde[scp] = 0.0
-        b_tilde[scp, scp] = 1.0
-        constrained = ~np.asarray(law_lifted, dtype=bool)
-        constrained[scp] = True
-        u = limit_guard_redirect(u, phi, b_tilde, constrained, limit, horizon, g.limit_guard_rad_s2)
-        rhs = a @ head_rate
-        rhs[scp] = 0.0
-        u_head = np.linalg.solve(b_tilde, rhs)  # lower triangular, non-zero diagonal: invertible
-        share = head_feedback_share(u, u_head, phi, limit, horizon, g.limit_guard_rad_s2)
-        if share < 1.0:
-            u = u - (1.0 - share) * u_head
-            head_rate = share * head_rate
-        return u, head_rate
+        return guard_joint_limits(
+            self.model,
+            w_eval,
+            phi_eval,
+            phi,
+            law_lifted,
+            self.scp - 1,
+            u,
+            head_rate,
+            self.robot.phi_limit_rad,
+            g.sampling_time_s + g.actuation_delay_s,
+            g.limit_guard_rad_s2,
+            g.u_limit_rad_s,
+        )
 
     def _track_switch(self, t_s: float, phi) -> None:
         """Note a change of the applied lift pattern; start its interim (``transition_constraints``).

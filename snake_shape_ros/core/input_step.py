@@ -257,3 +257,75 @@ def limit_guard_scale(phi, u, phi_limit: float, horizon_s: float, deceleration: 
         return 1.0
     allowed = guard_speeds(phi[outward], phi_limit, horizon_s, deceleration)
     return float(min(1.0, (allowed / np.abs(u[outward])).min()))
+
+
+def guard_joint_limits(
+    model,
+    w_eval,
+    phi_eval,
+    phi,
+    lifted,
+    scp: int,
+    u,
+    head_rate,
+    phi_limit: float,
+    horizon_s: float,
+    deceleration: float,
+    u_limit: float,
+):
+    """Apply the joint limit guard's three steps (module docstring) to one input.
+
+    Steps 1 and 2 run only when a joint moves outwards faster than its margin allows, so the
+    common case in the 5 Hz loop builds no matrices.  The mode selection's prediction takes
+    step 3 alone (:meth:`~snake_shape_ros.core.selection.ModeSelector.guarded`).
+
+    Parameters
+    ----------
+    model : SnakeModel
+        The kinematic model of (1).
+    w_eval : array_like, shape (3,)
+        Head pose the input was computed at [m, m, rad].
+    phi_eval : array_like, shape (n,)
+        Joint angles the input was computed at [rad].
+    phi : array_like, shape (n,)
+        Joint angles whose margins the guard keeps [rad] (the measured ones).
+    lifted : array_like of bool, shape (n,)
+        The lift pattern of the input law.
+    scp : int
+        The SCP's joint index, from 0.
+    u : array_like, shape (n,)
+        The input (29)-(30) [rad/s].
+    head_rate : array_like, shape (3,)
+        The head velocity it gives (10) [m/s, m/s, rad/s].
+    phi_limit, horizon_s, deceleration : float
+        As :func:`limit_guard_scale`.
+    u_limit : float
+        ``u_limit`` of (30) [rad/s]; the redirected input is scaled back within it.
+
+    Returns
+    -------
+    tuple
+        ``(u, head_rate, cap)``: the input after steps 1 and 2 [rad/s], its head velocity, and
+        the cap on its common scale (step 3, and ``u_limit``), in [0, 1].
+    """
+    u = np.asarray(u, dtype=float)
+    head_rate = np.asarray(head_rate, dtype=float)
+    if beyond_guard(u, phi, guard_speeds(phi, phi_limit, horizon_s, deceleration)).any():
+        a, b_tilde = model.constraint_matrices(
+            np.asarray(w_eval, dtype=float), np.asarray(phi_eval, dtype=float)
+        )
+        b_tilde[scp] = 0.0
+        b_tilde[scp, scp] = 1.0
+        constrained = ~np.asarray(lifted, dtype=bool)
+        constrained[scp] = True
+        u = limit_guard_redirect(u, phi, b_tilde, constrained, phi_limit, horizon_s, deceleration)
+        rhs = a @ head_rate
+        rhs[scp] = 0.0
+        u_head = np.linalg.solve(b_tilde, rhs)  # lower triangular, non-zero diagonal: invertible
+        share = head_feedback_share(u, u_head, phi, phi_limit, horizon_s, deceleration)
+        if share < 1.0:
+            u = u - (1.0 - share) * u_head
+            head_rate = share * head_rate
+    peak = float(np.abs(u).max())
+    within = u_limit / peak if peak > u_limit else 1.0
+    return u, head_rate, min(within, limit_guard_scale(phi, u, phi_limit, horizon_s, deceleration))

@@ -100,6 +100,7 @@ import numpy as np
 
 from snake_shape_ros.core import stability
 from snake_shape_ros.core.cam import cam_speed
+from snake_shape_ros.core.input_step import RESTING_RATE, guard_speeds
 from snake_shape_ros.core.joint_input import null_space_gain
 from snake_shape_ros.core.posture import PostureModel
 from snake_shape_ros.core.slide import head_slide
@@ -306,15 +307,43 @@ class ModeSelector:
             previous_value = terms.value
             if step == steps:
                 break
-            phi_hat = phi_hat + h * terms.u
+            u, head_rate, scale = self.guarded(terms, phi_hat, h)
+            phi_hat = phi_hat + h * u
             if path is not None:
                 path.append(phi_hat)
-            w_hat = w_hat + h * terms.head_rate
-            progress = np.minimum(1.0, progress + cam_speed(terms, gains) * h / cam.duration)
+            w_hat = w_hat + h * head_rate
+            progress = np.minimum(1.0, progress + scale * cam_speed(terms, gains) * h / cam.duration)
 
         rotation = np.abs(phi_hat[:, scp] - scp_start)
         cost = gains.a_scp / np.maximum(rotation, 1e-9) + integral
         return Prediction(cost, worst_margin, worst_limit, None if path is None else np.stack(path, axis=1))
+
+    def guarded(self, terms, phi_hat, step_s: float):
+        """Return the predicted input after the joint limit guard's common scale, and the scale.
+
+        Returns ``(u, head_rate, scale)`` of the batch, (M, n), (M, 3), (M,): each state's input
+        scaled by :func:`~snake_shape_ros.core.input_step.limit_guard_scale` over one prediction
+        step ``step_s`` [s], so that no predicted joint passes its limit.  Without it a finished
+        joint that the head feedback pushes onto its limit is predicted past it, every
+        candidate fails (23), and the goal holds until DEADLOCK, while the controller would
+        hold that joint and go on.  The prediction takes only the guard's last step (the
+        controller first redirects the speed into the null space and out of the head
+        feedback): a common scale keeps every constraint of (1) and the self-collision brake's
+        inequality, and predicts at most the progress that the controller makes.
+        """
+        g = self.gains
+        scale = np.ones(terms.u.shape[0])
+        if g.limit_guard_rad_s2 <= 0.0:
+            return terms.u, terms.head_rate, scale
+        u = terms.u
+        outward = (u * phi_hat > 0.0) & (np.abs(u) > RESTING_RATE)
+        if not outward.any():
+            return terms.u, terms.head_rate, scale
+        allowed = guard_speeds(phi_hat, self.phi_limit, step_s, g.limit_guard_rad_s2)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            ratio = np.where(outward, allowed / np.abs(u), np.inf)
+        scale = np.minimum(1.0, ratio.min(axis=1))
+        return u * scale[:, None], terms.head_rate * scale[:, None], scale
 
     def feasible(self, prediction: Prediction) -> np.ndarray:
         """(22) and (23) over the horizon, shape (M,)."""
