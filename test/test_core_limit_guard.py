@@ -227,3 +227,22 @@ def test_the_prediction_guards_a_finished_joint_that_the_head_feedback_pushes_on
             assert stable.any()
             np.testing.assert_array_equal(feasible[guard], stable)
     assert not feasible[0.0].any()
+
+
+def test_the_predicted_inputs_take_the_guards_common_scale_over_the_prediction_step():
+    """Known answer: per state, ``limit_guard_scale`` over the step; 1 far from the limits."""
+    robot = params.load_robot()
+    gains = params.load_profile('experiment')
+    selector = ShapeController(robot, gains).selector
+    phi = np.zeros((3, robot.n_joints))
+    phi[1, 2] = LIMIT - 0.01  # joint 3 near its limit, moving outwards
+    phi[2, 2] = -(LIMIT - 0.01)  # the same joint near the other limit, moving away from it
+    u = np.full((3, robot.n_joints), 0.2)
+    head_rate = np.ones((3, 3))
+    terms = type('Terms', (), {'u': u, 'head_rate': head_rate})()
+    guarded_u, guarded_rate, scale = selector.guarded(terms, phi, 0.3)
+    expected = limit_guard_scale(phi[1], u[1], LIMIT, 0.3, gains.limit_guard_rad_s2)
+    assert expected < 1.0
+    np.testing.assert_allclose(scale, [1.0, expected, 1.0])
+    np.testing.assert_allclose(guarded_u, u * scale[:, None])
+    np.testing.assert_allclose(guarded_rate, head_rate * scale[:, None])

@@ -100,7 +100,7 @@ import numpy as np
 
 from snake_shape_ros.core import stability
 from snake_shape_ros.core.cam import cam_speed
-from snake_shape_ros.core.input_step import RESTING_RATE, guard_speeds
+from snake_shape_ros.core.input_step import GUARD_FLOOR_RAD, RESTING_RATE, guard_speeds
 from snake_shape_ros.core.joint_input import null_space_gain
 from snake_shape_ros.core.posture import PostureModel
 from snake_shape_ros.core.slide import head_slide
@@ -334,6 +334,10 @@ class ModeSelector:
         g = self.gains
         scale = np.ones(terms.u.shape[0])
         if g.limit_guard_rad_s2 <= 0.0:
+            return terms.u, terms.head_rate, scale
+        # |u| <= u_limit (30): a joint whose margin allows u_limit (guard_speeds) is never capped.
+        reach = max(g.u_limit_rad_s**2 / (2.0 * g.limit_guard_rad_s2), 2.0 * step_s * g.u_limit_rad_s)
+        if np.abs(phi_hat).max() < self.phi_limit - GUARD_FLOOR_RAD - reach:
             return terms.u, terms.head_rate, scale
         u = terms.u
         outward = (u * phi_hat > 0.0) & (np.abs(u) > RESTING_RATE)
