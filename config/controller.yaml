@@ -34,6 +34,7 @@ controller:
       collision_brake_rate: 10.0   # [1/s]; 2 /s bound far from d_s and made u chatter (n = 12 trial 71: 0.83 rad/s steps)
       input_step_limit_rad_s2: 2.0   # |u_k - u_k-1| <= 2 rad/s^2 x 0.02 s by a common scale of u (not in the paper)
       limit_guard_rad_s2: 1.0      # joint limit guard (not in the paper): see core/input_step.py
+      head_feedback_ignores_k_t: false   # the kinematic plant's head hardly needs feedback (as the paper)
       k_gains: [4.0, 4.0, 4.0, 2.0]   # K'_sigma = diag(x0, y0, theta0, SCP); Table I diag(1, 1, 0.5, 2)
       u_limit_rad_s: 0.7853981633974483   # pi/4
       eps_p_rad: 0.005             # convergence test (18); not in the paper
@@ -121,6 +122,10 @@ controller:
       collision_brake_rate: 2.5    # [1/s]; 0.5 / dt, so that one 0.2 s sample cannot overshoot d_s
       input_step_limit_rad_s2: 2.0   # as the simulation profile: at most 0.4 rad/s per 0.2 s sample
       limit_guard_rad_s2: 1.0      # as the simulation profile
+      # k_t (28) near a rear joint's limit also weakened the head's feedback (to 0.04-0.24 of its gains
+      # while the head slid 20 mm on the paper's body, Section V pair 3); the guard bounds the joints, so
+      # here k_t weakens the SCP's tracking only (not in the paper; doc/method.md)
+      head_feedback_ignores_k_t: true
       k_gains: [1.0, 1.0, 0.5, 0.5]
       u_limit_rad_s: 0.5           # Table I: pi/4; 0.5 cut the hardware-realism wheel slip peak from 0.031 to 0.012 m/s
       eps_p_rad: 0.005
@@ -238,6 +243,7 @@ controller:
       collision_brake_rate: 10.0
       input_step_limit_rad_s2: 0.0
       limit_guard_rad_s2: 0.0      # off: not in the paper
+      head_feedback_ignores_k_t: false   # (27): K_sigma = k_t K' for the head too
       k_gains: [1.0, 1.0, 0.5, 2.0]
       u_limit_rad_s: 0.7853981633974483
       eps_p_rad: 0.005

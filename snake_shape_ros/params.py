@@ -321,6 +321,12 @@ class ShapeControlParams:
         0.0,
         1e3,
     )
+    head_feedback_ignores_k_t: bool = _field(
+        False,
+        "the head's feedback in (10) keeps its gains where k_t (28) weakens tracking near a rear "
+        "joint's limit (k_t scales the SCP's only); needs limit_guard_rad_s2, which bounds the "
+        'joints instead (not in the paper)',
+    )
     k_gains: list = _field([1.0, 1.0, 0.5, 2.0], "K'_sigma diagonal (x0, y0, theta0, SCP) [1/s]", 0.0, 100.0)
     u_limit_rad_s: float = _field(math.pi / 4, 'u_limit, joint rate limit (30) [rad/s]', 0.01, 10.0)
     eps_p_rad: float = _field(0.005, 'epsilon_p, SCP convergence threshold (18) [rad]', 1e-5, 0.5)
@@ -551,6 +557,11 @@ class ShapeControlParams:
             raise ParameterError(
                 f'limit_guard_rad_s2 ({self.limit_guard_rad_s2:g}) must be below input_step_limit_rad_s2 '
                 f'({self.input_step_limit_rad_s2:g}): its braking must fit in the step bound'
+            )
+        if self.head_feedback_ignores_k_t and self.limit_guard_rad_s2 <= 0.0:
+            raise ParameterError(
+                'head_feedback_ignores_k_t needs limit_guard_rad_s2 > 0: without k_t (28) only the '
+                'guard keeps the head feedback from driving a joint past its limit'
             )
         # A tolerance at its own pass line would meet the line by construction.
         if not self.final_tolerance_rad < self.accept_final_rad:

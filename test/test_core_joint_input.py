@@ -237,6 +237,34 @@ def test_tracking_stops_at_the_joint_limit():
     np.testing.assert_allclose(terms.head_rate[0], 0.0, atol=1e-12)
 
 
+def test_with_head_feedback_ignoring_k_t_near_a_limit_only_the_scp_tracking_weakens():
+    # head_feedback_ignores_k_t: a rear joint 0.1 rad inside its limit gives 0 < k_t < 1 (28);
+    # the head rate keeps -K' (w - w_d) (13), the SCP's row takes k_t, and the wheels do not slip.
+    phi = np.array([0.3, -0.5, 0.4, -0.4, 0.5, -0.3, 0.4, ROBOT.phi_limit_rad - 0.1])
+    lifted = modes.candidate_modes(N, 4)[0]
+    gains = dataclasses.replace(GAINS, head_feedback_ignores_k_t=True, limit_guard_rad_s2=1.0)
+    paper = call(4, phi, lifted, 0.0, scp_offset=0.05)
+    ours = call(4, phi, lifted, 0.0, scp_offset=0.05, gains=gains)
+    k_t = ours.k_t[0]
+    assert 0.0 < k_t < 1.0 and paper.k_t[0] == k_t
+    k = np.array(GAINS.k_gains[:3])
+    np.testing.assert_allclose(ours.head_rate[0], -k * (W - W_D), atol=1e-12)
+    np.testing.assert_allclose(paper.head_rate[0], -k_t * k * (W - W_D), atol=1e-12)
+    for terms in (paper, ours):
+        assert terms.k_u[0] == 1.0
+        assert terms.u[0][3] == pytest.approx(k_t * (0.01 + GAINS.k_gains[3] * 0.05), rel=1e-12)
+    u = ours.u[0]
+    w_dot = MODEL.head_velocity(W, phi, u, ~lifted)
+    np.testing.assert_allclose(MODEL.lateral_slip(W, phi, w_dot, u)[~lifted], 0.0, atol=1e-10)
+    np.testing.assert_allclose(w_dot, ours.head_rate[0], atol=1e-10)
+
+
+def test_head_feedback_ignoring_k_t_needs_the_joint_limit_guard():
+    gains = dataclasses.replace(params.load_profile('paper'), head_feedback_ignores_k_t=True)
+    with pytest.raises(params.ParameterError, match='limit_guard_rad_s2'):
+        gains.check()
+
+
 def test_last_phase_has_no_margin_and_no_null_space():
     lifted = modes.candidate_modes(N, N)[0]
     t0 = call(N, FIG5_PHI0, lifted, 0.0)

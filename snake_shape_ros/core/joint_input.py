@@ -394,9 +394,10 @@ def joint_input_batch(
         Null-space gain (16).
     scp : int
         0-based SCP joint; joints ``scp + 1 ..`` are the rear joints.
-    settings : numpy.ndarray, shape (14,)
+    settings : numpy.ndarray, shape (15,)
         ``phi_limit, k0, K'_x, K'_y, K'_theta, K'_scp, deadband_x, deadband_y, deadband_theta,
-        u_limit, k'_eta, r_max, d_s, gamma`` (the last two: the self-collision brake).
+        u_limit, k'_eta, r_max, d_s, gamma, head_unweighted`` (d_s, gamma: the self-collision
+        brake; head_unweighted 1: ``head_feedback_ignores_k_t``).
     weights, pair_i, pair_j, half_link_length, target
         The cost (see :func:`cost_and_gradient`; ``target`` (n,) is ``phi^d`` of ``V_g`` [rad]).
     brake_i, brake_j : numpy.ndarray of int, shape (P,)
@@ -408,6 +409,7 @@ def joint_input_batch(
     phi_limit, k0 = settings[0], settings[1]
     u_limit, k_eta_max, rate_max = settings[9], settings[10], settings[11]
     brake_distance, brake_rate = settings[12], settings[13]
+    head_unweighted = settings[14] > 0.5
     u_null = np.zeros(n)
     u_feed = np.zeros(n)
     vel_t = np.empty((n + 1, 2))
@@ -436,6 +438,8 @@ def joint_input_batch(
         margin[s] = phi_margin
         weight = _tracking_weight(phi_margin, k0)
         k_t[s] = weight
+        # head_feedback_ignores_k_t: k_t weakens the SCP's tracking only (the guard bounds the joints).
+        head_weight = 1.0 if head_unweighted else weight
 
         # Desired velocity of the controlled variable, (10) with K_sigma = k_t K' (27).
         for p in range(3):
@@ -446,7 +450,7 @@ def joint_input_batch(
             # millimetre-scale head errors would move the joints ahead of the SCP off their targets.
             band = settings[6 + p]
             error = e_w[p] - min(max(e_w[p], -band), band)
-            head_rate[s, p] = -weight * settings[2 + p] * error
+            head_rate[s, p] = -head_weight * settings[2 + p] * error
         v_scp = weight * (scp_rate[s] - settings[5] * (phi[s, scp] - scp_ref[s]))
 
         # Full model (7): B'~ is B with the SCP's row replaced by C = e_scp; it stays lower
@@ -656,6 +660,7 @@ class JointInput:
                 gains.null_space_rate_limit_rad_s,
                 gains.collision_brake_m,
                 gains.collision_brake_rate,
+                1.0 if gains.head_feedback_ignores_k_t else 0.0,
             ],
             dtype=float,
         )
