@@ -188,7 +188,9 @@ sections:
     text: >
       The matrix on the paper's body (pitch joints at the wheel axles, the posture of every pitch
       joint per mode from `core/posture.py` with its load sharing, 7.5 mm lift clearance, the
-      `experiment` profile with its 5 mm / 0.01 rad head dead zone and one refinement sweep),
+      `experiment` profile with its 5 mm / 0.01 rad head dead zone, one refinement sweep
+      and the head's feedback kept where k_t weakens the SCP's tracking,
+      `head_feedback_ignores_k_t`),
       `hardware` in lockstep and in
       real time, two lockstep runs at a time (the real-time runs alone), load sharing `rigid`.
       Every guarantee is judged on the bridge's truth: the head on `sim/head_pose_truth`, the
