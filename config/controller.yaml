@@ -72,6 +72,7 @@ controller:
       # (doc/results/selection_agreement_n16.json).
       selection_budget: 12000
       selection_mean_gain: false
+      selection_lead_samples: 1    # the benchmark selects inside the step
       # No candidate meets (22)-(23): the kinematic benchmark takes the least-violating mode,
       # as the paper does (doc/method.md, "Mode selection").
       infeasible_policy: least_violating
@@ -177,6 +178,9 @@ controller:
       selection_keep: 16
       selection_budget: 6000
       selection_mean_gain: true
+      # The node starts each selection this many samples ahead (0.2 s each): enough for n <= 12 on
+      # the results page's machine; n = 16 needs 2 (slowest selection 213 ms, doc/results.md).
+      selection_lead_samples: 1
       # On the robot a mode predicted to tip over or to pass a joint limit is not applied: the
       # body holds (u = 0, every wheel down) until a candidate is feasible again.
       infeasible_policy: hold
@@ -272,6 +276,7 @@ controller:
       selection_keep: 16           # unused with exhaustive; every profile holds every field
       selection_budget: 6000
       selection_mean_gain: true    # unused with exhaustive
+      selection_lead_samples: 1
       infeasible_policy: least_violating   # as the paper's selection would
       head_deadband_m: 0.0
       head_deadband_rad: 0.0

@@ -439,6 +439,14 @@ class ShapeControlParams:
         "fast selection: the ranking prediction takes each Euler step's mean k_eta (16); false: its "
         "value at the step's start, as the full prediction does",
     )
+    selection_lead_samples: int = _field(
+        1,
+        'with a selection worker (the controller node), each selection starts this many samples '
+        'before its switching time, from the state predicted that far ahead, so that it may take as '
+        'long; below switching_period_s / sampling_time_s [samples]',
+        1,
+        100,
+    )
     infeasible_policy: str = _field(
         'least_violating',
         'no candidate meets (22)-(23): apply the least-violating mode, or hold (u ramped to 0 '
@@ -557,6 +565,12 @@ class ShapeControlParams:
             raise ParameterError(
                 f'limit_guard_rad_s2 ({self.limit_guard_rad_s2:g}) must be below input_step_limit_rad_s2 '
                 f'({self.input_step_limit_rad_s2:g}): its braking must fit in the step bound'
+            )
+        if self.selection_lead_samples >= round(steps):
+            raise ParameterError(
+                f'selection_lead_samples ({self.selection_lead_samples}) must be below the '
+                f'{round(steps)} samples of a switching period: a selection ahead would start '
+                'before the switching time it follows'
             )
         if self.head_feedback_ignores_k_t and self.limit_guard_rad_s2 <= 0.0:
             raise ParameterError(

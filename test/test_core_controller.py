@@ -178,6 +178,41 @@ def test_selection_in_a_worker_never_holds_back_a_step():
     assert len(worker.jobs) == jobs + 1  # from the selection ahead, none started at t_1
 
 
+def test_a_selection_ahead_starts_selection_lead_samples_before_its_switching_time():
+    """Two samples of lead: the selection of t_1 starts two samples before it, from phi + 2 dt u."""
+    gains = dataclasses.replace(params.load_profile('experiment'), selection='fast', selection_lead_samples=2)
+    robot = params.load_robot()
+    late = ShapeController(robot, gains)
+    worker = _LateWorker()
+    late.selection_worker = worker
+    w = np.array(gains.head_pose)
+    phi = np.array(FIG5_PHI0)
+    late.start(0.0, w, phi, FIG5_TARGET)
+    dt = gains.sampling_time_s
+    per_period = round(gains.switching_period_s / dt)
+    out = late.step(0.0, w, phi)
+    worker.finish_all()
+    started = {}
+    for k in range(1, per_period):
+        w, phi = late.model.integrate(w, phi, out.u, ~out.lifted, dt)
+        jobs = len(worker.jobs)
+        out = late.step(k * dt, w, phi)
+        if len(worker.jobs) > jobs:
+            started[k] = (phi.copy(), out.u.copy(), worker.jobs[-1][2])
+    assert list(started) == [per_period - 2]
+    phi_k, u_k, args = started[per_period - 2]
+    # select(law, candidates, w, phi, w_d, cam, current): the state two samples ahead at u.
+    np.testing.assert_allclose(args[3], phi_k + 2 * dt * u_k, atol=1e-12)
+
+
+def test_the_profile_refuses_a_selection_lead_of_a_whole_period():
+    gains = params.load_profile('experiment')
+    per_period = round(gains.switching_period_s / gains.sampling_time_s)
+    dataclasses.replace(gains, selection_lead_samples=per_period - 1).check()
+    with pytest.raises(params.ParameterError, match='selection_lead_samples'):
+        dataclasses.replace(gains, selection_lead_samples=per_period).check()
+
+
 def test_a_late_selection_waits_with_every_wheel_down_when_lifting_the_scp_alone_would_tip():
     gains = params.load_profile('experiment')
     assert gains.transition_support

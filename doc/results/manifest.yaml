@@ -165,9 +165,11 @@ sections:
       The same measurement with the `experiment` profile, the one the robot runs: each candidate's
       posture screened over the period (`posture_horizon`), the loaded pairs' hold preference
       (`hold_min`), a 0.2 s sample and a 2 s switching period, at the start shapes of the first 20
-      benchmark trials. The node starts each selection one sample (0.2 s) before its switching
-      time in a worker thread; a selection that takes longer is applied at the first tick that
-      finds it done, and the previous mode stays on until then.
+      benchmark trials. The node starts each selection `selection_lead_samples` samples (0.2 s
+      each) before its switching time in a worker thread; a selection that takes longer is
+      applied at the first tick that finds it done, and the previous mode stays on until then.
+      The profile's one sample covers the slowest selection up to n = 12; a 16-joint robot needs
+      `selection_lead_samples: 2` (0.4 s, about twice its slowest).
     artifacts: [selection_scaling_experiment.json]
     files: [selection_scaling_experiment.csv]
 

@@ -272,7 +272,7 @@ class ShapeController:
         self._goal: GoalState | None = None
         # An executor (``submit``) to run the mode selection off the control loop; None runs it
         # inside the step (the kinematic simulator and the benchmark).  With one, a selection
-        # starts one sample before its switching time from the predicted state, and the step
+        # starts selection_lead_samples before its switching time from the predicted state, and the step
         # at t_k applies it when done; a selection still running (or started late, after a
         # phase shift at t_k) leaves the previous mode on, or only the new SCP lifted (every
         # wheel down and u = 0 when that would tip the body), until a later step finds it done.
@@ -741,19 +741,20 @@ class ShapeController:
         goal.lifted = np.zeros(self.n, dtype=bool) if goal.holding else selection.lifted
 
     def _select_ahead(self, since_origin: float, w, phi, u, head_rate) -> None:
-        """One sample before a switching time, start its selection from the predicted state.
+        """``selection_lead_samples`` before a switching time, start its selection from the predicted state.
 
         ``since_origin`` [s] is the time since the switching clock's origin (the goal's start, or
         the last shift on convergence).
         """
         goal = self._goal
         g = self.gains
-        upcoming = int(math.floor((since_origin + g.sampling_time_s) / g.switching_period_s + 1e-9))
+        lead = g.selection_lead_samples * g.sampling_time_s
+        upcoming = int(math.floor((since_origin + lead) / g.switching_period_s + 1e-9))
         if upcoming == goal.period or goal.ahead is not None:
             return
-        # The state at t_k if u is held for one sample: (13) and phi_dot = u.
-        w_next = w + g.sampling_time_s * head_rate
-        phi_next = phi + g.sampling_time_s * u
+        # The state at t_k if u is held until then: (13) and phi_dot = u.
+        w_next = w + lead * head_rate
+        phi_next = phi + lead * u
         goal.ahead = self._submit_selection(w_next, phi_next, copy.copy(goal.cam))
 
     def _finish(self, code: ResultCode, message: str, t_s: float, w, phi) -> ControlOutput:

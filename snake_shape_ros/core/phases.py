@@ -136,7 +136,7 @@ class GoalState:
     # Origin of the switching times t_k = clock_origin + k Delta T [s]: the goal's start, or the
     # last shift on convergence (shift_on_convergence); nan means t0.
     clock_origin: float = math.nan
-    # With a selection worker: the selection started one sample before the next switching
+    # With a selection worker: the selection started selection_lead_samples before the next switching
     # time (ahead), and the one whose result the present period waits for (pending).
     ahead: PendingSelection | None = None
     pending: PendingSelection | None = None

@@ -69,7 +69,8 @@ NODE_PARAMETERS = {
     ),
     'selection_worker': (
         True,
-        'run the mode selection in a worker, started one sample before t_k (false: inside the tick)',
+        'run the mode selection in a worker, started selection_lead_samples before t_k '
+        '(false: inside the tick)',
         None,
         None,
         None,

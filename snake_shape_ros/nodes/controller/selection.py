@@ -1,8 +1,9 @@
 """The core controller of the ``controller`` node and the worker that runs its mode selection.
 
-The mode selection runs in a worker thread of its own: the core starts it one sample before the
-switching time from the predicted state and applies it at the switching time (or at the first
-step after, when it took longer), so a selection never holds back the command stream.
+The mode selection runs in a worker thread of its own: the core starts it
+``selection_lead_samples`` (one by default) before the switching time from the predicted state
+and applies it at the switching time (or at the first step after, when it took longer), so a
+selection never holds back the command stream.
 """
 
 from __future__ import annotations
@@ -64,8 +65,8 @@ class SelectionWorker:
     def _with_worker(self, controller):
         """Give a core controller the selection worker when ``selection_worker`` is true.
 
-        The mode selection then runs off the control timer, one sample ahead of its switching
-        time, so that a selection longer than a period never holds back a command.
+        The mode selection then runs off the control timer, ``selection_lead_samples`` ahead of its
+        switching time, so that a selection longer than a period never holds back a command.
         """
         if hasattr(controller, 'selection_worker'):
             use = self.get_parameter('selection_worker').value
