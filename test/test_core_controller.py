@@ -140,6 +140,17 @@ class _LateWorker:
                 future.set_result(fn(*args))
 
 
+def _started_with_late_worker(gains):
+    """A controller with a :class:`_LateWorker`, started on Fig. 5 at the profile's head pose."""
+    controller = ShapeController(params.load_robot(), gains)
+    worker = _LateWorker()
+    controller.selection_worker = worker
+    w = np.array(gains.head_pose)
+    phi = np.array(FIG5_PHI0)
+    controller.start(0.0, w, phi, FIG5_TARGET)
+    return controller, worker, w, phi
+
+
 def test_selection_in_a_worker_never_holds_back_a_step():
     gains = dataclasses.replace(params.load_profile('experiment'), selection='fast')
     robot = params.load_robot()
@@ -181,13 +192,7 @@ def test_selection_in_a_worker_never_holds_back_a_step():
 def test_a_selection_ahead_starts_selection_lead_samples_before_its_switching_time():
     """Two samples of lead: the selection of t_1 starts two samples before it, from phi + 2 dt u."""
     gains = dataclasses.replace(params.load_profile('experiment'), selection='fast', selection_lead_samples=2)
-    robot = params.load_robot()
-    late = ShapeController(robot, gains)
-    worker = _LateWorker()
-    late.selection_worker = worker
-    w = np.array(gains.head_pose)
-    phi = np.array(FIG5_PHI0)
-    late.start(0.0, w, phi, FIG5_TARGET)
+    late, worker, w, phi = _started_with_late_worker(gains)
     dt = gains.sampling_time_s
     per_period = round(gains.switching_period_s / dt)
     out = late.step(0.0, w, phi)
@@ -216,13 +221,7 @@ def test_the_profile_refuses_a_selection_lead_of_a_whole_period():
 def test_a_late_selection_waits_with_every_wheel_down_when_lifting_the_scp_alone_would_tip():
     gains = params.load_profile('experiment')
     assert gains.transition_support
-    robot = params.load_robot()
-    late = ShapeController(robot, gains)
-    worker = _LateWorker()
-    late.selection_worker = worker
-    w = np.array(gains.head_pose)
-    phi0 = np.array(FIG5_PHI0)
-    late.start(0.0, w, phi0, FIG5_TARGET)
+    late, worker, w, phi0 = _started_with_late_worker(gains)
     # As if the mode in force had wheel pairs 2-6 up: lifting pair 1 while they come down
     # leaves pairs 7-8 alone under the body.
     present = np.array([False, True, True, True, True, True, False, False])
@@ -237,7 +236,7 @@ def test_a_late_selection_waits_with_every_wheel_down_when_lifting_the_scp_alone
     assert second.selection is not None and second.lifted[0]
     assert np.abs(second.u).max() > 0.0
     # With the check off, the SCP's wheel goes up at once, as before.
-    off = ShapeController(robot, dataclasses.replace(gains, transition_support=False))
+    off = ShapeController(late.robot, dataclasses.replace(gains, transition_support=False))
     off.selection_worker = _LateWorker()
     off.start(0.0, w, phi0, FIG5_TARGET)
     off._goal.lifted = present.copy()
