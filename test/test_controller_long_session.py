@@ -194,9 +194,10 @@ class Session:
         # figures: from the feedback of every step, and the stand-in's final shape
         if feedback:
             head = max(f.head_position_error for f in feedback), max(f.head_yaw_error for f in feedback)
-            if kind in ('sensor_during', 'head_pushed'):
+            if kind in ('sensor_during', 'head_pushed') or self.ended_stale:
                 # the node judged readings that no step (and no feedback) used: the head pose after
-                # the joint states stopped, or a pushed pose that arrived after the last feedback
+                # the joint states stopped, a pushed pose that arrived after the last feedback, or
+                # the state of the last tick when that tick ran on the one before (a loaded machine)
                 assert res.head_position_error_max >= head[0] - 1e-12, kind
                 assert res.head_yaw_error_max >= head[1] - 1e-12, kind
             else:

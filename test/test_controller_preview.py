@@ -8,6 +8,7 @@ a cancel or a newer goal stops a preview that is still running.
 import time
 
 import numpy as np
+import pytest
 from action_msgs.msg import GoalStatus
 from kinematic_standin import FIG5_PHI0, FIG5_TARGET
 
@@ -118,6 +119,53 @@ def test_cancel_and_a_newer_goal_stop_a_running_preview(harness):
     assert result.error_code == R.PREEMPTED and 'preview' in result.message
     assert h.result(third, timeout=10.0)[1].error_code == R.TIMEOUT
     assert scripted.starts == [PROFILE_A_G]
+
+
+class _SilentPreview(_ScriptedPreview):
+    """A preview during which the robot's readings stop, as when its computing starves the callbacks.
+
+    ``resume``: the stand-in publishes again as the preview returns.
+    """
+
+    standin = None
+    resume = True
+
+    def preview(self, *args, **kwargs):
+        self.standin.publish_head = self.standin.publish_joints = False
+        try:
+            return super().preview(*args, **kwargs)
+        finally:
+            self.standin.publish_head = self.standin.publish_joints = self.resume
+
+
+@pytest.mark.parametrize('resume', [True, False], ids=['readings_resume', 'readings_stay_stale'])
+def test_readings_that_aged_during_the_preview_wait_for_fresh_ones(harness, resume):
+    """The preview ends with readings older than sensor_timeout_s: the start waits for fresh ones.
+
+    It starts when they come; it is refused with SENSOR_TIMEOUT, about sensor_timeout_s after the
+    preview, when they do not.
+    """
+
+    class Silent(_SilentPreview):
+        script, hold_s, starts, previews = (ResultCode.SUCCESS,), 0.8, [], []
+
+    Silent.resume = resume
+    h = harness.start(
+        {'experiment.goal_preview': True, 'sensor_timeout_s': 0.5},
+        factory=lambda method, robot, gains: Silent(robot, gains),
+    )
+    Silent.standin = h.standin
+    sent = time.monotonic()
+    status, result = h.result(h.send(FIG5_TARGET, time_limit_s=0.6), timeout=10.0)
+    took = time.monotonic() - sent
+    if resume:
+        assert result.error_code == R.TIMEOUT, result.message  # it ran to its own time limit
+        assert Silent.starts == [PROFILE_A_G]
+    else:
+        assert result.error_code == R.SENSOR_TIMEOUT and 'no fresh robot state' in result.message
+        assert Silent.starts == [] and not np.any(h.yaw_since(0))
+        assert 0.8 + 0.5 <= took < 0.8 + 0.5 + 1.5, 'refused one sensor timeout after the preview'
+    h.standin.publish_head = h.standin.publish_joints = True
 
 
 def test_the_real_preview_runs_before_the_first_command(harness):

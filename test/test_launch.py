@@ -26,12 +26,13 @@ from snake_shape_ros.tools import reference
 LAUNCH_DIR = REPO / 'launch'
 LAUNCH_FILES = sorted(LAUNCH_DIR.glob('*.launch.py'))
 IDS = list(range(1, 9)) + list(range(11, 19))  # the emulator's servos: config/dynamixel.yaml
-# The paper's Fig. 5 shape change [rad], head to tail.
-FIG5_INITIAL = [0.63, -0.44, -1.57, -0.36, -0.57, -0.34, -1.00, -0.91]
-FIG5_TARGET = [0.29, 0.30, -1.02, 1.36, -1.39, -0.94, 0.025, 0.81]
+# A small shape change [rad], head to tail: the robustness matrix's `short` start, its tail joint
+# 0.1 rad towards straight (the Fig. 5 change itself runs end to end in test_demo.py).
+GOAL_INITIAL = [0.4, -0.4, 0.4, -0.4, 0.4, -0.4, 0.4, -0.4]
+GOAL_TARGET = [0.4, -0.4, 0.4, -0.4, 0.4, -0.4, 0.4, -0.3]
 START_TIMEOUT_S = 120.0  # a node's start on a loaded 2-core machine, kernels already cached
 SIGTERM_TIMEOUT_S = 30.0  # launch's wait after SIGINT before it sends SIGTERM
-GOAL_TIMEOUT_S = 400.0  # the Fig. 5 change: ~100 s of sim time, lockstep 1-3x real time
+GOAL_TIMEOUT_S = 200.0  # the small change: ~20 s of sim time, lockstep 1-3x real time
 
 
 def _launch_argument_table():
@@ -118,7 +119,7 @@ def test_declared_launch_arguments_are_the_documented_ones(ros2, launch_file):
     assert declared == _launch_argument_table()[launch_file], shown
 
 
-def test_sim_launch_runs_a_fig5_goal_from_the_cli_and_stops_on_sigint(ros2, workspace, processes, tmp_path):
+def test_sim_launch_runs_a_goal_from_the_cli_and_stops_on_sigint(ros2, workspace, processes, tmp_path):
     log = tmp_path / 'sim_launch.log'
     proc = launch(processes, workspace, log, 'sim.launch.py', 'lockstep:=true', 'gui:=true')
     wait_for_log(log, r'\[sim_bridge\]: sim_bridge up: .*lockstep, DIRECT', proc, START_TIMEOUT_S)
@@ -128,12 +129,12 @@ def test_sim_launch_runs_a_fig5_goal_from_the_cli_and_stops_on_sigint(ros2, work
         'param', 'get', '--no-daemon', '--spin-time', '5', '/controller', 'use_sim_time'
     )
 
-    angles = '[' + ', '.join(map(str, FIG5_INITIAL)) + ']'
+    angles = '[' + ', '.join(map(str, GOAL_INITIAL)) + ']'
     assert 'Set parameter successful' in ros2(
         'param', 'set', '--no-daemon', '--spin-time', '5', '/sim_bridge', 'initial_joint_angles', angles
     )
     assert 'success=True' in ros2('service', 'call', '/sim/reset', 'std_srvs/srv/Trigger')
-    goal = '{target_joint_angles: [' + ', '.join(map(str, FIG5_TARGET)) + ']}'
+    goal = '{target_joint_angles: [' + ', '.join(map(str, GOAL_TARGET)) + ']}'
     result = ros2(
         'action',
         'send_goal',
@@ -144,23 +145,14 @@ def test_sim_launch_runs_a_fig5_goal_from_the_cli_and_stops_on_sigint(ros2, work
     )
     assert 'Goal finished with status: ' in result, result
     figures = dict(re.findall(r'^\s*(\w+): (\S+)$', result, re.M))
-    code = int(figures['error_code'])
-    # SUCCESS, or an outcome the paper's body still has (a deadlock, the head or the final shape
-    # missed, doc/results.md); never a fault, a timeout or a refusal.
-    assert code in (0, 2, 8, 9), result
-    assert ('Goal finished with status: SUCCEEDED' in result) == (code == 0), result
-    # Sim time, not wall time: each of the 8 phases lasts one switching period at least (the
-    # pybullet runs of the experiment profile: 48-78 s; the paper's: about 100 s).
-    shortest = len(FIG5_TARGET) * params.load_profile('experiment').switching_period_s
-    assert shortest < float(figures['elapsed_s']) < 200.0, result
-
+    # A change this small on a gentle shape is accepted on the paper's body, every guarantee held.
+    assert figures['error_code'] == '0' and 'Goal finished with status: SUCCEEDED' in result, result
+    profile = params.load_profile('experiment')
+    # Sim time: a few control periods (the change itself took 2.0 s on the paper's body).
+    assert profile.sampling_time_s <= float(figures['elapsed_s']) < 100.0, result
+    assert float(figures['final_joint_error_max']) <= profile.accept_final_rad, result
+    assert float(figures['head_position_error_max']) <= profile.accept_head_position_m, result
     stop_launch(proc, log)
-    if code != 0:
-        pytest.xfail(f'the Fig. 5 goal was not accepted on the paper body: {figures.get("message", code)}')
-    assert float(figures['final_joint_error_max']) <= params.load_profile('experiment').accept_final_rad, (
-        result
-    )
-    assert float(figures['head_position_error_max']) <= 0.01, result
 
 
 def test_sim_launch_in_real_time_comes_up_and_stops_on_sigint(

@@ -123,6 +123,8 @@ class GoalLifeCycle:
             refusal, a_g = self._preview(goal, goal_handle, controller)
         if controller is not None and refusal is None:
             self.settle_heap(full=False)  # the preview's objects, out of the goal's collections
+            if previewed:
+                self._await_fresh_state()
         with self._lock:
             if controller is None or refusal is not None:
                 pass
@@ -154,6 +156,20 @@ class GoalLifeCycle:
         else:
             self.get_logger().warning(text)
         return self._finish_handle(goal)
+
+    def _await_fresh_state(self) -> None:
+        """Wait up to ``sensor_timeout_s`` of wall time for a fresh robot state after a preview.
+
+        The preview computes in this process, so on a loaded machine it can hold the sensor
+        callbacks back until the newest readings are older than ``sensor_timeout_s`` although
+        the robot still publishes.  The start check after this wait refuses the goal
+        (SENSOR_TIMEOUT) when they are still old.
+        """
+        deadline = time.monotonic() + self.get_parameter('sensor_timeout_s').value
+        while time.monotonic() < deadline and not self._shutting_down:
+            if not self._snapshot(self._now_s())[4]:
+                return
+            time.sleep(0.01)
 
     def _measured_shape_error(self, target: np.ndarray) -> float:
         """max_i |phi_i - phi_di| of the newest joint state [rad]; NaN without one or its shape."""
