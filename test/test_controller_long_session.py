@@ -133,15 +133,18 @@ class Session:
     def __init__(self, h, rng):
         self.h, self.s, self.rng = h, h.standin, rng
         self.ended_stale = False  # the last goal's final ticks ran on an older state
+        self.stale_in_goal = []  # (sim time [s], topics) of the goal's ticks that ran on an older state
         self.records = []
         self.start_phi = None  # the newest joint state the node had when the goal was sent
         self.transients = []  # joint states published between two samples during the goal
 
     def ticks(self, count, until=None):
         # with the node's statuses: a tick computed from an older state is noted (stale_ticks)
-        return self.s.lockstep(
+        steps = self.s.lockstep(
             self.h.executor, PERIOD_S, until or (lambda: False), count, wait_s=10.0, statuses=self.h.statuses
         )
+        self.stale_in_goal += self.s.stale_ticks
+        return steps
 
     def small_target(self):
         """The present shape with a rear joint 0.05 rad off: a goal that ends SUCCESS in a few periods."""
@@ -157,7 +160,7 @@ class Session:
         return target if _valid(target) else np.array(BASE_SHAPE) * -1.0
 
     def send(self, target, time_limit_s=0.0):
-        self.start_phi, self.transients = self.s.published[1].copy(), []
+        self.start_phi, self.transients, self.stale_in_goal = self.s.published[1].copy(), [], []
         feedback = []
         goal = ChangeShape.Goal(target_joint_angles=[float(v) for v in target], time_limit_s=time_limit_s)
         future = self.h.client.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback))
@@ -194,10 +197,10 @@ class Session:
         # figures: from the feedback of every step, and the stand-in's final shape
         if feedback:
             head = max(f.head_position_error for f in feedback), max(f.head_yaw_error for f in feedback)
-            if kind in ('sensor_during', 'head_pushed') or self.ended_stale:
+            if kind in ('sensor_during', 'head_pushed') or self.stale_in_goal:
                 # the node judged readings that no step (and no feedback) used: the head pose after
                 # the joint states stopped, a pushed pose that arrived after the last feedback, or
-                # the state of the last tick when that tick ran on the one before (a loaded machine)
+                # the state of a tick that ran on the one before (a loaded machine)
                 assert res.head_position_error_max >= head[0] - 1e-12, kind
                 assert res.head_yaw_error_max >= head[1] - 1e-12, kind
             else:
@@ -225,9 +228,11 @@ class Session:
         # sends: its start state, one per step, and the transients); the start state for a refusal
         readings = [self.start_phi, *(f.joint_angles for f in feedback), *self.transients]
         margins, distances = zip(*(_joint_figures(phi) for phi in readings), strict=True)
-        if kind in ('cancel', 'preempt', 'head_pushed') and res.elapsed_s > 0.0:
-            # Ended between two ticks: the node also judged the newest joint state, which may have
-            # arrived after the last feedback, the body moving at most u_limit for one period.
+        between = kind in ('cancel', 'preempt', 'head_pushed') and res.elapsed_s > 0.0
+        if between or (self.stale_in_goal and feedback):
+            # Ended between two ticks, or a tick ran on the state before its own: the node also
+            # judged a joint state that no feedback reports, the newest one or the one the late
+            # tick missed, the body moving at most u_limit for one period from a reported one.
             assert min(margins) - U_LIMIT_RAD_S * PERIOD_S - 1e-9 <= res.joint_limit_margin_min, kind
             assert res.joint_limit_margin_min <= min(margins) + 1e-9, kind
             assert res.min_self_distance <= min(distances) + 1e-9, kind

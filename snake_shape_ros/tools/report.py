@@ -646,8 +646,15 @@ def render_switch_kick(section: Section) -> tuple[list[str], str]:
 
 
 def render_head_tradeoff(section: Section) -> tuple[list[str], str]:
-    """Head against final shape on the plant (``tools/head_tradeoff``): a row per clearance and dead zone."""
-    data = section.artifacts[0].data
+    """Head against final shape on the plant (``tools/head_tradeoff``): a table per artifact (pair)."""
+    lines = []
+    for artifact in section.artifacts:
+        lines += [*([''] if lines else []), *_head_tradeoff_table(artifact.data)]
+    return lines, ''
+
+
+def _head_tradeoff_table(data: dict) -> list[str]:
+    """One ``head_tradeoff`` artifact: its settings line and a row per clearance and dead zone."""
     groups = {}
     for r in data.get('rows', []):
         key = (r.get('clearance_m'), r.get('dead_zone_m'), r.get('dead_zone_rad'))
@@ -681,13 +688,12 @@ def render_head_tradeoff(section: Section) -> tuple[list[str], str]:
     seeds = sorted({r.get('seed') for r in data.get('rows', [])})
     head = f'{num(targets.get("head_m"), "g", 1e3)} mm / {num(targets.get("yaw_rad"), "g")} rad'
     final = num(targets.get('final_joint_rad'), 'g')
-    lines = [
+    return [
         f'`{data.get("pair")}`, `{data.get("realism")}` realism, `{data.get("profile")}` profile, mocap '
         f'seeds {", ".join(str(v) for v in seeds)}; targets: head {head}, final joint error {final} rad.',
         '',
         *table(header, body),
     ]
-    return lines, ''
 
 
 def render_selection_agreement(section: Section) -> tuple[list[str], str]:
