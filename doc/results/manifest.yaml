@@ -223,6 +223,21 @@ sections:
       one sample ahead in a worker): the matrix above runs the node.
     artifacts: [head_tradeoff_fig5.json]
 
+  - title: The head against the final shape on Section V
+    renderer: head_tradeoff
+    text: >
+      The same measurement on the two Section V pairs whose head the matrix above misses most
+      (`sec5_3`, `sec5_2`), at the profile's 7.5 mm clearance, two mocap seeds. Without head
+      feedback the grounded wheels' slip takes the head 36 mm / 0.11 rad (`sec5_3`) and 47 mm /
+      0.23 rad (`sec5_2`) off while the final shape is reached. No dead zone meets the head, its
+      yaw and the final shape together in both seeds on either pair: 2.5 mm / 0.005 rad keeps the
+      head position within 1 cm in three of four runs, with the yaw up to 0.065 rad and the final
+      joint error up to 0.036 rad; no dead zone at all moves the head more than that and leaves
+      the final shape 0.040-0.058 rad off. The profile keeps 5 mm / 0.01 rad, the point at which
+      the three Fig. 5 runs of the previous section are within every target, and the final shape
+      within its target on `sec5_2`.
+    artifacts: [head_tradeoff_sec5_3.json, head_tradeoff_sec5_2.json]
+
   - title: One switch at rest
     renderer: switch_kick
     text: >
