@@ -246,3 +246,89 @@ def test_the_predicted_inputs_take_the_guards_common_scale_over_the_prediction_s
     np.testing.assert_allclose(scale, [1.0, expected, 1.0])
     np.testing.assert_allclose(guarded_u, u * scale[:, None])
     np.testing.assert_allclose(guarded_rate, head_rate * scale[:, None])
+
+
+# A curled shape whose tail centre is 4.2 mm outside d_s from the head centre (pair (8, 0)).
+NEAR_PAIR_PHI = np.array([-0.86, -1.25, -0.7, -0.45, -1.07, -0.4, -0.57, -1.26])
+
+
+def _brake_pair_rates(law, w, phi, u, h=1e-6):
+    """(d_p [m], d_dot_p [m/s]) of the brake's pairs, the head held, by central differences."""
+
+    def distances(angles):
+        centres = MODEL.link_centres(w, angles)
+        return np.linalg.norm(centres[law.brake_i] - centres[law.brake_j], axis=1)
+
+    return distances(phi), (distances(phi + h * u) - distances(phi - h * u)) / (2.0 * h)
+
+
+def _closing_rate(law, w, phi, speed):
+    """Joint rates [rad/s] of peak ``speed`` that close the brake's nearest pair."""
+    d, _ = _brake_pair_rates(law, w, phi, np.zeros(ROBOT.n_joints))
+    nearest = int(np.argmin(d))
+    grad = np.array([_brake_pair_rates(law, w, phi, e)[1][nearest] for e in np.eye(ROBOT.n_joints)])
+    return -speed * grad / np.abs(grad).max()
+
+
+def test_the_barrier_scale_is_the_brakes_inequality_by_finite_differences():
+    """c = min over closing pairs of gamma (d_p - d_s) / -d_dot_p, capped at 1; d_dot from differences."""
+    from snake_shape_ros.core.joint_input import JointInput
+
+    gains = params.load_profile('experiment')
+    law = JointInput(MODEL, gains, LIMIT, 1)
+    w = np.array([0.0, 0.0, math.pi])
+    d, _ = _brake_pair_rates(law, w, NEAR_PAIR_PHI, np.zeros(ROBOT.n_joints))
+    assert gains.collision_brake_m < d.min() < gains.collision_brake_m + 0.005
+    theta, centres = MODEL.link_yaws(w, NEAR_PAIR_PHI), MODEL.link_centres(w, NEAR_PAIR_PHI)
+    for speed in (0.3, 0.001):
+        u = _closing_rate(law, w, NEAR_PAIR_PHI, speed)
+        d, rate = _brake_pair_rates(law, w, NEAR_PAIR_PHI, u)
+        allowed = gains.collision_brake_rate * (d - gains.collision_brake_m)
+        closing = rate < 0.0
+        expected = min(1.0, float(np.min(allowed[closing] / -rate[closing])))
+        assert law.barrier_scale(theta, centres, u) == pytest.approx(expected, rel=1e-6)
+    assert expected == 1.0, 'a slow closing keeps the barrier whole'
+    assert law.barrier_scale(theta, centres, -_closing_rate(law, w, NEAR_PAIR_PHI, 0.3)) == 1.0, 'opening'
+    off = JointInput(MODEL, dataclasses.replace(gains, collision_brake_m=0.0), LIMIT, 1)
+    assert off.barrier_scale(theta, centres, _closing_rate(law, w, NEAR_PAIR_PHI, 0.3)) == 1.0
+
+
+def test_an_input_the_guard_redirected_keeps_the_self_collision_barrier(monkeypatch):
+    """The guard's redirection closes the nearest pair at 0.3 rad/s: the applied input keeps the barrier.
+
+    ``d_dot_p(u) >= -gamma (d_p - d_s)`` for every pair the phase can close, at the state the
+    input was computed at; without the barrier's scale the redirected input closed the pair at
+    several times the allowed rate.
+    """
+    import snake_shape_ros.core.controller as controller_module
+    from snake_shape_ros.core.joint_input import JointInput
+
+    gains = params.load_profile('experiment')
+    law = JointInput(MODEL, gains, LIMIT, 1)
+    w = np.array([0.0, 0.0, math.pi])
+    real = controller_module.guard_joint_limits
+    calls = []
+
+    def redirecting(model, w_eval, phi_eval, phi, lifted, scp, u, head_rate, *rest):
+        u, head_rate, cap = real(model, w_eval, phi_eval, phi, lifted, scp, u, head_rate, *rest)
+        u = u + _closing_rate(law, np.asarray(w_eval), np.asarray(phi_eval), 0.3)
+        calls.append((np.array(w_eval), np.array(phi_eval), u.copy()))
+        return u, head_rate, cap
+
+    monkeypatch.setattr(controller_module, 'guard_joint_limits', redirecting)
+    ctrl = ShapeController(ROBOT, dataclasses.replace(gains, goal_preview=False))
+    target = NEAR_PAIR_PHI.copy()
+    target[0] -= 0.3
+    ctrl.start(0.0, w, NEAR_PAIR_PHI, target)
+    checked = 0
+    for k in range(10):
+        out = ctrl.step(k * gains.sampling_time_s, w, NEAR_PAIR_PHI)
+        if not calls:
+            continue
+        w_eval, phi_eval, redirected = calls.pop()
+        d, rate = _brake_pair_rates(law, w_eval, phi_eval, np.asarray(out.u))
+        allowed = -gains.collision_brake_rate * (d - gains.collision_brake_m)  # the slowest closing
+        assert np.all(rate >= allowed - 1e-9), k
+        assert np.any(_brake_pair_rates(law, w_eval, phi_eval, redirected)[1] < allowed), 'it needed it'
+        checked += 1
+    assert checked >= 3

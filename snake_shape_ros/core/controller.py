@@ -522,7 +522,13 @@ class ShapeController:
         speed = float(cam_speed(terms, g)[0])
         scale = guard = 1.0
         if g.limit_guard_rad_s2 > 0.0:
-            u, head_rate, guard = self._guard_limits(w_eval, phi_eval, phi, law_lifted, u, head_rate)
+            guarded, head_rate, guard = self._guard_limits(w_eval, phi_eval, phi, law_lifted, u, head_rate)
+            if g.collision_brake_m > 0.0 and not np.array_equal(guarded, u):
+                # The guard's redirection is not the law's input: it may close a pair faster
+                # than the self-collision brake allows, so its common scale keeps the barrier too.
+                law = self._law(self.scp)
+                guard = min(guard, law.barrier_scale(terms.theta[0], terms.centres[0], guarded))
+            u = guarded
         if g.input_step_limit_rad_s2 > 0.0:
             last = goal.last_u if goal.last_u is not None else np.zeros(self.n)
             max_step = g.input_step_limit_rad_s2 * g.sampling_time_s

@@ -23,6 +23,10 @@ the one before left:
    stays uncorrected rather than the joint passing its limit;
 3. from the common scale (:func:`limit_guard_scale`): the SCP's own motion, which slows the
    whole body.
+
+Steps 1 and 2 turn the input, so it may close a pair of links faster than the self-collision
+brake allowed the law's input; the controller then caps the common scale by
+:meth:`~snake_shape_ros.core.joint_input.JointInput.barrier_scale` as well.
 """
 
 from __future__ import annotations

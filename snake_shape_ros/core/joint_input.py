@@ -665,6 +665,43 @@ class JointInput:
             dtype=float,
         )
 
+    def barrier_scale(self, theta, centres, u) -> float:
+        """Return the largest common scale ``c`` in [0, 1] of ``u`` that keeps the brake's barrier.
+
+        ``c d_dot_p(u) >= -gamma (d_p - d_s)`` for every pair the phase can close (the module
+        docstring), the head held.  An input the law made keeps it at ``c = 1``; one changed
+        after the law (the joint limit guard's redirection) may not.
+
+        Parameters
+        ----------
+        theta : array_like, shape (n + 1,)
+            Link yaws of the state ``u`` was computed at [rad] (``InputTerms.theta``).
+        centres : array_like, shape (n + 1, 2)
+            Link centres of that state [m] (``InputTerms.centres``).
+        u : array_like, shape (n,)
+            Joint rates [rad/s].
+
+        Returns
+        -------
+        float
+            ``c``; 1 with the brake off (``collision_brake_m`` = 0) or no pair to guard.
+        """
+        distance, rate = float(self._settings[12]), float(self._settings[13])
+        if distance <= 0.0 or self.brake_i.shape[0] == 0:
+            return 1.0
+        n = self.model.n
+        barrier = (self.brake_i, self.brake_j, distance, rate, float(self.model.l))
+        velocities = np.empty((n + 1, 2)), np.empty((n + 1, 2))
+        scale, _ = collision_brake(
+            np.ascontiguousarray(theta, dtype=float),
+            np.ascontiguousarray(u, dtype=float),
+            np.zeros(n),
+            np.ascontiguousarray(centres, dtype=float),
+            barrier,
+            *velocities,
+        )
+        return float(scale)
+
     def with_head_deadband(self, band_m: float, band_rad: float) -> JointInput:
         """Return this input law with other dead zones of the head feedback [m], [rad] (the shape guard)."""
         other = copy.copy(self)
