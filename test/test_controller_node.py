@@ -37,6 +37,8 @@ def test_goal_feedback_status_and_cancel(harness):
     feedback = []
     handle = h.send(FIG5_TARGET, feedback=lambda m: feedback.append(m.feedback))
     assert handle.accepted
+    # the goal preview first (2.1 s on a loaded CI machine), then a feedback per control period
+    assert h.spin(20.0, lambda: bool(feedback)), 'the goal runs after its preview'
     assert h.spin(3.0, lambda: len(feedback) >= 5), 'feedback must come at the control rate'
     fb = feedback[-1]
     assert (fb.phase, fb.num_phases) == (1, N)
@@ -159,7 +161,7 @@ def test_preemption_ends_the_old_goal(harness):
     status, result = h.result(first)
     assert status == GoalStatus.STATUS_ABORTED
     assert result.error_code == R.PREEMPTED and 'preempted' in result.message
-    assert h.spin(2.0, lambda: len(feedback) >= 2), 'the new goal runs'
+    assert h.spin(10.0, lambda: len(feedback) >= 2), 'the new goal runs (after its preview)'
     # Its clock started anew.  The body has barely left FIG5_PHI0, so the first phases may
     # already meet (18) and shift at once (shift_on_cam_tail).
     assert feedback[-1].elapsed_s < 2.5 and 1 <= feedback[-1].phase <= 8

@@ -7,7 +7,7 @@ Usage::
 
 The kernels are compiled on first use and cached (``cache=True``) in a folder keyed on a hash
 of every core source (:mod:`snake_shape_ros.core.kernel_cache`); the first compile takes
-about 25 s.  The pytest session start, ``demo``, ``benchmark`` (before it
+about a minute on 2 cores (62 s measured).  The pytest session start, ``demo``, ``benchmark`` (before it
 forks its workers) and the controller node's ``main`` run this, so that a node loads the
 kernels in under a second instead of compiling them while its peers wait.  It runs one
 short shape change on the kinematic plant, which calls every kernel with the argument types
@@ -56,6 +56,7 @@ def precompile() -> float:
     from snake_shape_ros.core import geometry
     from snake_shape_ros.core.controller import ShapeController
     from snake_shape_ros.core.cost import CostFunction, CostWeights
+    from snake_shape_ros.core.joint_input import JointInput
 
     started = time.perf_counter()
     robot = params.load_robot()
@@ -63,7 +64,8 @@ def precompile() -> float:
     controller = ShapeController(robot, gains)
     model = controller.model
     start = warm_up(controller)
-    # What the shape change may not reach: the cost and Jacobian wrappers, the slip model.
+    # What the shape change may not reach: the cost and Jacobian wrappers, the slip model, and
+    # the self-collision barrier of an input the joint limit guard turned (a goal near a limit).
     w = np.array(gains.head_pose, dtype=float)
     theta = model.link_yaws(w, start)
     a, _ = model.constraint_matrices(w, start)
@@ -78,6 +80,8 @@ def precompile() -> float:
     model.centre_jacobian(theta)
     model.head_velocity(w, start, np.ones(robot.n_joints), np.ones(robot.n_joints, bool))
     geometry.min_self_distance(model.link_centres(w, start))
+    law = JointInput(model, gains, robot.phi_limit_rad, 1)
+    law.barrier_scale(theta, model.link_centres(w, start), np.ones(robot.n_joints))
     return time.perf_counter() - started
 
 
@@ -102,7 +106,7 @@ def load_kernels(log=None) -> tuple[float, bool]:
     folder = kernel_cache.cache_dir()
     compiled = not kernel_cache.is_warm(folder)
     if compiled:
-        log(f'compiling the numba kernels for these core sources into {folder} (about 25 s, once)')
+        log(f'compiling the numba kernels for these core sources into {folder} (about a minute, once)')
     seconds = precompile()
     if compiled:
         log(f'numba kernels compiled in {seconds:.1f} s')
