@@ -158,18 +158,28 @@ class GoalLifeCycle:
         return self._finish_handle(goal)
 
     def _await_fresh_state(self) -> None:
-        """Wait up to ``sensor_timeout_s`` of wall time for a fresh robot state after a preview.
+        """Wait up to ``sensor_timeout_s`` of wall time for readings that arrive after the preview.
 
         The preview computes in this process, so on a loaded machine it can hold the sensor
-        callbacks back until the newest readings are older than ``sensor_timeout_s`` although
-        the robot still publishes.  The start check after this wait refuses the goal
-        (SENSOR_TIMEOUT) when they are still old.
+        callbacks back until the newest readings are nearly ``sensor_timeout_s`` old, or older,
+        although the robot still publishes.  A goal started on a reading just inside the timeout
+        would end SENSOR_TIMEOUT at its first step.  So when either reading is more than half
+        the timeout old (the other half leaves the next one several control periods), the start
+        waits for a head pose and a joint state that arrived after the preview ended.  The start
+        check after this wait refuses the goal (SENSOR_TIMEOUT) when none came.
         """
-        deadline = time.monotonic() + self.get_parameter('sensor_timeout_s').value
+        timeout = self.get_parameter('sensor_timeout_s').value
+        since = self._now_s()
+        _, _, head_age, joint_age, _ = self._snapshot(since)
+        if 0.0 <= head_age < 0.5 * timeout and 0.0 <= joint_age < 0.5 * timeout:
+            return
+        deadline = time.monotonic() + timeout
         while time.monotonic() < deadline and not self._shutting_down:
-            if not self._snapshot(self._now_s())[4]:
+            with self._sensor_lock:
+                arrived = min(self._head.stamp_s, self._joints.stamp_s)
+            if arrived >= since:
                 return
-            time.sleep(0.01)
+            time.sleep(0.005)
 
     def _measured_shape_error(self, target: np.ndarray) -> float:
         """max_i |phi_i - phi_di| of the newest joint state [rad]; NaN without one or its shape."""
