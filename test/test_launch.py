@@ -32,7 +32,7 @@ GOAL_INITIAL = [0.4, -0.4, 0.4, -0.4, 0.4, -0.4, 0.4, -0.4]
 GOAL_TARGET = [0.4, -0.4, 0.4, -0.4, 0.4, -0.4, 0.4, -0.3]
 START_TIMEOUT_S = 120.0  # a node's start on a loaded 2-core machine, kernels already cached
 SIGTERM_TIMEOUT_S = 30.0  # launch's wait after SIGINT before it sends SIGTERM
-GOAL_TIMEOUT_S = 200.0  # the small change: ~20 s of sim time, lockstep 1-3x real time
+GOAL_TIMEOUT_S = 200.0  # the small change takes a few seconds of sim time; lockstep 1-3x real time
 
 
 def _launch_argument_table():
